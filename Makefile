@@ -1,0 +1,32 @@
+# Two entry points; each creates .venv on first use.
+#   make compare   the side-by-side comparison of the controllers (the main job)
+#   make test      the test suite
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+export SDL_VIDEODRIVER ?= offscreen
+export MPLBACKEND ?= Agg
+
+.PHONY: compare test bench setup clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	# torch first and pinned: 2.13.0 is a CPU build on the project machines.
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+setup: $(VENV)/.installed
+
+compare: setup
+	$(PY) -m eval compare $(ARGS)
+
+bench: setup
+	$(PY) -m eval bench all $(ARGS)
+
+test: setup
+	$(PY) -m pytest $(ARGS)
+
+clean:
+	rm -rf $(VENV) results

@@ -1,0 +1,1 @@
+"""Lateral controllers: the paper's clothoid tracking controller, pure pursuit and Stanley."""

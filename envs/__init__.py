@@ -1,0 +1,16 @@
+"""Lane-following environment with actuation delay, servo lag and rate limits, on highway-env.
+
+Importing this package registers ``lane-following-v0`` with Gymnasium, so both
+``gym.make("envs:lane-following-v0")`` and ``import envs; gym.make("lane-following-v0")`` work.
+The env module itself (and highway-env) is imported only when the env is made.
+"""
+from gymnasium.envs.registration import register, registry
+
+from envs.vehicle import VehicleParams, VehicleState
+
+ENV_ID = "lane-following-v0"
+
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="envs.lane_following:LaneFollowingEnv")
+
+__all__ = ["ENV_ID", "VehicleParams", "VehicleState"]

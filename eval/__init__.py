@@ -1,0 +1,1 @@
+"""The comparison suite and the benchmark command (``python -m eval compare|bench``)."""

@@ -1,0 +1,1 @@
+"""Training scripts (PPO with expert demonstrations)."""
