@@ -1,0 +1,81 @@
+"""One interface for every lateral controller, and the adapter that drives the env with it.
+
+A controller is reset with the reference path and the vehicle parameters, then maps the vehicle
+state to a steering-wheel angle command (rad) once per control cycle::
+
+    ctrl = make_controller("clothoid")
+    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1 / policy_frequency)
+    obs, info = env.reset(seed=0)
+    while True:
+        action = ctrl.action(info["state"], obs)        # = params.steering_wheel_to_action(act(...))
+        obs, reward, terminated, truncated, info = env.step(action)
+
+The learned controller obeys the same interface (it reads ``observation``; the classical ones read
+``state``), so one evaluation loop scores all of them.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, Callable, Dict, Optional
+
+import numpy as np
+
+from envs.path import ReferencePath
+from envs.vehicle import VehicleParams, VehicleState
+
+
+class Controller(ABC):
+    """Base class: ``reset`` once per episode, ``act`` once per control cycle."""
+
+    #: Registry name, e.g. ``"clothoid"``.
+    name: str = ""
+
+    def __init__(self) -> None:
+        self.path: Optional[ReferencePath] = None
+        self.params: VehicleParams = VehicleParams()
+        self.dt: float = 0.01
+
+    def reset(self, path: ReferencePath, params: VehicleParams, dt: float = 0.01) -> None:
+        """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s)."""
+        if dt <= 0:
+            raise ValueError(f"control period dt must be > 0, got {dt!r}")
+        self.path = path
+        self.params = params
+        self.dt = float(dt)
+
+    @abstractmethod
+    def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        """The steering-wheel angle command (rad) for this cycle."""
+
+    def action(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> np.ndarray:
+        """The env action for this cycle: :meth:`act` through ``VehicleParams.steering_wheel_to_action``."""
+        return self.params.steering_wheel_to_action(self.act(state, observation))
+
+
+_REGISTRY: Dict[str, Callable[..., Controller]] = {}
+
+
+def register_controller(name: str, factory: Callable[..., Controller]) -> None:
+    """Make ``factory`` available as ``make_controller(name, **kwargs)``."""
+    _REGISTRY[name] = factory
+
+
+def available_controllers() -> list[str]:
+    """Names accepted by :func:`make_controller`, in registration order."""
+    return list(_REGISTRY)
+
+
+def make_controller(name: str, **kwargs: Any) -> Controller:
+    """Build a controller by name with keyword parameters.
+
+    Raises:
+        ValueError: for an unknown name (the message lists the known ones) or an unknown parameter.
+    """
+    try:
+        factory = _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; known controllers: {', '.join(available_controllers())}") from None
+    try:
+        return factory(**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"bad parameters for controller {name!r}: {exc}") from None
