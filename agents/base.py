@@ -16,12 +16,15 @@ The learned controller obeys the same interface (it reads ``observation``; the c
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, Callable, Dict, Optional
+import importlib
+from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Union
 
 import numpy as np
 
-from envs.path import ReferencePath
 from envs.vehicle import VehicleParams, VehicleState
+
+if TYPE_CHECKING:  # only for annotations: keeps ``import agents`` free of the path module
+    from envs.path import ReferencePath
 
 
 class Controller(ABC):
@@ -34,14 +37,21 @@ class Controller(ABC):
         self.path: Optional[ReferencePath] = None
         self.params: VehicleParams = VehicleParams()
         self.dt: float = 0.01
+        #: The command returned by the last :meth:`act` (rad at the steering wheel).
+        self.last_command: float = 0.0
 
-    def reset(self, path: ReferencePath, params: VehicleParams, dt: float = 0.01) -> None:
-        """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s)."""
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
+        """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s).
+
+        A ``path`` of ``None`` (or one with fewer than two points) makes every controller hold its
+        previous command (the paper's Algorithm 1, first step).
+        """
         if dt <= 0:
             raise ValueError(f"control period dt must be > 0, got {dt!r}")
         self.path = path
         self.params = params
         self.dt = float(dt)
+        self.last_command = 0.0
 
     @abstractmethod
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
@@ -52,11 +62,17 @@ class Controller(ABC):
         return self.params.steering_wheel_to_action(self.act(state, observation))
 
 
-_REGISTRY: Dict[str, Callable[..., Controller]] = {}
+#: name -> factory, or "module:attribute" of one (imported on first use, so that importing
+#: ``agents`` stays cheap and a controller's dependencies load only when it is made).
+_REGISTRY: Dict[str, Union[str, Callable[..., Controller]]] = {
+    "clothoid": "agents.clothoid_tracking:ClothoidTrackingController",
+    "pure-pursuit": "agents.pure_pursuit:PurePursuitController",
+    "stanley": "agents.stanley:StanleyController",
+}
 
 
-def register_controller(name: str, factory: Callable[..., Controller]) -> None:
-    """Make ``factory`` available as ``make_controller(name, **kwargs)``."""
+def register_controller(name: str, factory: Union[str, Callable[..., Controller]]) -> None:
+    """Make ``factory`` (a callable, or ``"module:attribute"``) available as ``make_controller(name)``."""
     _REGISTRY[name] = factory
 
 
@@ -75,6 +91,10 @@ def make_controller(name: str, **kwargs: Any) -> Controller:
         factory = _REGISTRY[name]
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; known controllers: {', '.join(available_controllers())}") from None
+    if isinstance(factory, str):
+        module, attr = factory.split(":")
+        factory = getattr(importlib.import_module(module), attr)
+        _REGISTRY[name] = factory
     try:
         return factory(**kwargs)
     except TypeError as exc:
