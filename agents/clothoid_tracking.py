@@ -1,0 +1,299 @@
+"""Clothoid-curve trajectory tracking controller (the paper's Algorithms 1 and 2).
+
+Reference: "Clothoid-Curve-Based Trajectory Tracking Control for Autonomous Vehicles",
+Appl. Sci. 13, 2733 (2023), full text in ``shared/paper/``. Each step below names the equation it
+implements. One control cycle (Algorithm 1):
+
+1. Fewer than two path points: hold the previous cycle's command.
+2. Predict the pose after the communication delay t1 with the current speed and front-wheel
+   angle, on the arc of constant curvature (Eqs. 8 and 9).
+3. The path point nearest the predicted pose starts the preview interval; its end lies
+   ``s_length`` ahead (Algorithm 2).
+4. For candidate end points from far to near, fit the three-arc G2 clothoid from the predicted
+   pose and curvature to the candidate's pose and curvature; check the first arc S[0] against the
+   maximum curvature (Eq. 10), the maximum curvature rate (Eq. 11, from Eq. 7) and its length
+   (Eq. 12). The valid curve whose end is nearest is the control curve; if none is valid the
+   maximum curvature rate is used with the sign of S[0]'s. All candidates are solved in one
+   batched :func:`clothoid.fit_g2` call.
+5. Preview the control curve's curvature t2 ahead, behind the servo lag (Eq. 13, or Eq. 14 as an
+   option), and turn it into a front-wheel angle (Eq. 2) and a steering-wheel angle (x k, Eq. 6).
+6. Smooth the steering-wheel targets with a moving average.
+
+Frames: the paper writes Eq. 8 in a vehicle frame with y forward and x lateral; here the vehicle
+frame is x forward, y left (the ISO convention the env uses). The geometry is the same.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from agents.base import Controller
+from clothoid import fit_g2
+from envs.path import ReferencePath
+from envs.vehicle import VehicleParams, VehicleState
+
+
+def predict_after_delay(x: float, y: float, heading: float, speed: float, kappa: float, t1: float):
+    """Pose after ``t1`` seconds at constant speed and curvature (paper, Eqs. 8 and 9).
+
+    Eq. 8, in the current vehicle frame (x forward, y left)::
+
+        s = v t1,  r = 1/kappa = L / tan(delta),  dtheta = s / r = s kappa
+        dx = r sin(dtheta),   dy = r (1 - cos(dtheta))
+
+    written as ``dx = s sinc(dtheta)``, ``dy = s dtheta/2 sinc(dtheta/2)^2`` so that the
+    straight-line limit kappa -> 0 (r -> inf) is exact rather than 0 * inf. Eq. 9 rotates it into
+    the world frame by the current heading; the curvature is kept (kappa_g = kappa_v).
+
+    Returns:
+        (x_g, y_g, theta_g, kappa_g) in m, m, rad, 1/m.
+    """
+    s = speed * t1
+    dtheta = s * kappa
+    # np.sinc(u) = sin(pi u) / (pi u)
+    dx = s * float(np.sinc(dtheta / math.pi))
+    dy = s * 0.5 * dtheta * float(np.sinc(dtheta / (2.0 * math.pi))) ** 2
+    c, sn = math.cos(heading), math.sin(heading)
+    x_g = x + dx * c - dy * sn  # Eq. 9
+    y_g = y + dx * sn + dy * c
+    return x_g, y_g, heading + dtheta, kappa
+
+
+def max_curvature(speed, params: VehicleParams, lateral_accel: float, v_slow: float = 0.1,
+                  cap_at_steering_limit: bool = True):
+    """Maximum curvature of the control curve (paper, Eq. 10), 1/m.
+
+    ``tan(delta_max) / L`` below ``v_slow``, ``a_y / v^2`` at or above it. Eq. 10 alone lets
+    ``a_y / v^2`` exceed the steering geometry at low speed (3 m/s^2 at 3 m/s asks for 0.33 1/m
+    from a car that turns 0.18 1/m at full lock); with ``cap_at_steering_limit`` (default) the
+    result is also capped at ``tan(delta_max) / L``.
+    """
+    geometric = math.tan(params.max_front_wheel_angle_rad) / params.wheelbase_m
+    if speed < v_slow:
+        return geometric
+    kappa = lateral_accel / (speed * speed)
+    return min(kappa, geometric) if cap_at_steering_limit else kappa
+
+
+def max_curvature_rate(speed, front_wheel_angle, params: VehicleParams, v_slow: float = 0.1,
+                       experienced_value: float = 0.5):
+    """Maximum curvature rate with arc length of the control curve (paper, Eq. 11), 1/m^2.
+
+    ``omega / (k L v cos^2 delta)`` above ``v_slow`` (Eq. 7: the steering-wheel rate limit omega
+    mapped to d kappa / ds), the paper's experienced value 0.5 at or below it.
+    """
+    if speed <= v_slow:
+        return experienced_value
+    c = math.cos(front_wheel_angle)
+    return params.max_steering_wheel_rate / (params.steering_ratio * params.wheelbase_m * speed * c * c)
+
+
+def min_first_arc_length(speed: float) -> float:
+    """Minimum length of S[0] (paper, Eq. 12), m: ``0.5 v`` above 2 m/s, 1 m at or below."""
+    return 0.5 * speed if speed > 2.0 else 1.0
+
+
+class MovingAverage:
+    """Mean of the last ``window`` values (Algorithm 1's final smoothing step)."""
+
+    def __init__(self, window: int) -> None:
+        if int(window) < 1:
+            raise ValueError(f"moving-average window must be >= 1, got {window!r}")
+        self.window = int(window)
+        self._values: deque = deque(maxlen=self.window)
+
+    def reset(self) -> None:
+        self._values.clear()
+
+    def __call__(self, value: float) -> float:
+        self._values.append(float(value))
+        return sum(self._values) / len(self._values)
+
+
+@dataclass
+class ClothoidCycle:
+    """Diagnostics of the last control cycle (for plots, tests and tuning)."""
+
+    predicted_pose: tuple = (math.nan,) * 4
+    s_start: float = math.nan
+    s_length: float = math.nan
+    n_candidates: int = 0
+    chosen_end_s: float = math.nan
+    fallback: bool = False
+    dkappa: float = math.nan
+    kappa_preview: float = math.nan
+    target_steering_wheel: float = math.nan
+
+
+class ClothoidTrackingController(Controller):
+    """The paper's clothoid-curve tracking controller (Algorithms 1 and 2).
+
+    Args:
+        t1: communication delay used for the pose prediction (s); ``None`` takes the vehicle's
+            ``comm_delay_s`` at reset (0.1 s, the paper's measured t1).
+        t2: steering-servo response time previewed on the control curve (s), Eq. 13. The paper
+            tunes it to the servo; with the env's 0.2 s first-order lag plus the 6 rad/s rate limit,
+            0.3 s is used by default (0.2 s enters tight turns late, see the project notes).
+        s_init: initial / minimum preview-interval length (m), Algorithm 2.
+        interval_time: the interval grows with speed as ``interval_time * v`` (s), Algorithm 2.
+        max_interval_turn: the interval is shortened so that the reference turns by at most this
+            much over it (rad); a G2 fit across more than a right angle is a poor control curve.
+        candidate_spacing: spacing of the candidate end points along the interval (m).
+        filter_window: length of the moving average over steering-wheel targets (samples).
+        lateral_accel: a_y of Eq. 10 (m/s^2).
+        v_slow: the low-speed threshold of Eqs. 10 and 11 (m/s).
+        experienced_value: the low-speed curvature-rate bound of Eq. 11 (1/m^2).
+        preview: ``"curvature"`` (Eq. 13) or ``"steering_rate"`` (Eq. 14).
+        cap_curvature_at_steering_limit: also cap Eq. 10 at ``tan(delta_max)/L``.
+
+    The vehicle constants (L, k, delta_max, omega) come from the ``VehicleParams`` given to
+    :meth:`reset`, the same ones the env simulates.
+    """
+
+    name = "clothoid"
+
+    def __init__(self, t1: Optional[float] = None, t2: float = 0.3, s_init: float = 8.0,
+                 interval_time: float = 3.0, max_interval_turn: float = 0.5 * math.pi,
+                 candidate_spacing: float = 0.5, filter_window: int = 5, lateral_accel: float = 3.0,
+                 v_slow: float = 0.1, experienced_value: float = 0.5, preview: str = "curvature",
+                 cap_curvature_at_steering_limit: bool = True) -> None:
+        super().__init__()
+        for key, value in dict(t2=t2, s_init=s_init, interval_time=interval_time,
+                               max_interval_turn=max_interval_turn, candidate_spacing=candidate_spacing,
+                               lateral_accel=lateral_accel, v_slow=v_slow,
+                               experienced_value=experienced_value).items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value)) or value < 0:
+                raise ValueError(f"clothoid controller parameter {key} must be a finite number >= 0, got {value!r}")
+        if t1 is not None and (not math.isfinite(t1) or t1 < 0):
+            raise ValueError(f"clothoid controller parameter t1 must be >= 0 or None, got {t1!r}")
+        if candidate_spacing <= 0 or lateral_accel <= 0:
+            raise ValueError("candidate_spacing and lateral_accel must be > 0")
+        if preview not in ("curvature", "steering_rate"):
+            raise ValueError(f"preview must be 'curvature' (Eq. 13) or 'steering_rate' (Eq. 14), got {preview!r}")
+        self.t1_param = t1
+        self.t2 = float(t2)
+        self.s_init = float(s_init)
+        self.interval_time = float(interval_time)
+        self.max_interval_turn = float(max_interval_turn)
+        self.candidate_spacing = float(candidate_spacing)
+        self.lateral_accel = float(lateral_accel)
+        self.v_slow = float(v_slow)
+        self.experienced_value = float(experienced_value)
+        self.preview = preview
+        self.cap_curvature_at_steering_limit = bool(cap_curvature_at_steering_limit)
+        self.filter = MovingAverage(filter_window)
+        self.t1 = 0.1 if t1 is None else float(t1)
+        self._s_hint: Optional[float] = None
+        self.cycle = ClothoidCycle()
+        self.fallback_count = 0
+        self.cycle_count = 0
+
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
+        super().reset(path, params, dt)
+        self.t1 = params.comm_delay_s if self.t1_param is None else self.t1_param
+        self.filter.reset()
+        self._s_hint = None
+        self.cycle = ClothoidCycle()
+        self.fallback_count = 0
+        self.cycle_count = 0
+
+    # -- Algorithm 2 ------------------------------------------------------------------------------
+    def interval_length(self, s_start: float, speed: float) -> float:
+        """Length of the preview-point interval (Algorithm 2), m.
+
+        Starts from ``s_init``, grows with speed (``interval_time * v``), is shortened where the
+        reference bends by more than ``max_interval_turn`` over it (never below what Eq. 12 needs
+        for a three-arc solution: about three first-arc lengths), and ends at the path's end.
+        """
+        path = self.path
+        s_length = max(self.s_init, self.interval_time * speed)
+        # Curvature: integrate |kappa| ahead and cut where the turn exceeds max_interval_turn.
+        grid = s_start + np.arange(0.0, s_length + 1e-9, self.candidate_spacing)
+        kappa = np.abs(path.interpolate(grid)[3])
+        turn = np.cumsum(kappa) * self.candidate_spacing
+        over = np.nonzero(turn > self.max_interval_turn)[0]
+        if over.size:
+            floor = 3.0 * min_first_arc_length(speed) + self.candidate_spacing
+            s_length = max(float(grid[over[0]] - s_start), floor)
+        # Length of the path ahead.
+        return float(min(s_length, max(path.length - s_start, self.candidate_spacing)))
+
+    # -- Algorithm 1 ------------------------------------------------------------------------------
+    def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        params = self.params
+        path = self.path
+        # Step 1: no usable reference path -> the previous cycle's command.
+        if path is None or len(path.s) < 2:
+            return self.last_command
+        self.cycle_count += 1
+        v = max(float(state.speed), 0.0)
+        delta_v = float(state.front_wheel_angle)
+        kappa_v = math.tan(delta_v) / params.wheelbase_m  # Eq. 2
+
+        # Step 2: the pose after the communication delay t1 (Eqs. 8, 9).
+        xg, yg, thg, kg = predict_after_delay(state.x, state.y, state.heading, v, kappa_v, self.t1)
+
+        # Step 3: the preview interval (Algorithm 2), starting at the nearest path point.
+        proj = path.project(xg, yg, thg, s_hint=self._s_hint)
+        self._s_hint = proj.s
+        s_start = float(proj.s)
+        s_length = self.interval_length(s_start, v)
+        n = max(1, int(math.floor(s_length / self.candidate_spacing + 1e-9)))
+        # Candidates ordered far -> near, as the paper scans them.
+        s_cand = s_start + self.candidate_spacing * np.arange(n, 0, -1, dtype=float)
+        cx, cy, cth, ck = path.interpolate(s_cand)
+
+        # Step 4: one batched three-arc G2 fit for the whole interval.
+        ones = np.ones(n)
+        g2 = fit_g2(xg * ones, yg * ones, thg * ones, kg * ones, cx, cy, cth, ck)
+        s0 = g2.segments[0]
+        kmax = max_curvature(v, params, self.lateral_accel, self.v_slow, self.cap_curvature_at_steering_limit)
+        dkmax = max_curvature_rate(v, delta_v, params, self.v_slow, self.experienced_value)
+        with np.errstate(invalid="ignore"):
+            k_end0 = s0.kappa0 + s0.dkappa * s0.length
+            valid = (np.asarray(g2.ok)
+                     & (np.maximum(np.abs(s0.kappa0), np.abs(k_end0)) <= kmax)  # Eq. 10
+                     & (np.abs(s0.dkappa) <= dkmax)                              # Eq. 11
+                     & (s0.length > min_first_arc_length(v)))                   # Eq. 12
+        # Scan far -> near: a valid S[0] becomes the candidate and the scan goes on; the first
+        # invalid one after a valid run ends it, and the candidate (the nearest valid end of that
+        # run) is the control curve. Invalid candidates before the first valid one are skipped.
+        idx_valid = np.flatnonzero(valid)
+        if idx_valid.size:
+            first = idx_valid[0]
+            after = np.flatnonzero(~valid[first:])
+            chosen = first + (after[0] - 1 if after.size else n - 1 - first)
+            dkappa = float(s0.dkappa[chosen])
+            fallback = False
+            chosen_s = float(s_cand[chosen])
+        else:
+            # No valid curve: the maximum curvature rate with the sign of S[0]'s. The sign is taken
+            # from the farthest candidate that solved: the nearest one (0.5 m ahead) turns this into
+            # a high-gain bang-bang loop that the project's prototype found unstable.
+            solved = np.flatnonzero(np.asarray(g2.ok))
+            sign = float(np.sign(s0.dkappa[solved[0]])) if solved.size else 0.0
+            dkappa = sign * dkmax
+            fallback = True
+            chosen_s = math.nan
+            self.fallback_count += 1
+
+        # Step 5: preview the curvature t2 ahead behind the servo lag.
+        if self.preview == "curvature":
+            kappa_preview = kappa_v + dkappa * v * self.t2             # Eq. 13
+            delta = math.atan(params.wheelbase_m * kappa_preview)       # Eq. 2 inverted
+            target = delta * params.steering_ratio                      # Eq. 6: angle = k delta
+        else:
+            omega = dkappa * params.steering_ratio * params.wheelbase_m * v * math.cos(delta_v) ** 2  # Eq. 14
+            target = params.steering_ratio * delta_v + omega * self.t2
+            kappa_preview = math.tan(target / params.steering_ratio) / params.wheelbase_m
+        # Step 6: moving average of the steering-wheel targets.
+        command = self.filter(target)
+        self.last_command = command
+        self.cycle = ClothoidCycle((xg, yg, thg, kg), s_start, s_length, n, chosen_s, fallback, dkappa,
+                                   kappa_preview, target)
+        return command
+
