@@ -1,0 +1,118 @@
+"""Figures of the comparison (matplotlib, Agg): the paper's Figs. 8-10 layout and a plan view.
+
+Both take traces as written by ``eval.compare`` (dicts of per-cycle columns, see
+``eval.compare.TRACE_COLUMNS``) keyed by controller name, and the reference path as a dict of
+``s``, ``x``, ``y``, ``curvature`` arrays. Controllers keep one colour across all figures.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Mapping, Optional, Sequence, Union
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+Trace = Mapping[str, np.ndarray]
+
+#: The panels of Figs. 8-10, top to bottom: (trace column, y label, scale to the plotted unit).
+TRACKING_PANELS = (
+    ("curvature", "reference\ncurvature (1/m)", 1.0),
+    ("speed", "speed\n(km/h)", 3.6),
+    ("steering_wheel_command", "steering-wheel\ncommand (rad)", 1.0),
+    ("yaw_error", "yaw\ndeviation (rad)", 1.0),
+    ("lateral_error", "lateral\ndeviation (m)", 1.0),
+)
+
+
+def _colours(names: Sequence[str]) -> dict:
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    return {n: cycle[i % len(cycle)] for i, n in enumerate(names)}
+
+
+def plot_tracking(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], title: str = "",
+                  controllers: Optional[Sequence[str]] = None) -> Figure:
+    """Five stacked panels against distance along the path (m), controllers overlaid.
+
+    Top to bottom as in the paper's Figs. 8-10: the reference curvature (of the whole path), the
+    speed (km/h), the steering-wheel angle command (rad), the yaw deviation (rad) and the lateral
+    deviation (m).
+    """
+    names = list(controllers) if controllers is not None else list(traces)
+    colours = _colours(names)
+    fig, axes = plt.subplots(len(TRACKING_PANELS), 1, figsize=(10, 11), sharex=True)
+    for ax, (column, ylabel, scale) in zip(axes, TRACKING_PANELS):
+        if column == "curvature":
+            ax.plot(reference["s"], np.asarray(reference["curvature"]) * scale, color="k", lw=1.0, label="reference")
+        else:
+            for name in names:
+                if name in traces:
+                    tr = traces[name]
+                    ax.plot(tr["s"], np.asarray(tr[column]) * scale, color=colours[name], lw=0.9, label=name)
+            if column in ("yaw_error", "lateral_error"):
+                ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, lw=0.3, alpha=0.6)
+    axes[2].legend(loc="upper right", fontsize=8, ncol=max(1, len(names)))
+    axes[-1].set_xlabel("distance along the reference path s (m)")
+    if title:
+        axes[0].set_title(title)
+    fig.align_ylabels(axes)
+    fig.tight_layout()
+    return fig
+
+
+def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], title: str = "",
+              controllers: Optional[Sequence[str]] = None,
+              completed: Optional[Mapping[str, bool]] = None) -> Figure:
+    """Plan view (x, y in m, equal axes): the reference path and each controller's driven path.
+
+    A run that did not complete is marked with a cross where it ended.
+    """
+    names = list(controllers) if controllers is not None else list(traces)
+    colours = _colours(names)
+    fig, ax = plt.subplots(figsize=(8, 8))
+    ax.plot(reference["x"], reference["y"], color="k", lw=2.0, alpha=0.35, label="reference")
+    ax.plot(reference["x"][:1], reference["y"][:1], "o", color="k", ms=5)
+    for name in names:
+        if name not in traces:
+            continue
+        tr = traces[name]
+        ax.plot(tr["x"], tr["y"], color=colours[name], lw=0.9, label=name)
+        if completed is not None and not completed.get(name, True):
+            ax.plot(tr["x"][-1:], tr["y"][-1:], "x", color=colours[name], ms=10, mew=2,
+                    label=f"{name}: left the road")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, lw=0.3, alpha=0.6)
+    ax.legend(loc="best", fontsize=8)
+    if title:
+        ax.set_title(f"{title}: plan view")
+    fig.tight_layout()
+    return fig
+
+
+def save_png(fig: Figure, path: Union[str, Path], dpi: int = 120) -> Path:
+    """Save ``fig`` as PNG atomically (temp name, then ``os.replace``) and close it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=dpi)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return path
