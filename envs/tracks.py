@@ -1,0 +1,253 @@
+"""Tracks: named analytic roads, waypoint arrays and circuit CSV files, all as :class:`ReferencePath`.
+
+``make_track(spec, seed=None)`` accepts
+
+* a name from :data:`TRACK_NAMES`:
+
+  - ``"paper"`` (default): a park test road like the paper's Fig. 7 (Section 4): 40 m straight;
+    right-angle right turn of peak curvature 0.168 1/m (R = 1/0.168 = 5.95 m, the value the paper
+    reports for its first turn); 40 m straight; the same right turn; 30 m straight; an S-curve of
+    two opposite R = 40 m arcs of 25 deg; 30 m straight; a 3.5 m cosine lane change over 30 m;
+    40 m straight (263.9 m). Built exactly from its curvature profile.
+  - ``"double-lane-change"``: ISO 3888-1 geometry: 15 m entry, 30 m transition, 25 m offset lane,
+    25 m transition, 15 m exit, 3.5 m lateral offset (cosine transitions), with 30 m lead-in and
+    lead-out straights.
+  - ``"random"``: a seeded procedural road (straights, arcs, S-bends, lane changes), about
+    200-300 m, different for each ``seed`` (the env draws a new seed at each reset).
+
+* an (N, 2) array of waypoints in metres (an open path, smoothed and resampled);
+* a CSV file path in the format of ``shared/tracks/``: first two columns ``x_m, y_m``, ``#``
+  comment lines (and one non-numeric header line) and further columns ignored. A file of 10 or more points whose last
+  point lies within two (median) point spacings of its first is a closed lap and becomes one full lap.
+* a :class:`ReferencePath` (returned as is).
+
+Bad input raises ``ValueError`` naming the problem.
+"""
+from __future__ import annotations
+
+import functools
+import math
+import os
+from typing import List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from envs.path import ReferencePath
+
+TRACK_NAMES: Tuple[str, ...] = ("paper", "double-lane-change", "random")
+
+#: Peak curvature of the paper's right-angle turns (1/m), as reported in its Section 4.
+PAPER_TURN_CURVATURE = 0.168
+#: Lateral offset of the lane changes (m).
+LANE_CHANGE_OFFSET_M = 3.5
+
+_DENSE_STEP_M = 0.005      # sampling of the analytic segments before uniform resampling
+_SPACING_M = ReferencePath.DEFAULT_SPACING_M
+
+TrackSpec = Union[str, os.PathLike, np.ndarray, Sequence[Sequence[float]], ReferencePath, None]
+
+
+# ----------------------------------------------------------------------------------------------
+# analytic segments: each returns dense local arrays (s, x, y, heading, curvature) from the origin
+# with heading 0
+# ----------------------------------------------------------------------------------------------
+def _arc(length: float, kappa: float):
+    """Straight (kappa = 0) or circular arc of the given length (m) and curvature (1/m)."""
+    n = max(2, int(math.ceil(length / _DENSE_STEP_M)) + 1)
+    s = np.linspace(0.0, length, n)
+    if kappa == 0.0:
+        x, y = s.copy(), np.zeros_like(s)
+    else:
+        x = np.sin(kappa * s) / kappa
+        y = (1.0 - np.cos(kappa * s)) / kappa
+    return s, x, y, kappa * s, np.full_like(s, kappa)
+
+
+def _turn(angle_rad: float, kappa: float):
+    """Arc turning by ``angle_rad`` (signed: right turns negative) at |curvature| ``kappa``."""
+    return _arc(abs(angle_rad) / kappa, math.copysign(kappa, angle_rad))
+
+
+def _lane_change(offset: float, length: float):
+    """Cosine lane change: y(x) = offset/2 * (1 - cos(pi x / length)), 0 <= x <= length."""
+    n = max(2, int(math.ceil(length / (_DENSE_STEP_M / 4))) + 1)
+    x = np.linspace(0.0, length, n)
+    w = math.pi / length
+    y = 0.5 * offset * (1.0 - np.cos(w * x))
+    dy = 0.5 * offset * w * np.sin(w * x)
+    d2y = 0.5 * offset * w * w * np.cos(w * x)
+    ds = np.sqrt(1.0 + dy * dy)
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(x))])
+    return s, x, y, np.arctan(dy), d2y / ds ** 3
+
+
+def _compose(segments: List[tuple], name: str, spacing: float = _SPACING_M) -> ReferencePath:
+    """Chain local segments pose-to-pose and resample at uniform arc length."""
+    S, X, Y, H, K = [], [], [], [], []
+    x0 = y0 = th0 = s0 = 0.0
+    for k, (s, x, y, h, kap) in enumerate(segments):
+        c, sn = math.cos(th0), math.sin(th0)
+        gx, gy = x0 + c * x - sn * y, y0 + sn * x + c * y
+        sl = slice(0, None) if k == 0 else slice(1, None)
+        S.append(s0 + s[sl]); X.append(gx[sl]); Y.append(gy[sl]); H.append(th0 + h[sl]); K.append(kap[sl])
+        x0, y0, th0, s0 = float(gx[-1]), float(gy[-1]), th0 + float(h[-1]), s0 + float(s[-1])
+    s, x, y, h, kap = (np.concatenate(a) for a in (S, X, Y, H, K))
+    n = max(1, int(math.ceil(s[-1] / spacing - 1e-9)))
+    su = np.linspace(0.0, s[-1], n + 1)
+    # the dense samples are 5 mm apart, so linear interpolation is exact to ~1e-6 m; a curvature
+    # step at a segment joint lands between two stations (one intermediate value)
+    return ReferencePath.from_arrays(su, np.interp(su, s, x), np.interp(su, s, y), np.interp(su, s, h),
+                                     np.interp(su, s, kap), name=name)
+
+
+@functools.lru_cache(maxsize=4)
+def paper_track() -> ReferencePath:
+    """The ``"paper"`` park road (see module docstring); peak |curvature| 0.168 1/m on both right turns."""
+    k = PAPER_TURN_CURVATURE
+    s_curve = math.radians(25.0)
+    return _compose([
+        _arc(40.0, 0.0),
+        _turn(-math.pi / 2, k),
+        _arc(40.0, 0.0),
+        _turn(-math.pi / 2, k),
+        _arc(30.0, 0.0),
+        _turn(+s_curve, 1.0 / 40.0),
+        _turn(-s_curve, 1.0 / 40.0),
+        _arc(30.0, 0.0),
+        _lane_change(LANE_CHANGE_OFFSET_M, 30.0),
+        _arc(40.0, 0.0),
+    ], name="paper")
+
+
+@functools.lru_cache(maxsize=4)
+def double_lane_change_track(lead_m: float = 30.0) -> ReferencePath:
+    """ISO 3888-1 double lane change centre line (15/30/25/25/15 m, 3.5 m offset) with lead-in/out."""
+    a = LANE_CHANGE_OFFSET_M
+    return _compose([
+        _arc(lead_m + 15.0, 0.0),
+        _lane_change(a, 30.0),
+        _arc(25.0, 0.0),
+        _lane_change(-a, 25.0),
+        _arc(15.0 + lead_m, 0.0),
+    ], name="double-lane-change")
+
+
+def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0) -> ReferencePath:
+    """A procedural road from ``seed``: straights, arcs (R >= 8 m), S-bends and lane changes."""
+    rng = np.random.default_rng(seed)
+    segs = [_arc(float(rng.uniform(20.0, 30.0)), 0.0)]
+    total = segs[0][0][-1]
+    while total < min_length_m:
+        kind = rng.choice(4, p=[0.25, 0.35, 0.2, 0.2])
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        if kind == 0:
+            new = [_arc(float(rng.uniform(8.0, 35.0)), 0.0)]
+        elif kind == 1:
+            radius = float(rng.uniform(8.0, 60.0))
+            new = [_turn(sign * math.radians(rng.uniform(20.0, 100.0)), 1.0 / radius), _arc(float(rng.uniform(5.0, 20.0)), 0.0)]
+        elif kind == 2:
+            radius = float(rng.uniform(15.0, 60.0))
+            ang = math.radians(rng.uniform(10.0, 35.0))
+            new = [_turn(sign * ang, 1.0 / radius), _turn(-sign * ang, 1.0 / radius), _arc(float(rng.uniform(5.0, 20.0)), 0.0)]
+        else:
+            new = [_lane_change(sign * float(rng.uniform(2.0, 4.0)), float(rng.uniform(20.0, 40.0))),
+                   _arc(float(rng.uniform(5.0, 20.0)), 0.0)]
+        segs += new
+        total += sum(seg[0][-1] for seg in new)
+    segs.append(_arc(30.0, 0.0))
+    return _compose(segs, name=f"random-{seed}" if seed is not None else "random")
+
+
+# ----------------------------------------------------------------------------------------------
+# files
+# ----------------------------------------------------------------------------------------------
+def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
+    """The (N, 2) ``x_m, y_m`` points of a track CSV (``#`` comments and extra columns ignored)."""
+    path = os.fspath(path)
+    try:
+        with open(path, "r", encoding="utf-8") as fh:
+            lines = fh.readlines()
+    except OSError as exc:
+        raise ValueError(f"track file {path!r} cannot be read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"track file {path!r} is not a text CSV file") from None
+    rows = []
+    header_seen = False
+    for lineno, line in enumerate(lines, 1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        cols = [c.strip() for c in text.replace(";", ",").split(",")]
+        if len(cols) < 2:
+            raise ValueError(f"track file {path!r} line {lineno}: expected at least two columns x_m,y_m, got {text!r}")
+        try:
+            rows.append((float(cols[0]), float(cols[1])))
+        except ValueError:
+            if not rows and not header_seen:
+                header_seen = True  # one non-numeric header line such as "x_m,y_m"
+                continue
+            raise ValueError(f"track file {path!r} line {lineno}: x_m,y_m are not numbers: {text!r}") from None
+    if not rows:
+        raise ValueError(f"track file {path!r} contains no x_m,y_m points")
+    pts = np.asarray(rows, dtype=float)
+    if not np.all(np.isfinite(pts)):
+        raise ValueError(f"track file {path!r} contains NaN or inf coordinates")
+    return pts
+
+
+@functools.lru_cache(maxsize=16)
+def _csv_track(path: str, mtime: float) -> ReferencePath:
+    pts = read_track_csv(path)
+    keep = np.ones(len(pts), dtype=bool)
+    keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9
+    p = pts[keep]
+    closed = False
+    if len(p) >= 10:
+        spacing = float(np.median(np.hypot(*np.diff(p, axis=0).T)))
+        closed = math.hypot(*(p[-1] - p[0])) <= 2.0 * spacing
+    try:
+        return ReferencePath.from_waypoints(pts, name=os.path.splitext(os.path.basename(path))[0], closed=closed)
+    except ValueError as exc:
+        raise ValueError(f"track file {path!r}: {exc}") from None
+
+
+# ----------------------------------------------------------------------------------------------
+def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None) -> ReferencePath:
+    """A :class:`ReferencePath` from a track name, waypoint array, CSV path or path.
+
+    Args:
+        spec: see the module docstring; ``None`` means ``"paper"``.
+        seed: seeds the ``"random"`` track (ignored by the others).
+
+    Raises:
+        ValueError: unknown name (lists :data:`TRACK_NAMES`), unreadable/unparsable file, NaN,
+            fewer than 2 distinct points.
+    """
+    if spec is None:
+        spec = "paper"
+    if isinstance(spec, ReferencePath):
+        return spec
+    if isinstance(spec, (str, os.PathLike)):
+        text = os.fspath(spec)
+        if isinstance(spec, str) and text in TRACK_NAMES:
+            if text == "paper":
+                return paper_track()
+            if text == "double-lane-change":
+                return double_lane_change_track()
+            return random_track(seed)
+        if os.path.isfile(text):
+            return _csv_track(os.path.abspath(text), os.path.getmtime(text))
+        if text.lower().endswith(".csv") or os.sep in text:
+            raise ValueError(f"track file {text!r} does not exist")
+        raise ValueError(f"unknown track {text!r}; valid names: {', '.join(TRACK_NAMES)} "
+                         "(or an (N, 2) waypoint array or a CSV file path)")
+    try:
+        pts = np.asarray(spec, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"track must be a name ({', '.join(TRACK_NAMES)}), an (N, 2) array or a CSV path; "
+                         f"got {type(spec).__name__}") from None
+    return ReferencePath.from_waypoints(pts, name="waypoints")
+
+
+__all__ = ["TRACK_NAMES", "PAPER_TURN_CURVATURE", "make_track", "paper_track", "double_lane_change_track",
+           "random_track", "read_track_csv"]

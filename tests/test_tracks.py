@@ -1,0 +1,108 @@
+"""Track sources (envs/tracks.py): names, arrays, CSV files, and clear errors for bad ones."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from envs.path import ReferencePath
+from envs.tracks import TRACK_NAMES, make_track
+
+TRACK_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tracks")
+if not os.path.isdir(TRACK_DIR):
+    TRACK_DIR = "/work/shared/tracks"
+CIRCUITS = {"Norisring": 2290.0, "BrandsHatch": 3900.0, "Zandvoort": 4310.0}
+
+
+def test_names():
+    assert TRACK_NAMES == ("paper", "double-lane-change", "random")
+    for name in TRACK_NAMES:
+        p = make_track(name, seed=1)
+        assert isinstance(p, ReferencePath) and p.length > 100.0
+        assert np.all(np.isfinite(p.curvature))
+    assert make_track(None).name == "paper"
+
+
+def test_paper_geometry():
+    p = make_track("paper")
+    k = np.asarray(p.curvature)
+    assert np.max(np.abs(k)) == pytest.approx(0.168)
+    assert np.min(k) == pytest.approx(-0.168)  # right turns are negative
+    # two separate right-angle right turns at full curvature
+    turning = np.abs(k + 0.168) < 1e-9
+    starts = np.flatnonzero(np.diff(turning.astype(int)) == 1)
+    assert len(starts) == 2
+    assert p.heading[-1] - p.heading[0] == pytest.approx(-math.pi, abs=1e-6)
+    assert 255.0 < p.length < 270.0
+    # S-curve of R = 40 m arcs and a lane change: small curvature elsewhere
+    assert np.sum(np.abs(np.abs(k) - 1 / 40) < 1e-9) > 100
+
+
+def test_double_lane_change_offset():
+    p = make_track("double-lane-change")
+    y = np.asarray(p.y)
+    assert np.max(y) == pytest.approx(3.5, abs=1e-6)
+    assert y[-1] == pytest.approx(0.0, abs=1e-6)
+    offset_lane = np.asarray(p.x)[np.abs(y - 3.5) < 1e-6]
+    assert offset_lane.max() - offset_lane.min() == pytest.approx(25.0, abs=0.3)
+
+
+def test_random_is_seeded():
+    a, b, c = make_track("random", seed=5), make_track("random", seed=5), make_track("random", seed=6)
+    assert np.array_equal(a.x, b.x) and not (len(a) == len(c) and np.array_equal(a.x, c.x))
+    assert np.max(np.abs(a.curvature)) <= 1 / 8 + 1e-9
+
+
+@pytest.mark.parametrize("name", sorted(CIRCUITS))
+def test_circuit_csv(name):
+    p = make_track(os.path.join(TRACK_DIR, f"{name}.csv"))
+    assert p.loop and p.name == name
+    assert p.length == pytest.approx(CIRCUITS[name], rel=0.01)
+    assert (p.x[-1], p.y[-1]) == pytest.approx((p.x[0], p.y[0]))
+    assert 0.03 < np.max(np.abs(p.curvature)) < 0.12
+
+
+def test_array_and_path_passthrough():
+    pts = np.column_stack([np.linspace(0, 50, 26), 0.01 * np.linspace(0, 50, 26) ** 2])
+    p = make_track(pts)
+    assert p.length == pytest.approx(np.sum(np.hypot(*np.diff(pts, axis=0).T)), rel=1e-3)
+    assert make_track(p) is p
+
+
+def test_csv_with_header_comments_and_extra_columns(tmp_path):
+    f = tmp_path / "t.csv"
+    f.write_text("x_m,y_m,width\n# a comment\n0,0,3\n10,0,3\n20,1,3  # trailing comment\n30,3,3\n")
+    p = make_track(str(f))
+    assert not p.loop and p.length == pytest.approx(30.2, abs=0.3)
+
+
+@pytest.mark.parametrize("content, msg", [
+    ("# only a comment\n", "no x_m,y_m points"),
+    ("0,0\n1,abc\n", "line 2"),
+    ("5\n6\n", "two columns"),
+    ("0,0\nnan,1\n", "NaN"),
+    ("1,1\n", "at least 2 distinct"),
+    ("1,1\n1,1\n", "at least 2 distinct"),
+])
+def test_bad_csv(tmp_path, content, msg):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    with pytest.raises(ValueError, match=msg):
+        make_track(str(f))
+
+
+def test_bad_specs(tmp_path):
+    with pytest.raises(ValueError, match="valid names: paper, double-lane-change, random"):
+        make_track("monza")
+    with pytest.raises(ValueError, match="does not exist"):
+        make_track(str(tmp_path / "missing.csv"))
+    with pytest.raises(ValueError, match="NaN"):
+        make_track(np.array([[0.0, 0.0], [np.nan, 1.0]]))
+    with pytest.raises(ValueError, match="at least 2 distinct"):
+        make_track(np.array([[0.0, 0.0]]))
+    with pytest.raises(ValueError):
+        make_track(object())
+    binary = tmp_path / "b.csv"
+    binary.write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(ValueError):
+        make_track(str(binary))
