@@ -103,7 +103,6 @@ PAPER_TABLE1: Dict[str, Dict[float, Tuple[float, float, float, float]]] = {
                      15.0: (0.378, 0.1753, 0.1218, 0.03662),
                      20.0: (0.368, 0.1727, 0.1231, 0.03754)},
 }
-_PAPER_LABELS = {"clothoid": "Clothoid", "pure-pursuit": "PP"}
 #: Table 1's four figures, in the paper's column order: (row field, header).
 TABLE1_FIGURES: Tuple[Tuple[str, str], ...] = (
     ("max_lateral_m", "ε_d,max (m)"),
@@ -574,12 +573,13 @@ def _write_figures(out: Path, specs: Sequence[RunSpec], kept: Mapping[int, Episo
 # --------------------------------------------------------------------------------------------------
 # The table
 # --------------------------------------------------------------------------------------------------
-def _fmt(values: Sequence[float], digits: int = 4) -> str:
+def _fmt(values: Sequence[Optional[float]], digits: int = 4, spread: bool = True) -> str:
+    """``mean ± sample std`` of the finite values (just the value when there is one; ``–`` for none)."""
     vals = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     if vals.size == 0:
         return "–"
-    if vals.size == 1:
-        return f"{vals[0]:.{digits}f}"
+    if vals.size == 1 or not spread:
+        return f"{vals.mean():.{digits}f}"
     return f"{vals.mean():.{digits}f} ± {vals.std(ddof=1):.{digits}f}"
 
 
@@ -604,17 +604,14 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
     lines.append("Ours: simulation (`lane-following-v0`). "
                  + (f"Mean ± sample std over {n_seeds} seeds. " if n_seeds > 1 else "One seed. ")
                  + "ε_d: lateral deviation, ε_θ: yaw deviation; max and RMS over the run (Eqs. 17-20). "
-                   "*paper*: the paper's field test (Table 1), for reference.")
+                   "In (*italics*) on the `paper` track: the paper's field test (its Table 1) "
+                   "for the same controller and speed, for reference.")
     lines.append("")
     any_incomplete = False
     for track, by_speed in groups.items():
         show_paper = track == "paper"
-        paper_cols = [c for c in ("clothoid", "pure-pursuit") if show_paper]
         lines += [f"## Track `{track}`", ""]
-        header = ["Speed limit (km/h)"]
-        for _, title in TABLE1_FIGURES:
-            header += [f"{title} {c}" for c in controllers]
-            header += [f"{title} *paper {_PAPER_LABELS[c]}*" for c in paper_cols]
+        header = ["Speed limit (km/h)"] + [f"{title} {c}" for _, title in TABLE1_FIGURES for c in controllers]
         lines.append("| " + " | ".join(header) + " |")
         lines.append("|" + "|".join(["---:"] * len(header)) + "|")
         for speed, by_ctrl in by_speed.items():
@@ -626,10 +623,10 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
                     if any(not r["completed"] for r in cell):
                         text += " †"
                         any_incomplete = True
+                    ref = PAPER_TABLE1.get(c, {}).get(float(speed)) if show_paper else None
+                    if ref is not None:
+                        text += f" (*{ref[j]:g}*)"
                     cells.append(text)
-                for c in paper_cols:
-                    ref = PAPER_TABLE1[c].get(float(speed))
-                    cells.append(f"*{ref[j]:g}*" if ref else "–")
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
         lines += ["Beyond Table 1:", ""]
@@ -648,7 +645,7 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
                     f"{speed:g}", c, f"{done}/{len(cell)}",
                     _fmt([r["rms_steering_rate_rad_s"] for r in cell], 3),
                     _fmt([r["peak_lateral_accel_mps2"] for r in cell], 3),
-                    _fmt([r["control_rate_hz"] for r in cell], 0),
+                    _fmt([r["control_rate_hz"] for r in cell], 0, spread=False),
                     _fmt([1e3 * r["mean_cycle_time_s"] if r["mean_cycle_time_s"] is not None else None
                           for r in cell], 3),
                     _fmt([r["duration_s"] for r in cell], 1),

@@ -79,7 +79,7 @@ def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], 
     names = list(controllers) if controllers is not None else list(traces)
     colours = _colours(names)
     fig, ax = plt.subplots(figsize=(8, 8))
-    ax.plot(reference["x"], reference["y"], color="k", lw=2.0, alpha=0.35, label="reference")
+    ax.plot(reference["x"], reference["y"], color="k", lw=0.8, ls="--", zorder=3, label="reference")
     ax.plot(reference["x"][:1], reference["y"][:1], "o", color="k", ms=5)
     for name in names:
         if name not in traces:

@@ -1,0 +1,197 @@
+"""The comparison command: outputs recomputable from traces, --jobs invariance, bad arguments, figures.
+
+Two tiny controllers of this file's own drive a short arc-shaped waypoint track, so the tests do
+not depend on the real controllers and stay fast. They are registered at import, so the forked
+workers of ``--jobs 2`` know them too.
+"""
+import json
+import math
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("envs.lane_following", reason="the env is not built yet")
+
+from agents import Controller, register_controller
+from eval import compare
+from eval.__main__ import main
+from eval.metrics import tracking_metrics
+
+
+class _Proportional(Controller):
+    """Curvature feed-forward plus proportional feedback on lateral and yaw error (test only)."""
+
+    name = "test-proportional"
+
+    def act(self, state, observation=None):
+        p = self.path.project(state.x, state.y, state.heading)
+        delta = math.atan(self.params.wheelbase_m * p.curvature) - 0.3 * p.lateral_error - 0.8 * p.yaw_error
+        return self.params.steering_ratio * delta
+
+
+class _FullLock(Controller):
+    """Always full left lock: leaves the road (test only)."""
+
+    name = "test-full-lock"
+
+    def act(self, state, observation=None):
+        return self.params.max_steering_wheel_angle_rad
+
+
+register_controller("test-proportional", _Proportional)
+register_controller("test-full-lock", _FullLock)
+
+# A 45 m track: 15 m straight, then a gentle left arc of radius 60 m.
+_theta = np.linspace(0.0, 30.0 / 60.0, 31)
+ARC = ("arc", np.vstack([np.c_[np.linspace(0.0, 15.0, 16), np.zeros(16)][:-1],
+                         np.c_[15.0 + 60.0 * np.sin(_theta), 60.0 * (1.0 - np.cos(_theta))]]))
+SPEED = [20.0]
+
+
+@pytest.fixture(scope="module")
+def one_comparison(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    rows = compare.run_comparison(tracks=[ARC], speeds_kph=SPEED,
+                                  controllers=["test-proportional", "test-full-lock"],
+                                  seeds=[0], jobs=1, out_dir=out, progress=False)
+    return out, rows
+
+
+def test_rows_and_files(one_comparison):
+    out, rows = one_comparison
+    saved = json.loads((out / "results.json").read_text())["rows"]
+    assert [(r["controller"], r["track"], r["speed_kph"], r["seed"]) for r in saved] == [
+        ("test-proportional", "arc", 20.0, 0), ("test-full-lock", "arc", 20.0, 0)]
+    for r in saved:
+        assert set(compare.ROW_FIELDS) <= set(r)
+        assert r["control_rate_hz"] == 100.0
+    good, off = saved
+    assert good["completed"] is True and good["outcome"] == "completed"
+    assert good["max_lateral_m"] < 0.5
+    # leaving the road is a result, with figures up to the exit
+    assert off["completed"] is False and off["outcome"] == "left_road"
+    assert off["max_lateral_m"] > 1.0 and off["steps"] > 0
+    table = (out / "table.md").read_text()
+    assert "## Track `arc`" in table and "test-proportional" in table and "†" in table
+
+
+def test_results_recomputed_from_trace_csvs(one_comparison):
+    out, _ = one_comparison
+    rows = json.loads((out / "results.json").read_text())["rows"]
+    for row in rows:
+        trace = compare.read_trace(out / row["trace"])
+        assert list(trace) == list(compare.TRACE_COLUMNS)
+        again = compare.summarize(trace)
+        assert set(tracking_metrics(trace)) <= set(again)
+        for key, value in again.items():
+            assert row[key] == pytest.approx(value, rel=1e-8, abs=1e-9), key
+        assert row["steps"] == len(trace["time"]) - 1
+
+
+def test_figures_are_valid_pngs(one_comparison):
+    out, _ = one_comparison
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert [p.name for p in pngs] == ["arc_20kph.png", "arc_20kph_plan.png"]
+    for p in pngs:
+        data = p.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        assert data[12:16] == b"IHDR"
+        width, height = struct.unpack(">II", data[16:24])
+        assert width >= 400 and height >= 400
+        assert len(data) > 10_000
+    assert not list(out.rglob("*.tmp")), "a temp file was left behind"
+
+
+def test_jobs_2_equals_jobs_1(tmp_path):
+    kwargs = dict(tracks=[ARC], speeds_kph=SPEED, controllers=["test-proportional", "test-full-lock"],
+                  seeds=[0, 1], overrides={"position_noise_std": 0.02}, figures=False, progress=False)
+    serial = compare.run_comparison(jobs=1, out_dir=tmp_path / "j1", **kwargs)
+    parallel = compare.run_comparison(jobs=2, out_dir=tmp_path / "j2", **kwargs)
+
+    def strip(rows):
+        return [{k: v for k, v in r.items() if k not in compare.TIMING_FIELDS} for r in rows]
+
+    assert strip(serial) == strip(parallel)
+    saved = [json.loads((tmp_path / d / "results.json").read_text())["rows"] for d in ("j1", "j2")]
+    assert strip(saved[0]) == strip(saved[1])
+    # the seeds matter (noise), so equality is not vacuous
+    assert serial[0]["rms_lateral_m"] != serial[1]["rms_lateral_m"]
+    for row in serial:
+        a = compare.read_trace(tmp_path / "j1" / row["trace"])
+        b = compare.read_trace(tmp_path / "j2" / row["trace"])
+        for col in compare.TRACE_COLUMNS:
+            if col != "cycle_time_s":
+                np.testing.assert_array_equal(a[col], b[col], err_msg=col)
+
+
+def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
+    rc = main(["compare", "--track", "double-lane-change", "--speeds", "20", "--controllers", "test-proportional",
+               "--out", str(tmp_path), "--no-progress"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    assert "## Track `double-lane-change`" in printed
+    assert (tmp_path / "table.md").read_text().strip() == printed.strip()
+    assert (tmp_path / "traces" / "double-lane-change_20kph_test-proportional_seed0.csv").is_file()
+    assert (tmp_path / "figures" / "double-lane-change_20kph.png").is_file()
+
+
+@pytest.mark.parametrize("argv, expected", [
+    (["--track", "no-such-track"], ["unknown track 'no-such-track'", "paper", "double-lane-change", "Norisring"]),
+    (["--controllers", "no-such-ctrl"], ["unknown controller 'no-such-ctrl'", "pure-pursuit", "stanley"]),
+    (["--set", "no_such_key=1"], ["no_such_key", "speed_limit_kph"]),
+    (["--set", "track=paper"], ["--track"]),
+    (["--set", "oops"], ["key=value"]),
+    (["--speeds", "10", "-5"], ["bad speed", "-5"]),
+    (["--speeds", "fast"], ["bad speed", "fast"]),
+    (["--seeds", "0"], ["--seeds"]),
+])
+def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
+    out = tmp_path / "out"
+    if "--controllers" not in argv:
+        argv = ["--controllers", "test-proportional", *argv]
+    with pytest.raises(SystemExit) as exc:
+        main(["compare", "--out", str(out), "--no-progress", *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    for text in expected:
+        assert text in err
+    assert not out.exists(), "nothing may run (or be written) after a bad argument"
+
+
+def test_track_resolution():
+    assert compare.resolve_track("double-lane-change")[0] == "double-lane-change"
+    circuits = compare.shared_circuits()
+    if "Norisring" in circuits:
+        label, spec = compare.resolve_track("norisring")
+        assert label == "Norisring" and Path(spec).is_file()
+        assert compare.resolve_track(str(circuits["Norisring"]))[0] == "Norisring"
+    with pytest.raises(ValueError, match="does not load"):
+        compare.resolve_track(("bad", np.full((5, 2), np.nan)))
+
+
+def test_parse_overrides():
+    assert compare.parse_overrides(["a=1", "b=0.5", "c=true", "d=[1, 2]", "e=name", "f=x=y"]) == {
+        "a": 1, "b": 0.5, "c": True, "d": [1, 2], "e": "name", "f": "x=y"}
+
+
+def _row(controller, speed, seed, value, completed=True):
+    return {"controller": controller, "track": "paper", "speed_kph": speed, "seed": seed, "completed": completed,
+            "max_lateral_m": value, "rms_lateral_m": value, "max_yaw_rad": value, "rms_yaw_rad": value,
+            "rms_steering_rate_rad_s": 0.0, "peak_lateral_accel_mps2": 0.0, "control_rate_hz": 100.0,
+            "mean_cycle_time_s": 1e-4, "duration_s": 1.0, "distance_m": 1.0}
+
+
+def test_table_layout_paper_reference_and_spread():
+    rows = [_row("clothoid", 10.0, 0, 1.0), _row("clothoid", 10.0, 1, 3.0),
+            _row("pure-pursuit", 10.0, 0, 0.5, completed=False), _row("pure-pursuit", 10.0, 1, 0.5)]
+    table = compare.format_table(rows)
+    header = next(line for line in table.splitlines() if line.startswith("| Speed limit"))
+    assert header.split(" | ")[1:3] == ["ε_d,max (m) clothoid", "ε_d,max (m) pure-pursuit"]
+    line = next(line for line in table.splitlines() if line.startswith("| 10 |"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1] == "2.0000 ± 1.4142 (*0.109*)"          # mean ± sample std, then the paper's value
+    assert cells[2] == "0.5000 ± 0.0000 † (*0.381*)"        # a run that did not complete is marked
+    assert cells[4] == "0.5000 ± 0.0000 † (*0.139*)"        # max yaw, PP at 10 km/h
+    assert cells[8] == "0.5000 ± 0.0000 † (*0.03148*)"      # RMS yaw, PP at 10 km/h
