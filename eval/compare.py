@@ -279,8 +279,8 @@ def run_episode(controller: str, track: TrackSpec, speed_kph: float, seed: int =
     import envs  # noqa: F401  (registers the env)
     from agents import make_controller
 
-    if isinstance(track, tuple):
-        track_label, track = track
+    if track_label is None:
+        track_label, track = resolve_track(track)
     config = env_config(track, speed_kph, overrides)
     env = gym.make(ENV_ID, config=config)
     try:
@@ -318,7 +318,7 @@ def run_episode(controller: str, track: TrackSpec, speed_kph: float, seed: int =
 
     trace = {c: np.asarray(v, dtype=float) for c, v in cols.items()}
     outcome = "completed" if completed else ("left_road" if terminated else "time_limit")
-    label = track_label or (track if isinstance(track, str) else "array")
+    label = track_label
     row: Dict[str, Any] = {
         "controller": controller, "track": str(label), "speed_kph": float(speed_kph), "seed": int(seed),
         "completed": completed, "outcome": outcome,
@@ -439,12 +439,16 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
     overrides = dict(overrides or {})
     if isinstance(tracks, (str, os.PathLike)):
         tracks = [tracks]
-    resolved = [resolve_track(t) for t in tracks]
+    resolved: List[Tuple[str, Any]] = []
+    for t in tracks:
+        label, spec = resolve_track(t)
+        if any(label == seen and isinstance(spec, str) and spec == seen_spec for seen, seen_spec in resolved):
+            continue  # the same track named twice
+        if any(label == seen for seen, _ in resolved):
+            raise ValueError(f"two tracks share the label {label!r}; pass (label, spec) pairs")
+        resolved.append((label, spec))
     if not resolved:
         raise ValueError("no tracks given")
-    labels = [label for label, _ in resolved]
-    if len(set(labels)) != len(labels):
-        raise ValueError(f"two tracks share a label: {labels}; pass (label, spec) pairs")
     speeds = list(dict.fromkeys(check_speeds(speeds_kph)))
     names = list(dict.fromkeys(check_controllers(controllers)))
     seeds = list(dict.fromkeys(int(s) for s in seeds))
