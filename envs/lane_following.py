@@ -1,0 +1,508 @@
+"""``lane-following-v0``: follow a reference path while the steering reaches the wheels late.
+
+See :class:`LaneFollowingEnv`. Physics lives in :mod:`envs.actuator` (delay line + servo),
+:mod:`envs.dynamics` (bicycle models) and :mod:`envs.speed_profile`; the road and the rendering
+are highway-env's (:mod:`envs.road`, :class:`highway_env.envs.common.graphics.EnvViewer`).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from collections import deque
+from numbers import Integral, Real
+from typing import Any, Dict, Optional, Tuple
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from envs.actuator import SteeringActuator, delay_steps
+from envs.dynamics import make_dynamics
+from envs.path import ReferencePath
+from envs.speed_profile import SpeedProfile
+from envs.tracks import make_track
+from envs.vehicle import VehicleParams, VehicleState
+
+KPH = 1.0 / 3.6  # m/s per km/h
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+#: Scales that bring the observation entries to about [-1, 1].
+SPEED_SCALE_MPS = 10.0
+YAW_SCALE_RAD = 0.5
+YAW_RATE_SCALE = 1.0
+LATERAL_VELOCITY_SCALE = 1.0
+OBS_BOUND = 10.0
+
+
+class LaneFollowingEnv(gym.Env):
+    """Lateral control of an Ackermann car on a reference path, with delayed, lagging steering.
+
+    The car (rear-axle kinematic bicycle, paper Section 3.1, Eq. 2; or a linear-tyre dynamic
+    bicycle with ``"dynamics": "dynamic"``) drives at a speed the env sets (a speed profile under
+    ``speed_limit_kph`` that slows for curves, :mod:`envs.speed_profile`). The agent only steers.
+    Each simulation step (``simulation_frequency``, 100 Hz) the steering command passes a
+    communication delay of ``comm_delay_s`` (paper Section 3.3) and a servo with first-order lag
+    ``steer_time_constant_s`` and rate limit ``max_steering_wheel_rate`` (Section 3.6), then the
+    front-wheel angle is clipped to ``max_front_wheel_angle_rad`` (:mod:`envs.actuator`).
+
+    **Action**: ``Box(-1, 1, (1,), float32)``: the steering-wheel angle target as a fraction of the
+    maximum steering-wheel angle ``k * delta_max`` (use ``vehicle_params.steering_wheel_to_action``).
+    Values outside [-1, 1] are clipped; a non-finite action raises ``ValueError``. It is held for
+    ``simulation_frequency / policy_frequency`` simulation steps.
+
+    **Observation**: ``Box(-10, 10, (n,), float32)``, Markov given the delay (entries clipped to +-10):
+
+    ====================  ============================================================  =========
+    index                 entry                                                         scale
+    ====================  ============================================================  =========
+    0                     speed v                                                       / 10 m/s
+    1                     actual steering-wheel angle theta                             / (k dmax)
+    2 .. 1+P              the P commands still in the delay pipe, oldest first          / (k dmax)
+    2+P                   lateral error e (left of the path positive)                   / e_max
+    3+P                   yaw error (vehicle - path heading)                            / 0.5 rad
+    4+P                   path curvature at the projection                              / kmax
+    5+P                   yaw rate                                                      / 1 rad/s
+    6+P                   lateral velocity of the rear axle (0 when kinematic)          / 1 m/s
+    7+P+4j .. 10+P+4j     preview j at s + ``preview_offsets_m[j]``: x, y in the        x/d, y/d,
+                          vehicle frame, relative heading, curvature                    /pi, /kmax
+    ====================  ============================================================  =========
+
+    with P = ceil(D / frames) (D = comm_delay_s * simulation_frequency, frames =
+    simulation_frequency / policy_frequency; P = 10 by default), e_max =
+    ``max_lateral_error_m``, kmax = tan(dmax) / L and d the preview offset. :meth:`observation_layout`
+    returns the names in order.
+
+    **Reward** per policy step (true, noise-free errors)::
+
+        r = 1 - w_lat * (e / e_max)^2 - w_yaw * (yaw_error / 0.5 rad)^2
+              - w_rate * (delta_command / (omega_max * dt_policy))^2
+              - offroad_penalty   (only on the step that leaves the road)
+
+    where delta_command is the change of the steering-wheel command since the last policy step,
+    so a command changing faster than the servo can follow costs ``w_rate`` or more.
+
+    **Termination**: ``completed`` when the projection reaches the end of the path; off-road when
+    |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
+    speed profile needs for the whole path.
+
+    **info** (each step and at reset): ``lateral_error``, ``yaw_error``, ``s``, ``speed``,
+    ``steering_wheel_angle`` (actual), ``steering_wheel_command`` (as applied, after clipping),
+    ``front_wheel_angle``, ``curvature``, ``completed``, ``off_road``, true ``x``, ``y``,
+    ``heading`` (rear axle), ``time``, and ``state``: a :class:`VehicleState` as the controllers
+    see it (pose with ``position_noise_std`` / ``heading_noise_std`` noise, seeded by ``reset``).
+
+    ``env.unwrapped.path`` (this episode's :class:`ReferencePath`), ``.vehicle_params``,
+    ``.config``, ``.road`` (highway-env ``Road`` with one :class:`envs.road.PathLane`) and
+    ``.vehicle`` (a highway-env ``Vehicle`` mirroring the car, synchronised when read).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+
+    #: Config keys (besides the vehicle's) and what they mean; see :meth:`default_config`.
+    CONFIG_DOC: Dict[str, str] = {
+        "track": "track name (envs.tracks.TRACK_NAMES), (N, 2) waypoint array or CSV path; 'random' is redrawn each reset",
+        "speed_limit_kph": "speed limit of the speed profile (km/h)",
+        "initial_speed_kph": "speed at reset (km/h); None: the profile's speed at the start (the limit)",
+        "max_lateral_accel_mps2": "comfort limit v^2 |kappa| of the speed profile (m/s^2)",
+        "max_accel_mps2": "acceleration limit of the speed profile (m/s^2)",
+        "max_decel_mps2": "braking limit of the speed profile (m/s^2)",
+        "simulation_frequency": "physics steps per second (Hz)",
+        "policy_frequency": "actions per second (Hz); divides simulation_frequency",
+        "comm_delay_s": "communication delay t1 (s), a whole number of simulation steps (paper 3.3)",
+        "max_steering_wheel_rate": "servo rate limit at the steering wheel (rad/s)",
+        "steer_time_constant_s": "servo first-order lag (s) (paper 3.6)",
+        "wheelbase_m": "L (m)",
+        "steering_ratio": "k, steering-wheel angle / front-wheel angle (Eq. 6)",
+        "max_front_wheel_angle_rad": "delta_max (rad)",
+        "dynamics": "'kinematic' (rear-axle bicycle, Eq. 2) or 'dynamic' (linear-tyre SUV bicycle)",
+        "position_noise_std": "std of the noise on the x, y the controllers see in info['state'] (m)",
+        "heading_noise_std": "std of the noise on the heading in info['state'] (rad)",
+        "max_lateral_error_m": "|lateral error| that ends the episode (m); the drawn lane is twice as wide",
+        "initial_lateral_offset_m": "start this far left of the path start (m)",
+        "initial_yaw_offset_rad": "start with this heading error (rad)",
+        "reward_lateral_weight": "w_lat",
+        "reward_yaw_weight": "w_yaw",
+        "reward_steering_rate_weight": "w_rate",
+        "reward_offroad_penalty": "subtracted on the step that leaves the road",
+        "preview_offsets_m": "arc-length offsets (m, increasing, > 0) of the path preview in the observation",
+        "time_limit_factor": "truncate after this factor times the profile's time for the whole path",
+        "screen_width": "render width (px)",
+        "screen_height": "render height (px)",
+        "scaling": "render scale (px/m)",
+        "centering_position": "where the vehicle sits in the frame, fractions of width and height",
+        "show_trajectory": "draw the driven rear-axle trace",
+    }
+
+    def __init__(self, config: Optional[Dict[str, Any]] = None, render_mode: Optional[str] = None) -> None:
+        super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.config: Dict[str, Any] = self.default_config()
+        self.viewer = None
+        self.road = None
+        self._hw_vehicle = None
+        self.path: Optional[ReferencePath] = None
+        self.configure(config or {})
+        self.reset()
+
+    # ------------------------------------------------------------------------------------------
+    # configuration
+    # ------------------------------------------------------------------------------------------
+    @classmethod
+    def default_config(cls) -> Dict[str, Any]:
+        """The documented defaults (see :attr:`CONFIG_DOC` for each key's meaning)."""
+        vp = VehicleParams()
+        return {
+            "track": "paper",
+            "speed_limit_kph": 15.0,
+            "initial_speed_kph": None,
+            "max_lateral_accel_mps2": 1.5,
+            "max_accel_mps2": 1.0,
+            "max_decel_mps2": 1.5,
+            "simulation_frequency": 100,
+            "policy_frequency": 100,
+            **vp.to_dict(),  # wheelbase_m, steering_ratio, max_front_wheel_angle_rad,
+            # max_steering_wheel_rate, steer_time_constant_s, comm_delay_s: envs.vehicle is the one source
+            "dynamics": "kinematic",
+            "position_noise_std": 0.0,
+            "heading_noise_std": 0.0,
+            "max_lateral_error_m": 2.0,
+            "initial_lateral_offset_m": 0.0,
+            "initial_yaw_offset_rad": 0.0,
+            "reward_lateral_weight": 1.0,
+            "reward_yaw_weight": 0.5,
+            "reward_steering_rate_weight": 0.1,
+            "reward_offroad_penalty": 10.0,
+            "preview_offsets_m": (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0),
+            "time_limit_factor": 1.5,
+            "screen_width": 600,
+            "screen_height": 600,
+            "scaling": 8.0,
+            "centering_position": (0.5, 0.5),
+            "show_trajectory": True,
+        }
+
+    def configure(self, config: Dict[str, Any]) -> None:
+        """Merge ``config`` into the current config, validate it and rebuild the env (call before reset).
+
+        Raises:
+            ValueError: an unknown key (the message lists the valid ones) or a bad value (names the key).
+        """
+        if not isinstance(config, dict):
+            raise ValueError(f"config must be a dict, got {type(config).__name__}")
+        valid = self.default_config()
+        unknown = sorted(set(config) - set(valid))
+        if unknown:
+            raise ValueError(f"unknown config key(s) {unknown}; valid keys: {', '.join(valid)}")
+        merged = dict(self.config)
+        merged.update(copy.deepcopy({k: v for k, v in config.items() if k != "track"}))
+        if "track" in config:
+            merged["track"] = config["track"]
+        self._validate(merged)
+        self.config = merged
+        self._build()
+
+    @staticmethod
+    def _validate(c: Dict[str, Any]) -> None:
+        def number(key, lo=None, lo_open=False, allow_none=False):
+            v = c[key]
+            if v is None and allow_none:
+                return
+            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(float(v)):
+                raise ValueError(f"config[{key!r}] must be a finite number, got {v!r}")
+            if lo is not None and (float(v) <= lo if lo_open else float(v) < lo):
+                raise ValueError(f"config[{key!r}] must be {'>' if lo_open else '>='} {lo}, got {v!r}")
+
+        for key in ("speed_limit_kph", "max_lateral_accel_mps2", "max_accel_mps2", "max_decel_mps2",
+                    "max_lateral_error_m", "time_limit_factor", "scaling", "wheelbase_m", "steering_ratio",
+                    "max_front_wheel_angle_rad", "max_steering_wheel_rate"):
+            number(key, 0.0, lo_open=True)
+        for key in ("position_noise_std", "heading_noise_std", "comm_delay_s", "steer_time_constant_s",
+                    "reward_lateral_weight", "reward_yaw_weight", "reward_steering_rate_weight",
+                    "reward_offroad_penalty"):
+            number(key, 0.0)
+        number("initial_speed_kph", 0.0, allow_none=True)
+        number("initial_lateral_offset_m")
+        number("initial_yaw_offset_rad")
+        if not c["max_front_wheel_angle_rad"] < math.pi / 2:
+            raise ValueError("config['max_front_wheel_angle_rad'] must be below pi/2")
+        if abs(float(c["initial_lateral_offset_m"])) >= float(c["max_lateral_error_m"]):
+            raise ValueError("config['initial_lateral_offset_m'] must be smaller than max_lateral_error_m")
+        for key in ("simulation_frequency", "policy_frequency", "screen_width", "screen_height"):
+            v = c[key]
+            if isinstance(v, bool) or not isinstance(v, Integral) or v <= 0:
+                raise ValueError(f"config[{key!r}] must be a positive integer, got {v!r}")
+        if c["simulation_frequency"] % c["policy_frequency"]:
+            raise ValueError(f"config['policy_frequency'] ({c['policy_frequency']}) must divide "
+                             f"simulation_frequency ({c['simulation_frequency']})")
+        try:
+            delay_steps(float(c["comm_delay_s"]), 1.0 / c["simulation_frequency"])
+        except ValueError as exc:
+            raise ValueError(f"config['comm_delay_s']: {exc}") from None
+        if c["dynamics"] not in ("kinematic", "dynamic"):
+            raise ValueError(f"config['dynamics'] must be 'kinematic' or 'dynamic', got {c['dynamics']!r}")
+        offs = c["preview_offsets_m"]
+        try:
+            arr = np.asarray(offs, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ValueError(f"config['preview_offsets_m'] must be a sequence of lengths, got {offs!r}") from None
+        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0) or np.any(np.diff(arr) <= 0):
+            raise ValueError(f"config['preview_offsets_m'] must be non-empty, finite, > 0 and increasing, got {offs!r}")
+        cp = c["centering_position"]
+        try:
+            cp_ok = len(cp) == 2 and all(isinstance(v, Real) and 0.0 <= float(v) <= 1.0 for v in cp)
+        except TypeError:
+            cp_ok = False
+        if not cp_ok:
+            raise ValueError(f"config['centering_position'] must be two fractions in [0, 1], got {cp!r}")
+        if not isinstance(c["show_trajectory"], bool):
+            raise ValueError(f"config['show_trajectory'] must be a bool, got {c['show_trajectory']!r}")
+
+    def _build(self) -> None:
+        c = self.config
+        try:
+            self.vehicle_params = VehicleParams.from_config(c)
+        except ValueError as exc:
+            raise ValueError(f"config: {exc}") from None
+        p = self.vehicle_params
+        self._dt = 1.0 / c["simulation_frequency"]
+        self._frames = c["simulation_frequency"] // c["policy_frequency"]
+        self._dt_policy = self._dt * self._frames
+        self.metadata = dict(self.metadata, render_fps=c["policy_frequency"])
+        self._random_track = isinstance(c["track"], str) and c["track"] == "random"
+        try:
+            self._fixed_path = None if self._random_track else make_track(c["track"])
+        except ValueError as exc:
+            raise ValueError(f"config['track']: {exc}") from None
+        self._fixed_profile = None
+        self._v_limit = float(c["speed_limit_kph"]) * KPH
+        self._swa_max = p.max_steering_wheel_angle_rad
+        self._kmax = p.max_curvature
+        self._emax = float(c["max_lateral_error_m"])
+        self._offsets = [float(d) for d in np.asarray(c["preview_offsets_m"], dtype=float).reshape(-1)]
+        n_delay = delay_steps(p.comm_delay_s, self._dt)
+        self._n_pipe = -(-n_delay // self._frames)
+        self._obs_dim = 7 + self._n_pipe + 4 * len(self._offsets)
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self._obs_dim,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
+        self.actuator = SteeringActuator(p, self._dt)
+        self.dynamics = make_dynamics(c["dynamics"], p)
+        self._w = (float(c["reward_lateral_weight"]), float(c["reward_yaw_weight"]),
+                   float(c["reward_steering_rate_weight"]), float(c["reward_offroad_penalty"]))
+        self._rate_ref = p.max_steering_wheel_rate * self._dt_policy
+        self._pos_noise = float(c["position_noise_std"])
+        self._head_noise = float(c["heading_noise_std"])
+        if self.viewer is not None:
+            self.close()
+
+    def observation_layout(self) -> list:
+        """Names of the observation entries, in order."""
+        names = ["speed", "steering_wheel_angle"] + [f"pending_command_{i}" for i in range(self._n_pipe)]
+        names += ["lateral_error", "yaw_error", "curvature", "yaw_rate", "lateral_velocity"]
+        for d in self._offsets:
+            names += [f"preview_{d:g}m_{q}" for q in ("x", "y", "heading", "curvature")]
+        return names
+
+    # ------------------------------------------------------------------------------------------
+    # gymnasium API
+    # ------------------------------------------------------------------------------------------
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        c = self.config
+        if self._random_track:
+            self.path = make_track("random", seed=int(self.np_random.integers(2 ** 31 - 1)))
+            profile = None
+        else:
+            self.path = self._fixed_path
+            profile = self._fixed_profile
+        v0 = None if c["initial_speed_kph"] is None else float(c["initial_speed_kph"]) * KPH
+        if profile is None:
+            profile = SpeedProfile(self.path, self._v_limit, float(c["max_lateral_accel_mps2"]),
+                                   float(c["max_accel_mps2"]), float(c["max_decel_mps2"]), v_initial=v0)
+            if not self._random_track:
+                self._fixed_profile = profile
+        self.speed_profile = profile
+        self.max_episode_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
+        x0, y0, h0, _ = self.path.interpolate(0.0)
+        off = float(c["initial_lateral_offset_m"])
+        self.dynamics.reset(x0 - off * math.sin(h0), y0 + off * math.cos(h0), h0 + float(c["initial_yaw_offset_rad"]))
+        self.actuator.reset(0.0)
+        self.speed = profile.initial_speed
+        self.time = 0.0
+        self.steps = 0
+        self._command = 0.0
+        self._recent = deque([0.0] * self._n_pipe, maxlen=self._n_pipe) if self._n_pipe else None
+        self._proj = self.path.project(self.dynamics.x, self.dynamics.y, self.dynamics.heading, s_hint=0.0)
+        self._completed = False
+        self._off_road = False
+        self._noise = []
+        self._noise_i = 0
+        self.road = None
+        self._hw_vehicle = None
+        self._trace = [(self.dynamics.x, self.dynamics.y)] if self.render_mode is not None else None
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(), self._info()
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.size != 1:
+            raise ValueError(f"action must have one element (steering fraction), got shape {np.shape(action)}")
+        frac = float(a[0])
+        if not math.isfinite(frac):
+            raise ValueError(f"action must be finite, got {action!r}")
+        frac = 1.0 if frac > 1.0 else (-1.0 if frac < -1.0 else frac)
+        cmd = frac * self._swa_max
+        prev_cmd = self._command
+        self._command = cmd
+        if self._recent is not None:
+            self._recent.append(cmd)
+
+        act, dyn, prof, path = self.actuator, self.dynamics, self.speed_profile, self.path
+        dt, emax, length = self._dt, self._emax, path.length
+        proj = self._proj
+        for _ in range(self._frames):
+            d0 = act.front_wheel_angle
+            d1 = act.step(cmd)
+            v0 = self.speed
+            v1 = prof.next_speed(v0, proj.s, dt)
+            dyn.step(v0, v1, d0, d1, dt)
+            self.speed = v1
+            self.time += dt
+            proj = path.project(dyn.x, dyn.y, dyn.heading, s_hint=proj.s)
+            if proj.s >= length:
+                self._completed = True
+                break
+            e = proj.lateral_error
+            if e > emax or e < -emax:
+                self._off_road = True
+                break
+        self._proj = proj
+        self.steps += 1
+        if self._trace is not None:
+            self._trace.append((dyn.x, dyn.y))
+
+        w_lat, w_yaw, w_rate, w_off = self._w
+        en = proj.lateral_error / emax
+        yn = proj.yaw_error / YAW_SCALE_RAD
+        rn = (cmd - prev_cmd) / self._rate_ref
+        reward = 1.0 - w_lat * en * en - w_yaw * yn * yn - w_rate * rn * rn
+        if self._off_road:
+            reward -= w_off
+        terminated = self._completed or self._off_road
+        truncated = (not terminated) and self.steps >= self.max_episode_steps
+        obs = self._observation()
+        info = self._info()
+        if self.render_mode == "human":
+            self.render()
+        return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        dyn, proj, path = self.dynamics, self._proj, self.path
+        x, y, h = dyn.x, dyn.y, dyn.heading
+        swa = self._swa_max
+        kmax = self._kmax
+        obs = [self.speed / SPEED_SCALE_MPS, self.actuator.steering_wheel_angle / swa]
+        if self._recent is not None:
+            obs += [u / swa for u in self._recent]
+        obs += [proj.lateral_error / self._emax, proj.yaw_error / YAW_SCALE_RAD, proj.curvature / kmax,
+                dyn.yaw_rate / YAW_RATE_SCALE, dyn.lateral_velocity / LATERAL_VELOCITY_SCALE]
+        c, sn = math.cos(h), math.sin(h)
+        s = proj.s
+        interp = path._interp_scalar
+        for d in self._offsets:
+            px, py, ph, pk = interp(s + d)
+            dx, dy = px - x, py - y
+            obs += [(dx * c + dy * sn) / d, (dy * c - dx * sn) / d,
+                    (_PI - ((_PI - (ph - h)) % _TWO_PI)) / _PI, pk / kmax]
+        out = np.array(obs, dtype=np.float32)
+        np.clip(out, -OBS_BOUND, OBS_BOUND, out=out)
+        return out
+
+    def _noisy_pose(self) -> Tuple[float, float, float]:
+        dyn = self.dynamics
+        x, y, h = dyn.x, dyn.y, dyn.heading
+        if self._pos_noise > 0.0 or self._head_noise > 0.0:
+            if self._noise_i >= len(self._noise):
+                self._noise = self.np_random.standard_normal((512, 3)).tolist()
+                self._noise_i = 0
+            nx, ny, nh = self._noise[self._noise_i]
+            self._noise_i += 1
+            x += self._pos_noise * nx
+            y += self._pos_noise * ny
+            h += self._head_noise * nh
+        return x, y, h
+
+    def _info(self) -> Dict[str, Any]:
+        proj, act, dyn = self._proj, self.actuator, self.dynamics
+        nx, ny, nh = self._noisy_pose()
+        state = VehicleState(nx, ny, nh, self.speed, act.front_wheel_angle, act.steering_wheel_angle, self.time)
+        return {
+            "lateral_error": proj.lateral_error,
+            "yaw_error": proj.yaw_error,
+            "s": proj.s,
+            "speed": self.speed,
+            "steering_wheel_angle": act.steering_wheel_angle,
+            "steering_wheel_command": self._command,
+            "front_wheel_angle": act.front_wheel_angle,
+            "curvature": proj.curvature,
+            "completed": self._completed,
+            "off_road": self._off_road,
+            "x": dyn.x,
+            "y": dyn.y,
+            "heading": dyn.heading,
+            "time": self.time,
+            "state": state,
+        }
+
+    # ------------------------------------------------------------------------------------------
+    # highway-env road, vehicle and rendering
+    # ------------------------------------------------------------------------------------------
+    def _ensure_road(self) -> None:
+        if self.road is None or self.road.network.graph["start"]["end"][0].path is not self.path:
+            from highway_env.vehicle.kinematics import Vehicle
+
+            from envs.road import make_road
+
+            self.road = make_road(self.path, width=2.0 * self._emax, speed_limit=self._v_limit)
+            v = Vehicle(self.road, np.zeros(2), 0.0, 0.0)
+            v.LENGTH, v.WIDTH = 4.7, 1.9  # mid-size SUV body
+            from highway_env.vehicle.graphics import VehicleGraphics
+
+            v.color = VehicleGraphics.EGO_COLOR
+            self.road.vehicles.append(v)
+            self._hw_vehicle = v
+
+    @property
+    def vehicle(self):
+        """A highway-env ``Vehicle`` mirroring the car (body centre between the axles), synchronised on access."""
+        self._ensure_road()
+        v, dyn = self._hw_vehicle, self.dynamics
+        half = 0.5 * self.vehicle_params.wheelbase_m
+        v.position = np.array([dyn.x + half * math.cos(dyn.heading), dyn.y + half * math.sin(dyn.heading)])
+        v.heading = dyn.heading
+        v.speed = self.speed
+        v.action = {"steering": self.actuator.front_wheel_angle, "acceleration": 0.0}
+        return v
+
+    def render(self):
+        """An RGB frame (H, W, 3) uint8 for ``"rgb_array"``; draws to a window for ``"human"``."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gym.make")
+            return None
+        if self.viewer is None:
+            from envs.render import PathViewer
+
+            self.viewer = PathViewer(self, offscreen=self.render_mode == "rgb_array")
+        self.viewer.display()
+        if self.render_mode == "rgb_array":
+            return self.viewer.get_image()
+        return None
+
+    def close(self) -> None:
+        if self.viewer is not None:
+            self.viewer.close()
+            self.viewer = None
