@@ -346,8 +346,12 @@ class RunSpec:
 
 
 def _run_spec(spec: RunSpec) -> Tuple[int, EpisodeResult]:
-    result = run_episode(spec.controller, spec.track, spec.speed_kph, spec.seed,
-                         overrides=spec.overrides, track_label=spec.track_label)
+    try:
+        result = run_episode(spec.controller, spec.track, spec.speed_kph, spec.seed,
+                             overrides=spec.overrides, track_label=spec.track_label)
+    except Exception as exc:  # name the run that failed (a controller bug, not a bad argument)
+        raise RuntimeError(f"run failed: {spec.controller} on {spec.track_label} at {spec.speed_kph:g} km/h, "
+                           f"seed {spec.seed}: {type(exc).__name__}: {exc}") from exc
     return spec.index, result
 
 
