@@ -369,11 +369,21 @@ def trace_filename(track_label: str, speed_kph: float, controller: str, seed: in
     return f"{_slug(track_label)}_{_speed_tag(speed_kph)}kph_{_slug(controller)}_seed{int(seed)}.csv"
 
 
-def _atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
+def _umask_file_mode() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _umask_file_mode()
+
+
+def atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
     """Write ``path`` via ``write(fh)`` on a temp file in the same folder, then ``os.replace``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; give the file the usual permissions
         with os.fdopen(fd, mode) as fh:
             write(fh)
         os.replace(tmp, path)
@@ -395,7 +405,7 @@ def write_csv(path: Path, columns: Mapping[str, np.ndarray], comment: str = "") 
         fh.write(",".join(names) + "\n")
         np.savetxt(fh, data, delimiter=",", fmt="%.12g")
 
-    _atomic_write(path, write)
+    atomic_write(path, write)
 
 
 def read_trace(path: Union[str, Path]) -> Dict[str, np.ndarray]:
@@ -545,9 +555,9 @@ def execute(plan: Plan, jobs: int = 1, out_dir: Union[str, Path, None] = DEFAULT
                 "controllers": plan.controllers, "seeds": seeds, "overrides": plan.overrides,
                 "trace_columns": list(TRACE_COLUMNS), "timing_fields": list(TIMING_FIELDS)}
         payload = json.dumps(_json_safe({"rows": rows, "meta": meta}), indent=2, default=str) + "\n"
-        _atomic_write(out / "results.json", lambda fh: fh.write(payload))
+        atomic_write(out / "results.json", lambda fh: fh.write(payload))
         table = format_table(rows)
-        _atomic_write(out / "table.md", lambda fh: fh.write(table))
+        atomic_write(out / "table.md", lambda fh: fh.write(table))
         for label in labels:
             first = next((kept[s.index] for s in specs if s.track_label == label and s.index in kept), None)
             if first is not None:
@@ -677,7 +687,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(Norisring, BrandsHatch, Zandvoort) or CSV paths; default: paper")
     parser.add_argument("--speeds", nargs="+", metavar="KPH", help="speed limits in km/h; default: 10 15 20")
     parser.add_argument("--controllers", nargs="+", metavar="NAME", help="controller names; default: all available")
-    parser.add_argument("--seeds", type=int, default=1, metavar="N", help="run seeds 0..N-1; default: 1")
+    parser.add_argument("--seeds", type=int, default=1, metavar="N",
+                        help="run seeds 0..N-1 (they differ through the env's noise keys or the random track); "
+                             "default: 1")
     parser.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (0: one per CPU); default: 1")
     parser.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output folder; default: results/")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",

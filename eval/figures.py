@@ -7,7 +7,6 @@ Both take traces as written by ``eval.compare`` (dicts of per-cycle columns, see
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Mapping, Optional, Sequence, Union
 
@@ -102,17 +101,11 @@ def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], 
 
 def save_png(fig: Figure, path: Union[str, Path], dpi: int = 120) -> Path:
     """Save ``fig`` as PNG atomically (temp name, then ``os.replace``) and close it."""
+    from eval.compare import atomic_write
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), mode="wb")
     finally:
         plt.close(fig)
     return path

@@ -195,3 +195,18 @@ def test_table_layout_paper_reference_and_spread():
     assert cells[2] == "0.5000 ± 0.0000 † (*0.381*)"        # a run that did not complete is marked
     assert cells[4] == "0.5000 ± 0.0000 † (*0.139*)"        # max yaw, PP at 10 km/h
     assert cells[8] == "0.5000 ± 0.0000 † (*0.03148*)"      # RMS yaw, PP at 10 km/h
+
+
+def test_atomic_write_leaves_no_partial_file(tmp_path):
+    target = tmp_path / "results.json"
+    target.write_text("old")
+
+    def fail(fh):
+        fh.write("half a fil")
+        raise RuntimeError("interrupted")
+
+    with pytest.raises(RuntimeError):
+        compare.atomic_write(target, fail)
+    assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["results.json"]
+    compare.atomic_write(target, lambda fh: fh.write("new"))
+    assert target.read_text() == "new" and (target.stat().st_mode & 0o777) != 0o600
