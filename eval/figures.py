@@ -77,7 +77,10 @@ def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], 
     """
     names = list(controllers) if controllers is not None else list(traces)
     colours = _colours(names)
-    fig, ax = plt.subplots(figsize=(8, 8))
+    xs = np.concatenate([np.asarray(reference["x"])] + [np.asarray(traces[n]["x"]) for n in names if n in traces])
+    ys = np.concatenate([np.asarray(reference["y"])] + [np.asarray(traces[n]["y"]) for n in names if n in traces])
+    aspect = (np.ptp(ys) + 1.0) / (np.ptp(xs) + 1.0)  # figure shaped like the track
+    fig, ax = plt.subplots(figsize=(10, float(np.clip(10 * aspect, 3.5, 10)) + 1.0))
     ax.plot(reference["x"], reference["y"], color="k", lw=0.8, ls="--", zorder=3, label="reference")
     ax.plot(reference["x"][:1], reference["y"][:1], "o", color="k", ms=5)
     for name in names:
