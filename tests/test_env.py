@@ -1,0 +1,396 @@
+"""LaneFollowingEnv (envs/lane_following.py): API, actuation chain, kinematics, determinism, errors."""
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import envs  # noqa: F401  (registers lane-following-v0)
+from envs.actuator import SteeringActuator, servo_step
+from envs.lane_following import LaneFollowingEnv
+from envs.vehicle import VehicleParams, VehicleState
+
+STRAIGHT = np.array([[0.0, 0.0], [200.0, 0.0]])
+
+
+def make(config=None, **kw):
+    return gym.make("envs:lane-following-v0", config=config or {}, **kw)
+
+
+def simple_tracker(env, info, lookahead=5.0):
+    """A pure-pursuit-style steering command (for closed-loop tests only)."""
+    u = env.unwrapped
+    st, p = info["state"], u.vehicle_params
+    x, y, _, _ = u.path.interpolate(info["s"] + lookahead)
+    alpha = math.atan2(y - st.y, x - st.x) - st.heading
+    delta = math.atan2(2.0 * p.wheelbase_m * math.sin(alpha), lookahead)
+    return p.steering_wheel_to_action(p.steering_ratio * delta)
+
+
+# ---------------------------------------------------------------------------------------------
+def test_gymnasium_check_env():
+    from gymnasium.utils.env_checker import check_env
+
+    env = make({"track": STRAIGHT})
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def test_sb3_check_env():
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(LaneFollowingEnv({"track": STRAIGHT}), warn=True)
+
+
+def test_spaces_info_and_unwrapped_attributes():
+    env = make()
+    obs, info = env.reset(seed=3)
+    u = env.unwrapped
+    assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
+    assert len(u.observation_layout()) == obs.shape[0] == 7 + 10 + 4 * 9
+    assert u.path.name == "paper" and isinstance(u.vehicle_params, VehicleParams)
+    assert u.config["speed_limit_kph"] == 15.0
+    for key in ("lateral_error", "yaw_error", "s", "speed", "steering_wheel_angle", "steering_wheel_command",
+                "curvature", "completed", "x", "y", "heading", "front_wheel_angle", "time"):
+        assert key in info, key
+    assert isinstance(info["state"], VehicleState)
+    obs, r, term, trunc, info = env.step(np.array([0.3], np.float32))
+    assert isinstance(r, float) and not term and not trunc
+    assert info["steering_wheel_command"] == pytest.approx(0.3 * u.vehicle_params.max_steering_wheel_angle_rad)
+    assert info["time"] == pytest.approx(0.01)
+    # highway-env view of the same car and road
+    v = u.vehicle
+    lane = u.road.network.get_lane(("start", "end", 0))
+    s, lat = lane.local_coordinates(np.array([info["x"], info["y"]]))
+    assert s == pytest.approx(info["s"], abs=1e-6) and lat == pytest.approx(info["lateral_error"], abs=1e-6)
+    for s0 in (20.0, 45.0, 120.0):
+        assert lane.local_coordinates(lane.position(s0, 1.0)) == pytest.approx((s0, 1.0), abs=1e-6)
+    assert lane.heading_at(20.0) == pytest.approx(0.0) and lane.width_at(0.0) == 4.0
+    assert v.heading == pytest.approx(info["heading"])
+
+
+def test_action_clipping_and_non_finite():
+    env = make({"track": STRAIGHT})
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([7.0]))
+    assert info["steering_wheel_command"] == pytest.approx(env.unwrapped.vehicle_params.max_steering_wheel_angle_rad)
+    for bad in (np.array([np.nan]), np.array([np.inf], np.float32)):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(bad)
+
+
+# ---------------------------------------------------------------------------------------------
+def _servo_reference(t, target, tau, rate):
+    """Closed-form response from 0 of d theta/dt = clip((target - theta)/tau, +-rate)."""
+    knee = tau * rate
+    t_lin = max(0.0, (abs(target) - knee) / rate)
+    sign = math.copysign(1.0, target)
+    if t <= t_lin:
+        return sign * rate * t
+    err0 = min(abs(target), knee)
+    return target - sign * err0 * math.exp(-(t - t_lin) / tau)
+
+
+@pytest.mark.parametrize("fraction", [0.5, -0.08])  # rate-limited large step, lag-only small step
+def test_step_command_delay_rate_limit_and_lag(fraction):
+    env = make({"track": STRAIGHT})
+    env.reset(seed=0)
+    p = env.unwrapped.vehicle_params
+    target = fraction * p.max_steering_wheel_angle_rad
+    dt = 0.01
+    angles = [env.step(np.array([fraction], np.float32))[4]["steering_wheel_angle"] for _ in range(250)]
+    times = dt * np.arange(1, 251)
+    n_delay = round(p.comm_delay_s / dt)
+    # nothing reaches the wheel before exactly comm_delay_s ...
+    assert all(a == 0.0 for a in angles[:n_delay])
+    assert angles[n_delay] != 0.0
+    # ... then it rises no faster than the rate limit ...
+    rates = np.abs(np.diff(np.concatenate([[0.0], angles]))) / dt
+    assert np.all(rates <= p.max_steering_wheel_rate * (1 + 1e-9))
+    if abs(target) > p.steer_time_constant_s * p.max_steering_wheel_rate:
+        assert np.max(rates) == pytest.approx(p.max_steering_wheel_rate)
+    # ... and settles with the first-order lag: the exact rate-limited lag response, delayed
+    ref = [_servo_reference(t - p.comm_delay_s, target, p.steer_time_constant_s, p.max_steering_wheel_rate)
+           if t > p.comm_delay_s else 0.0 for t in times]
+    assert np.allclose(angles, ref, atol=1e-9)
+    assert angles[-1] == pytest.approx(target, rel=2e-3)
+    if abs(target) < p.steer_time_constant_s * p.max_steering_wheel_rate:  # pure lag: 63 % after tau
+        k = n_delay + round(p.steer_time_constant_s / dt) - 1
+        assert angles[k] == pytest.approx(target * (1 - math.exp(-1)), rel=1e-6)
+
+
+def test_actuator_unit_and_servo_exactness():
+    p = VehicleParams()
+    act = SteeringActuator(p, 0.01)
+    assert act.n_delay == 10
+    for k in range(10):
+        act.step(1.0 + k)
+    assert act.pending == [1.0 + k for k in range(10)]
+    # exact servo step against a fine Euler integration
+    th, fine = 0.3, 0.3
+    for _ in range(20):
+        th = servo_step(th, 2.0, 0.01, 0.2, 6.0)
+        for _ in range(1000):
+            fine += 1e-5 * max(-6.0, min(6.0, (2.0 - fine) / 0.2))
+    assert th == pytest.approx(fine, abs=1e-4)
+    # rate limiter alone (tau = 0) stops at the target
+    assert servo_step(0.0, 0.05, 0.01, 0.0, 6.0) == 0.05
+    assert servo_step(0.0, 1.0, 0.01, 0.0, 6.0) == pytest.approx(0.06)
+    # the front wheel is clipped to delta_max
+    act2 = SteeringActuator(VehicleParams(comm_delay_s=0.0, steer_time_constant_s=0.0, max_steering_wheel_rate=1e6), 0.01)
+    assert act2.step(100.0) == pytest.approx(p.max_front_wheel_angle_rad)
+
+
+# ---------------------------------------------------------------------------------------------
+def _fit_circle(x, y):
+    A = np.column_stack([x, y, np.ones_like(x)])
+    b = x ** 2 + y ** 2
+    cx2, cy2, c = np.linalg.lstsq(A, b, rcond=None)[0]
+    cx, cy = cx2 / 2, cy2 / 2
+    return cx, cy, math.sqrt(c + cx ** 2 + cy ** 2)
+
+
+@pytest.mark.parametrize("delta", [0.2, -0.35])
+def test_constant_delta_drives_circle(delta):
+    env = make({"track": STRAIGHT, "max_lateral_error_m": 500.0})
+    env.reset(seed=0)
+    p = env.unwrapped.vehicle_params
+    action = p.steering_wheel_to_action(p.steering_ratio * delta)
+    xs, ys = [], []
+    for k in range(900):
+        _, _, term, trunc, info = env.step(action)
+        assert not (term or trunc)
+        if k >= 500:  # past the delay and the servo settling (at delta to 1e-7)
+            assert info["front_wheel_angle"] == pytest.approx(delta, abs=1e-7)
+            xs.append(info["x"]), ys.append(info["y"])
+    cx, cy, r = _fit_circle(np.array(xs), np.array(ys))
+    radius = p.wheelbase_m / math.tan(abs(delta))
+    assert r == pytest.approx(radius, rel=1e-6)
+    assert np.allclose(np.hypot(np.array(xs) - cx, np.array(ys) - cy), radius, rtol=1e-6)
+
+
+def test_dynamic_model_understeers_but_close():
+    env = make({"track": STRAIGHT, "max_lateral_error_m": 500.0, "dynamics": "dynamic", "speed_limit_kph": 20})
+    env.reset(seed=0)
+    p = env.unwrapped.vehicle_params
+    delta = 0.15
+    action = p.steering_wheel_to_action(p.steering_ratio * delta)
+    xs, ys = [], []
+    for k in range(1000):
+        info = env.step(action)[4]
+        if k >= 300:
+            xs.append(info["x"]), ys.append(info["y"])
+    _, _, r = _fit_circle(np.array(xs), np.array(ys))
+    kin = p.wheelbase_m / math.tan(delta)
+    assert kin < r < 1.2 * kin
+
+
+def test_zero_command_on_straight_keeps_zero_error():
+    env = make({"track": np.array([[0.0, 0.0], [30.0, 0.0]])})
+    _, info = env.reset(seed=0)
+    n = 0
+    while True:
+        _, _, term, trunc, info = env.step(np.zeros(1, np.float32))
+        n += 1
+        assert info["lateral_error"] == 0.0 and info["yaw_error"] == 0.0
+        if term or trunc:
+            break
+    assert info["completed"] and not trunc
+    assert n == pytest.approx(30.0 / (15 / 3.6) / 0.01, abs=2)
+
+
+def _trace(config, seed, actions):
+    env = make(config)
+    obs, info = env.reset(seed=seed)
+    rows = [np.concatenate([obs, [info["state"].x, info["state"].y, info["state"].heading]])]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        rows.append(np.concatenate([obs, [r, info["x"], info["y"], info["state"].x, info["state"].heading]]))
+        if term or trunc:
+            break
+    return rows
+
+
+def test_same_seed_same_trace():
+    cfg = {"track": "random", "position_noise_std": 0.02, "heading_noise_std": 0.01}
+    acts = [np.array([0.3 * math.sin(0.05 * k)], np.float32) for k in range(300)]
+    a, b, c = _trace(cfg, 11, acts), _trace(cfg, 11, acts), _trace(cfg, 12, acts)
+    assert len(a) == len(b) and all(np.array_equal(u, v) for u, v in zip(a, b))
+    assert not all(np.array_equal(u, v) for u, v in zip(a, c))
+
+
+def test_measurement_noise_std():
+    env = make({"track": STRAIGHT, "position_noise_std": 0.05, "heading_noise_std": 0.01})
+    _, info = env.reset(seed=1)
+    dx, dh = [], []
+    for _ in range(1500):
+        info = env.step(np.zeros(1))[4]
+        dx.append(info["state"].x - info["x"]), dh.append(info["state"].heading - info["heading"])
+    assert np.std(dx) == pytest.approx(0.05, rel=0.1) and np.std(dh) == pytest.approx(0.01, rel=0.1)
+
+
+def test_pending_commands_in_observation_lower_policy_rate():
+    env = make({"track": STRAIGHT, "policy_frequency": 50})
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    layout = u.observation_layout()
+    pend = [i for i, n in enumerate(layout) if n.startswith("pending_command")]
+    assert len(pend) == 5  # 10 delay steps / 2 frames per action
+    swa = u.vehicle_params.max_steering_wheel_angle_rad
+    for k in range(8):
+        obs, _, _, _, info = env.step(np.array([0.1 * k], np.float32))
+    assert np.allclose(obs[pend], [0.3, 0.4, 0.5, 0.6, 0.7], atol=1e-6)
+    assert info["time"] == pytest.approx(0.16)
+    assert np.allclose(u.actuator.pending[-2:], [0.7 * swa] * 2)
+
+
+# ---------------------------------------------------------------------------------------------
+def test_speed_profile_slows_for_turns_and_respects_limits():
+    from envs.speed_profile import SpeedProfile
+    from envs.tracks import make_track
+
+    path = make_track("paper")
+    v_lim, a_lat, a_acc, a_dec = 20 / 3.6, 1.5, 1.0, 1.5
+    prof = SpeedProfile(path, v_lim, a_lat, a_acc, a_dec)
+    v, k, s = np.asarray(prof.v), np.abs(np.asarray(path.curvature)), np.asarray(path.s)
+    assert np.all(v <= v_lim + 1e-12) and prof.initial_speed == pytest.approx(v_lim)
+    assert np.all(v ** 2 * k <= a_lat + 1e-9)
+    turns = np.abs(k - 0.168) < 1e-9
+    assert np.allclose(v[turns], math.sqrt(a_lat / 0.168))
+    dv2 = np.diff(v ** 2) / (2 * np.diff(s))
+    assert np.all(dv2 <= a_acc + 1e-9) and np.all(dv2 >= -a_dec - 1e-9)
+    # in the env: the car really slows for the turns and never exceeds the limit or the accel bounds
+    env = make({"speed_limit_kph": 20})
+    _, info = env.reset(seed=0)
+    speeds, curv = [], []
+    while True:
+        _, _, term, trunc, info = env.step(simple_tracker(env, info))
+        speeds.append(info["speed"]), curv.append(abs(info["curvature"]))
+        if term or trunc:
+            break
+    assert info["completed"]
+    speeds, curv = np.array(speeds), np.array(curv)
+    assert speeds.max() <= v_lim + 1e-12 and speeds.max() == pytest.approx(v_lim)
+    assert speeds[curv > 0.16].max() < 0.6 * v_lim
+    acc = np.diff(speeds) / 0.01
+    assert acc.max() <= a_acc + 1e-9 and acc.min() >= -a_dec - 1e-9
+
+
+def test_termination_off_road_and_truncation():
+    env = make({"track": STRAIGHT})
+    env.reset(seed=0)
+    while True:
+        _, r, term, trunc, info = env.step(np.ones(1, np.float32))
+        if term or trunc:
+            break
+    assert term and info["off_road"] and not info["completed"] and abs(info["lateral_error"]) > 2.0
+    assert r < -5.0  # off-road penalty
+    env = make({"track": STRAIGHT, "time_limit_factor": 0.01})
+    env.reset(seed=0)
+    for _ in range(1000):
+        _, _, term, trunc, _ = env.step(np.zeros(1))
+        if term or trunc:
+            break
+    assert trunc and not term
+
+
+def test_reward_penalises_error_and_steering_rate():
+    env = make({"track": STRAIGHT})
+    env.reset(seed=0)
+    r0 = env.step(np.zeros(1))[1]
+    assert r0 == pytest.approx(1.0)
+    r1 = env.step(np.array([0.5], np.float32))[1]  # a jump the servo cannot follow in one step
+    assert r1 < 1.0 - 0.1
+
+
+def test_initial_offset_and_random_track_redrawn():
+    env = make({"track": "random", "initial_lateral_offset_m": 0.5, "initial_yaw_offset_rad": 0.1})
+    _, i1 = env.reset(seed=1)
+    p1 = env.unwrapped.path
+    assert i1["lateral_error"] == pytest.approx(0.5) and i1["yaw_error"] == pytest.approx(0.1)
+    env.reset()
+    assert env.unwrapped.path is not p1
+
+
+# ---------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("config, key", [
+    ({"speed_limit_kph": -5}, "speed_limit_kph"),
+    ({"speed_limit_kph": float("nan")}, "speed_limit_kph"),
+    ({"simulation_frequency": 100.5}, "simulation_frequency"),
+    ({"policy_frequency": 30}, "policy_frequency"),
+    ({"comm_delay_s": 0.105}, "comm_delay_s"),
+    ({"comm_delay_s": -0.1}, "comm_delay_s"),
+    ({"dynamics": "magic"}, "dynamics"),
+    ({"preview_offsets_m": [2.0, 1.0]}, "preview_offsets_m"),
+    ({"preview_offsets_m": []}, "preview_offsets_m"),
+    ({"wheelbase_m": 0}, "wheelbase_m"),
+    ({"max_front_wheel_angle_rad": 2.0}, "max_front_wheel_angle_rad"),
+    ({"position_noise_std": -1}, "position_noise_std"),
+    ({"track": "nowhere"}, "track"),
+    ({"track": np.array([[0.0, 0.0]])}, "track"),
+    ({"centering_position": 3}, "centering_position"),
+    ({"max_lateral_error_m": "2"}, "max_lateral_error_m"),
+])
+def test_bad_config_values(config, key):
+    with pytest.raises(ValueError, match=key):
+        LaneFollowingEnv(config)
+
+
+def test_unknown_config_key_lists_valid_keys():
+    with pytest.raises(ValueError, match=r"unknown config key.*'speed_limit'.*valid keys: track, speed_limit_kph"):
+        make({"speed_limit": 10})
+    assert "max_lateral_accel_mps2" in LaneFollowingEnv.default_config()
+    assert set(LaneFollowingEnv.CONFIG_DOC) | set(VehicleParams().to_dict()) == set(LaneFollowingEnv.default_config())
+
+
+def test_vehicle_params_come_from_config():
+    env = make({"wheelbase_m": 3.0, "steering_ratio": 16.0, "comm_delay_s": 0.05})
+    u = env.unwrapped
+    assert u.vehicle_params == VehicleParams(wheelbase_m=3.0, steering_ratio=16.0, comm_delay_s=0.05)
+    assert u.actuator.n_delay == 5
+
+
+# ---------------------------------------------------------------------------------------------
+def test_rgb_array_frames_show_road_path_and_vehicle():
+    env = make({"track": "double-lane-change"}, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(30):
+        env.step(np.array([0.05], np.float32))
+    frame = env.render()
+    assert frame.shape == (600, 600, 3) and frame.dtype == np.uint8
+    assert frame.mean() > 20  # not black
+    colours = {tuple(c) for c in frame.reshape(-1, 3)[::7]}
+    assert (100, 100, 100) in colours  # road
+    from envs.render import REFERENCE
+    from highway_env.vehicle.graphics import VehicleGraphics
+    assert any(np.all(frame == REFERENCE, axis=-1).ravel())
+    assert any(np.all(frame == VehicleGraphics.EGO_COLOR, axis=-1).ravel())
+    env.close()
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert make({"track": STRAIGHT}).unwrapped.render() is None
+
+
+def test_make_vec_and_subproc_vec_env():
+    vec = gym.make_vec("envs:lane-following-v0", num_envs=2, vectorization_mode="sync",
+                       config={"track": STRAIGHT})
+    obs, _ = vec.reset(seed=0)
+    obs, r, term, trunc, info = vec.step(np.zeros((2, 1), np.float32))
+    assert obs.shape == (2, 53) and r.shape == (2,)
+    vec.close()
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    def factory():
+        import gymnasium
+        return gymnasium.make("envs:lane-following-v0", config={"track": "paper"})
+
+    venv = SubprocVecEnv([factory, factory])
+    try:
+        venv.seed(0)
+        obs = venv.reset()
+        for _ in range(5):
+            obs, rew, done, infos = venv.step(np.zeros((2, 1), np.float32))
+        assert obs.shape == (2, 53) and np.all(np.isfinite(obs))
+        assert infos[0]["s"] == pytest.approx(infos[1]["s"]) and infos[0]["s"] > 0.1
+    finally:
+        venv.close()
