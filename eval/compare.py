@@ -486,7 +486,8 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
                    out_dir: Union[str, Path, None] = DEFAULT_OUT_DIR,
                    overrides: Optional[Mapping[str, Any]] = None,
                    figures: bool = True,
-                   progress: bool = True) -> List[Dict[str, Any]]:
+                   progress: bool = True,
+                   start_method: Optional[str] = None) -> List[Dict[str, Any]]:
     """Run every track x speed x controller x seed and write the outputs to ``out_dir``.
 
     Args:
@@ -499,6 +500,8 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
         overrides: further env config keys (not ``track`` or ``speed_limit_kph``).
         figures: also draw the PNG figures.
         progress: show a tqdm bar across runs.
+        start_method: multiprocessing start method for ``jobs > 1``; default ``"fork"`` where the
+            platform has it (workers then know controllers registered at run time), else ``"spawn"``.
 
     Returns:
         The rows of results.json, in the order track, speed, controller, seed.
@@ -507,11 +510,13 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
         ValueError: for a bad track, speed, controller, seed or config key, before any run.
     """
     plan = plan_comparison(tracks, speeds_kph, controllers, seeds, overrides)
-    return execute(plan, jobs=jobs, out_dir=out_dir, figures=figures, progress=progress)
+    return execute(plan, jobs=jobs, out_dir=out_dir, figures=figures, progress=progress,
+                   start_method=start_method)
 
 
 def execute(plan: Plan, jobs: int = 1, out_dir: Union[str, Path, None] = DEFAULT_OUT_DIR,
-            figures: bool = True, progress: bool = True) -> List[Dict[str, Any]]:
+            figures: bool = True, progress: bool = True,
+            start_method: Optional[str] = None) -> List[Dict[str, Any]]:
     """Run a :class:`Plan` (serially or over ``jobs`` processes) and write its outputs."""
     specs, seeds = plan.specs, plan.seeds
     out = Path(out_dir) if out_dir is not None else None
@@ -541,7 +546,7 @@ def execute(plan: Plan, jobs: int = 1, out_dir: Union[str, Path, None] = DEFAULT
                 bar.update()
     else:
         # fork keeps controllers registered at run time (and starts fast); spawn where there is none.
-        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        method = start_method or ("fork" if "fork" in mp.get_all_start_methods() else "spawn")
         with mp.get_context(method).Pool(processes=jobs, initializer=_init_worker) as pool:  # before tqdm's thread
             with tqdm(total=len(specs), desc="compare", unit="run", disable=not progress) as bar:
                 for index, result in pool.imap_unordered(_run_spec, specs):
@@ -694,6 +699,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output folder; default: results/")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="env config override, value parsed as JSON when possible (repeatable)")
+    parser.add_argument("--start-method", choices=("fork", "spawn", "forkserver"),
+                        help="how --jobs starts its workers; default: fork where available, else spawn")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=_main, _compare_parser=parser)
@@ -712,7 +719,7 @@ def _main(args: argparse.Namespace) -> int:
         parser.error(str(exc))  # prints usage and the message, exits with status 2
     t0 = time.perf_counter()
     rows = execute(plan, jobs=args.jobs, out_dir=args.out, figures=not args.no_figures,
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, start_method=args.start_method)
     print(format_table(rows))
     print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s; outputs in {args.out}", file=sys.stderr)
     return 0
