@@ -64,13 +64,16 @@ def predict_after_delay(x: float, y: float, heading: float, speed: float, kappa:
 
 
 def max_curvature(speed, params: VehicleParams, lateral_accel: float, v_slow: float = 0.1,
-                  cap_at_steering_limit: bool = True):
+                  cap_at_steering_limit: bool = False):
     """Maximum curvature of the control curve (paper, Eq. 10), 1/m.
 
-    ``tan(delta_max) / L`` below ``v_slow``, ``a_y / v^2`` at or above it. Eq. 10 alone lets
-    ``a_y / v^2`` exceed the steering geometry at low speed (3 m/s^2 at 3 m/s asks for 0.33 1/m
-    from a car that turns 0.18 1/m at full lock); with ``cap_at_steering_limit`` (default) the
-    result is also capped at ``tan(delta_max) / L``.
+    ``tan(delta_max) / L`` below ``v_slow``, ``a_y / v^2`` at or above it, exactly as written.
+    Above ``v_slow`` Eq. 10 lets ``a_y / v^2`` exceed the steering geometry at low speed (3 m/s^2
+    at 3 m/s allows 0.33 1/m on a car that turns 0.18 1/m at full lock). With
+    ``cap_at_steering_limit`` the result is also capped at ``tan(delta_max) / L``; that is not the
+    paper's rule, and on the "paper" track it makes the fallback fire through every 0.168 1/m turn
+    (287 instead of 22 fallback cycles at 15 km/h, max lateral error 0.17 m instead of 0.11 m),
+    so it is off by default.
     """
     geometric = math.tan(params.max_front_wheel_angle_rad) / params.wheelbase_m
     if speed < v_slow:
@@ -148,7 +151,8 @@ class ClothoidTrackingController(Controller):
         v_slow: the low-speed threshold of Eqs. 10 and 11 (m/s).
         experienced_value: the low-speed curvature-rate bound of Eq. 11 (1/m^2).
         preview: ``"curvature"`` (Eq. 13) or ``"steering_rate"`` (Eq. 14).
-        cap_curvature_at_steering_limit: also cap Eq. 10 at ``tan(delta_max)/L``.
+        cap_curvature_at_steering_limit: also cap Eq. 10 at ``tan(delta_max)/L`` (not the
+            paper's rule; off by default, see :func:`max_curvature`).
 
     The vehicle constants (L, k, delta_max, omega) come from the ``VehicleParams`` given to
     :meth:`reset`, the same ones the env simulates.
@@ -160,7 +164,7 @@ class ClothoidTrackingController(Controller):
                  interval_time: float = 3.0, max_interval_turn: float = 0.5 * math.pi,
                  candidate_spacing: float = 0.5, filter_window: int = 5, lateral_accel: float = 3.0,
                  v_slow: float = 0.1, experienced_value: float = 0.5, preview: str = "curvature",
-                 cap_curvature_at_steering_limit: bool = True) -> None:
+                 cap_curvature_at_steering_limit: bool = False) -> None:
         super().__init__()
         for key, value in dict(t2=t2, s_init=s_init, interval_time=interval_time,
                                max_interval_turn=max_interval_turn, candidate_spacing=candidate_spacing,
@@ -219,8 +223,10 @@ class ClothoidTrackingController(Controller):
         if over.size:
             floor = 3.0 * min_first_arc_length(speed) + self.candidate_spacing
             s_length = max(float(grid[over[0]] - s_start), floor)
-        # Length of the path ahead.
-        return float(min(s_length, max(path.length - s_start, self.candidate_spacing)))
+        # Length of the path ahead; near its end the interval may reach onto the path's straight
+        # extension, so that Eq. 12 can still be met by a three-arc fit.
+        floor = 3.0 * min_first_arc_length(speed) + self.candidate_spacing
+        return float(min(s_length, max(path.length - s_start, floor)))
 
     # -- Algorithm 1 ------------------------------------------------------------------------------
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:

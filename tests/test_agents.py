@@ -49,8 +49,8 @@ def test_max_curvature_eq10():
     geometric = math.tan(P.max_front_wheel_angle_rad) / P.wheelbase_m
     assert max_curvature(0.05, P, 3.0) == pytest.approx(geometric)           # below v_slow
     assert max_curvature(10.0, P, 3.0) == pytest.approx(3.0 / 100.0)          # a_y / v^2
-    assert max_curvature(2.0, P, 3.0, cap_at_steering_limit=False) == pytest.approx(0.75)
-    assert max_curvature(2.0, P, 3.0) == pytest.approx(geometric)             # capped by the stop
+    assert max_curvature(2.0, P, 3.0) == pytest.approx(0.75)                  # Eq. 10 as written
+    assert max_curvature(2.0, P, 3.0, cap_at_steering_limit=True) == pytest.approx(geometric)
 
 
 def test_max_curvature_rate_eq11():
