@@ -69,6 +69,39 @@ def test_spaces_info_and_unwrapped_attributes():
     assert v.heading == pytest.approx(info["heading"])
 
 
+def test_preview_and_error_entries():
+    env = make({"track": STRAIGHT, "initial_lateral_offset_m": 0.5})
+    obs, info = env.reset(seed=0)
+    u = env.unwrapped
+    layout = u.observation_layout()
+    get = dict(zip(layout, obs.tolist()))
+    assert get["lateral_error"] == pytest.approx(0.5 / 2.0)
+    assert get["speed"] == pytest.approx(15 / 3.6 / 10.0, rel=1e-6)
+    for d in u.config["preview_offsets_m"]:
+        assert get[f"preview_{d:g}m_x"] == pytest.approx(1.0, abs=1e-6)
+        assert get[f"preview_{d:g}m_y"] == pytest.approx(-0.5 / d, rel=1e-5)
+        assert get[f"preview_{d:g}m_heading"] == 0.0 and get[f"preview_{d:g}m_curvature"] == 0.0
+    # approaching the first 0.168 1/m turn (starts at s = 40 m) the far preview points see it
+    env = make()
+    _, info = env.reset(seed=0)
+    while info["s"] < 37.0:
+        obs, _, _, _, info = env.step(simple_tracker(env, info))
+    get = dict(zip(layout, obs.tolist()))
+    kmax = env.unwrapped.vehicle_params.max_curvature
+    assert get["preview_1m_curvature"] == 0.0
+    assert get["preview_6m_curvature"] == pytest.approx(-0.168 / kmax)
+    assert get["preview_20m_heading"] < -0.2  # the path ahead turns right
+
+
+def test_import_envs_is_light():
+    import subprocess
+    import sys
+    code = "import sys, envs, envs.path, envs.tracks; print('highway_env' in sys.modules, 'scipy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         cwd=__file__.rsplit("/tests/", 1)[0]).stdout.split()
+    assert out == ["False", "False"]
+
+
 def test_action_clipping_and_non_finite():
     env = make({"track": STRAIGHT})
     env.reset(seed=0)
