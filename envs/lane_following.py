@@ -93,8 +93,10 @@ class LaneFollowingEnv(gym.Env):
     see it (pose with ``position_noise_std`` / ``heading_noise_std`` noise, seeded by ``reset``).
 
     ``env.unwrapped.path`` (this episode's :class:`ReferencePath`), ``.vehicle_params``,
-    ``.config``, ``.road`` (highway-env ``Road`` with one :class:`envs.road.PathLane`) and
-    ``.vehicle`` (a highway-env ``Vehicle`` mirroring the car, synchronised when read).
+    ``.config``, ``.speed_profile`` (:class:`envs.speed_profile.SpeedProfile`),
+    ``.time_limit_steps`` (policy steps before truncation), ``.road`` (highway-env ``Road`` with
+    one :class:`envs.road.PathLane`) and ``.vehicle`` (a highway-env ``Vehicle`` mirroring the
+    car, synchronised when read). ``configure(config)`` changes the config (apply with ``reset``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
@@ -324,7 +326,7 @@ class LaneFollowingEnv(gym.Env):
             if not self._random_track:
                 self._fixed_profile = profile
         self.speed_profile = profile
-        self.max_episode_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
+        self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
         x0, y0, h0, _ = self.path.interpolate(0.0)
         off = float(c["initial_lateral_offset_m"])
         self.dynamics.reset(x0 - off * math.sin(h0), y0 + off * math.cos(h0), h0 + float(c["initial_yaw_offset_rad"]))
@@ -392,7 +394,7 @@ class LaneFollowingEnv(gym.Env):
         if self._off_road:
             reward -= w_off
         terminated = self._completed or self._off_road
-        truncated = (not terminated) and self.steps >= self.max_episode_steps
+        truncated = (not terminated) and self.steps >= self.time_limit_steps
         obs = self._observation()
         info = self._info()
         if self.render_mode == "human":

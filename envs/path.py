@@ -297,7 +297,6 @@ class ReferencePath:
     def _interp_scalar(self, s: float):
         if not math.isfinite(s):
             raise ValueError(f"interpolate: s must be finite, got {s!r}")
-        n = self._n
         if s < 0.0:
             h = self._hl[0]
             return self._xl[0] + s * math.cos(h), self._yl[0] + s * math.sin(h), h, 0.0
@@ -316,7 +315,6 @@ class ReferencePath:
         x = h00 * self._xl[i] + h10 * hseg * math.cos(th0) + h01 * self._xl[i + 1] + h11 * hseg * math.cos(th1)
         y = h00 * self._yl[i] + h10 * hseg * math.sin(th0) + h01 * self._yl[i + 1] + h11 * hseg * math.sin(th1)
         k0 = self._kl[i]
-        del n
         return x, y, th0 + u * (th1 - th0), k0 + u * (self._kl[i + 1] - k0)
 
     def _index_below(self, s: float) -> int:
