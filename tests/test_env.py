@@ -4,6 +4,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import envs  # noqa: F401  (registers lane-following-v0)
 from envs.actuator import SteeringActuator, servo_step
@@ -427,3 +428,40 @@ def test_make_vec_and_subproc_vec_env():
         assert infos[0]["s"] == pytest.approx(infos[1]["s"]) and infos[0]["s"] > 0.1
     finally:
         venv.close()
+
+
+# ---------------------------------------------------------------------------------------------
+@settings(max_examples=40, deadline=None)
+@given(cmds=st.lists(st.floats(-8.0, 8.0), min_size=1, max_size=60),
+       delay=st.sampled_from([0.0, 0.03, 0.1]), tau=st.sampled_from([0.0, 0.05, 0.2]))
+def test_actuator_properties(cmds, delay, tau):
+    """Any command sequence: the delayed response is the undelayed one shifted by exactly D steps;
+    the wheel never turns faster than the rate limit nor beyond delta_max."""
+    p = VehicleParams(comm_delay_s=delay, steer_time_constant_s=tau)
+    late, now = SteeringActuator(p, 0.01), SteeringActuator(VehicleParams(comm_delay_s=0.0, steer_time_constant_s=tau), 0.01)
+    d = late.n_delay
+    seq = cmds + [0.0] * d
+    a = [(late.step(c), late.steering_wheel_angle)[1] for c in seq]
+    b = [(now.step(c), now.steering_wheel_angle)[1] for c in cmds]
+    assert a[:d] == [0.0] * d
+    assert np.allclose(a[d:], b, atol=1e-12)
+    assert np.all(np.abs(np.diff(np.concatenate([[0.0], a]))) <= p.max_steering_wheel_rate * 0.01 * (1 + 1e-9))
+    assert abs(late.front_wheel_angle) <= p.max_front_wheel_angle_rad
+
+
+def test_closed_lap_runs_start_to_end(tmp_path):
+    a = np.linspace(0.0, 2 * math.pi, 120, endpoint=False)
+    f = tmp_path / "ring.csv"
+    f.write_text("# x_m,y_m\n" + "\n".join(f"{20 * math.cos(t):.6f},{20 * math.sin(t):.6f}" for t in a))
+    env = make({"track": str(f), "speed_limit_kph": 20, "max_lateral_accel_mps2": 3.0})
+    _, info = env.reset(seed=0)
+    assert env.unwrapped.path.loop and info["s"] == pytest.approx(0.0, abs=1e-6)
+    s_prev = 0.0
+    while True:
+        _, _, term, trunc, info = env.step(simple_tracker(env, info))
+        assert 0.0 <= info["s"] - s_prev < 0.1  # no jump to the end of the lap, which lies on the start
+        s_prev = info["s"]
+        if term or trunc:
+            break
+    assert info["completed"] and info["s"] >= env.unwrapped.path.length - 1e-9
+    assert abs(info["lateral_error"]) < 0.2
