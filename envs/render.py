@@ -4,9 +4,10 @@ The road is the highway-env ``Road`` of the env (one :class:`envs.road.PathLane`
 own lane drawing places stripes by projecting the window corner onto each lane, which for a
 long, winding path can pick a far-away part, so the road surface, its edges and the reference
 centre line are drawn here from the lane's path, only where visible; the vehicle is drawn by
-highway-env's ``VehicleGraphics``. Like all highway-env frames, y points down the image (it is
-the mirror image of a y-up plot). Headless rendering needs ``SDL_VIDEODRIVER=offscreen``
-(with ``dummy`` highway-env draws black frames).
+highway-env's ``VehicleGraphics``. Unlike highway-env's own frames (y down the image), the frame
+is drawn y-up, like a plan-view plot of the track: a right turn looks like a right turn.
+Headless rendering needs ``SDL_VIDEODRIVER=offscreen`` (with ``dummy`` highway-env draws black
+frames).
 """
 from __future__ import annotations
 
@@ -40,18 +41,20 @@ class PathViewer(EnvViewer):
         super().__init__(env, config=cfg)
 
     def window_position(self) -> np.ndarray:
-        return self.env.vehicle.position
+        p = self.env.vehicle.position
+        return np.array([p[0], -p[1]])  # screen world: y mirrored so the frame is y-up
 
     def _pix(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         surf = self.sim_surface
         return np.column_stack([((x - surf.origin[0]) * surf.scaling).astype(np.int64),
-                                ((y - surf.origin[1]) * surf.scaling).astype(np.int64)])
+                                ((-y - surf.origin[1]) * surf.scaling).astype(np.int64)])
 
     def display(self) -> None:
         if not self.enabled:
             return
         env = self.env
-        vehicle = env.vehicle  # synchronised highway-env Vehicle
+        vehicle = env.vehicle  # synchronised highway-env Vehicle, drawn mirrored (y-up frame)
+        true_pos, true_heading, true_action = vehicle.position, vehicle.heading, vehicle.action
         surf = self.sim_surface
         surf.move_display_window_to(self.window_position())
         surf.fill(GRASS)
@@ -87,7 +90,13 @@ class PathViewer(EnvViewer):
         if env.config["show_trajectory"] and trace and len(trace) >= 2:
             t = np.asarray(trace)
             pygame.draw.lines(surf, TRACE, False, self._pix(t[:, 0], t[:, 1]).tolist(), max(1, surf.pix(0.1)))
-        VehicleGraphics.display(vehicle, surf, offscreen=self.offscreen)
+        vehicle.position = np.array([true_pos[0], -true_pos[1]])
+        vehicle.heading = -true_heading
+        vehicle.action = {"steering": -true_action["steering"], "acceleration": 0.0}
+        try:
+            VehicleGraphics.display(vehicle, surf, offscreen=self.offscreen)
+        finally:
+            vehicle.position, vehicle.heading, vehicle.action = true_pos, true_heading, true_action
         if not self.offscreen:
             self.screen.blit(surf, (0, 0))
             pygame.display.flip()
