@@ -130,9 +130,10 @@ def test_clothoid_steers_back_towards_the_path(side):
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
 def test_clothoid_fallback_uses_max_curvature_rate(side):
-    # 3 m off a straight at 15 m/s: every S[0] needs more curvature rate than Eq. 11 allows.
+    # 3 m off a straight at 15 m/s with a 4.5 m interval: every S[0] is shorter than Eq. 12 asks
+    # and turns faster than Eq. 11 allows.
     path = _straight_path(300.0)
-    ctrl = make_controller("clothoid", filter_window=1)
+    ctrl = make_controller("clothoid", filter_window=1, s_init=4.0, interval_time=0.3)
     ctrl.reset(path, P)
     v = 15.0
     ctrl.act(VehicleState(10.0, side * 3.0, 0.0, v, 0.0, 0.0))
