@@ -561,7 +561,7 @@ def execute(plan: Plan, jobs: int = 1, out_dir: Union[str, Path, None] = DEFAULT
                 "trace_columns": list(TRACE_COLUMNS), "timing_fields": list(TIMING_FIELDS)}
         payload = json.dumps(_json_safe({"rows": rows, "meta": meta}), indent=2, default=str) + "\n"
         atomic_write(out / "results.json", lambda fh: fh.write(payload))
-        table = format_table(rows)
+        table = format_table(rows, plan.overrides)
         atomic_write(out / "table.md", lambda fh: fh.write(table))
         for label in labels:
             first = next((kept[s.index] for s in specs if s.track_label == label and s.index in kept), None)
@@ -613,10 +613,10 @@ def _groups(rows: Sequence[Mapping[str, Any]]):
     return order
 
 
-def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown: per track, the paper's Table 1 layout (speed rows; per figure, a column per
-    controller, then the paper's field-test values on the ``"paper"`` track), and a second table
-    of the figures beyond Table 1."""
+def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[str, Any]] = None) -> str:
+    """Markdown: per track, the paper's Table 1 layout (speed rows; per figure and controller a
+    column, with the paper's field-test value beside ours on the ``"paper"`` track), and a second
+    table of the figures beyond Table 1. ``overrides`` (the env config changes) are stated."""
     groups = _groups(rows)
     controllers: List[str] = []
     for r in rows:
@@ -630,6 +630,8 @@ def format_table(rows: Sequence[Mapping[str, Any]]) -> str:
                    "In (*italics*) on the `paper` track: the paper's field test (its Table 1) "
                    "for the same controller and speed, for reference.")
     lines.append("")
+    changed = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in (overrides or {}).items())
+    lines += [f"Env config: the defaults{', with ' + changed if changed else ''}.", ""]
     any_incomplete = False
     for track, by_speed in groups.items():
         show_paper = track == "paper"
@@ -720,6 +722,6 @@ def _main(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     rows = execute(plan, jobs=args.jobs, out_dir=args.out, figures=not args.no_figures,
                    progress=not args.no_progress, start_method=args.start_method)
-    print(format_table(rows))
+    print(format_table(rows, plan.overrides))
     print(f"{len(rows)} runs in {time.perf_counter() - t0:.1f} s; outputs in {args.out}", file=sys.stderr)
     return 0

@@ -88,6 +88,9 @@ def test_results_recomputed_from_trace_csvs(one_comparison):
         for key, value in again.items():
             assert row[key] == pytest.approx(value, rel=1e-8, abs=1e-9), key
         assert row["steps"] == len(trace["time"]) - 1
+        assert row["control_rate_hz"] == pytest.approx(1.0 / np.mean(np.diff(trace["time"])))
+    reference = compare.read_trace(out / "traces" / "arc_reference.csv")
+    assert rows[0]["path_length_m"] == pytest.approx(reference["s"][-1], rel=1e-9)
 
 
 def test_figures_are_valid_pngs(one_comparison):
@@ -116,6 +119,7 @@ def test_jobs_2_equals_jobs_1(tmp_path):
     assert strip(serial) == strip(parallel)
     saved = [json.loads((tmp_path / d / "results.json").read_text())["rows"] for d in ("j1", "j2")]
     assert strip(saved[0]) == strip(saved[1])
+    assert "`position_noise_std=0.02`" in (tmp_path / "j1" / "table.md").read_text()
     # the seeds matter (noise), so equality is not vacuous
     assert serial[0]["rms_lateral_m"] != serial[1]["rms_lateral_m"]
     for row in serial:
