@@ -1,8 +1,8 @@
 """The comparison command: outputs recomputable from traces, --jobs invariance, bad arguments, figures.
 
 Two tiny controllers of this file's own drive a short arc-shaped waypoint track, so the tests do
-not depend on the real controllers and stay fast. They are registered at import, so the forked
-workers of ``--jobs 2`` know them too.
+not depend on the real controllers and stay fast. They are registered for this module only, before
+any run, so the forked workers of ``--jobs 2`` know them too.
 """
 import json
 import math
@@ -14,6 +14,7 @@ import pytest
 
 pytest.importorskip("envs.lane_following", reason="the env is not built yet")
 
+import agents.base
 from agents import Controller, register_controller
 from eval import compare
 from eval.__main__ import main
@@ -40,8 +41,14 @@ class _FullLock(Controller):
         return self.params.max_steering_wheel_angle_rad
 
 
-register_controller("test-proportional", _Proportional)
-register_controller("test-full-lock", _FullLock)
+@pytest.fixture(scope="module", autouse=True)
+def _test_controllers():
+    """Register the two test controllers for this module only (other tests list the registry)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(agents.base, "_REGISTRY", dict(agents.base._REGISTRY))
+        register_controller("test-proportional", _Proportional)
+        register_controller("test-full-lock", _FullLock)
+        yield
 
 # A 45 m track: 15 m straight, then a gentle left arc of radius 60 m.
 _theta = np.linspace(0.0, 30.0 / 60.0, 31)
