@@ -697,7 +697,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=1, metavar="N",
                         help="run seeds 0..N-1 (they differ through the env's noise keys or the random track); "
                              "default: 1")
-    parser.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (0: one per CPU); default: 1")
+    parser.add_argument("--jobs", type=int, default=1, metavar="J", help="worker processes (0: one per CPU); results do not depend on it; default: 1")
     parser.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR", help="output folder; default: results/")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="env config override, value parsed as JSON when possible (repeatable)")
@@ -713,6 +713,8 @@ def _main(args: argparse.Namespace) -> int:
     try:
         if args.seeds < 1:
             raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        if os.path.exists(args.out) and not os.path.isdir(args.out):
+            raise ValueError(f"--out {args.out!r} exists and is not a folder")
         plan = plan_comparison(tracks=args.tracks or DEFAULT_TRACKS,
                                speeds_kph=args.speeds or DEFAULT_SPEEDS_KPH,
                                controllers=args.controllers, seeds=range(args.seeds),
