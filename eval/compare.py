@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import functools
 import json
 import math
 import multiprocessing as mp
@@ -369,13 +370,12 @@ def trace_filename(track_label: str, speed_kph: float, controller: str, seed: in
     return f"{_slug(track_label)}_{_speed_tag(speed_kph)}kph_{_slug(controller)}_seed{int(seed)}.csv"
 
 
-def _umask_file_mode() -> int:
+@functools.lru_cache(maxsize=None)
+def _file_mode() -> int:
+    """0o666 less the process umask: the mode ``open()`` would give a new file."""
     mask = os.umask(0o022)
     os.umask(mask)
     return 0o666 & ~mask
-
-
-_FILE_MODE = _umask_file_mode()
 
 
 def atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> None:
@@ -383,7 +383,7 @@ def atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> N
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; give the file the usual permissions
+        os.chmod(tmp, _file_mode())  # mkstemp makes 0600; give the file the usual permissions
         with os.fdopen(fd, mode) as fh:
             write(fh)
         os.replace(tmp, path)
