@@ -10,14 +10,16 @@ tables are fits, made here at 40 significant digits, of the two smooth, non-osci
 from which C(z) = 1/2 + f sin(pi z^2/2) - g cos(pi z^2/2) and S(z) = 1/2 - f cos(.) - g sin(.)
 (A&S 7.3.9-7.3.10).  Two kinds of pieces:
 
-* z in [0, 4): eight intervals of width 1/2; on each, f and g are interpolated at 15 Chebyshev
-  points by a degree-14 polynomial in the local variable u = (z - centre) / 0.25 in [-1, 1].
-* z >= 4: f(z) = P(v) / (pi z) and g(z) = Q(v) / (pi^2 z^3) with v = 1/z^2 in (0, 1/16]; P and
+* z in [0, 7): 28 intervals of width 1/4; on each, f and g are interpolated at 12 Chebyshev
+  points by a degree-11 polynomial in the local variable u = (z - centre) / 0.125 in [-1, 1].
+* z >= 7: f(z) = P(v) / (pi z) and g(z) = Q(v) / (pi^2 z^3) with v = 1/z^2 in (0, 1/49]; P and
   Q are smooth in v (their Taylor series at v = 0 is the classical asymptotic series,
-  A&S 7.3.27-7.3.28) and are interpolated by degree-16 polynomials in u = 32 v - 1 in [-1, 1].
+  A&S 7.3.27-7.3.28) and are interpolated by degree-11 polynomials in u = 98 v - 1 in [-1, 1].
+
+One degree for all pieces keeps the evaluation to one gather and one small contraction.
 
 The monomial coefficients stay below 1 in magnitude, so evaluating them in double precision
-is well conditioned.  Measured error of the fits: < 1e-16 absolute on [0, 4), < 3e-16 relative
+is well conditioned.  Measured error of the fits: ~1e-16 absolute on [0, 7), < 4e-16 relative
 beyond (checked in tests/test_clothoid_fresnel.py against mpmath).
 """
 from __future__ import annotations
@@ -26,10 +28,10 @@ import pathlib
 
 import mpmath as mp
 
-PIECE_WIDTH = 0.5
-Z_ASYMPTOTIC = 4.0
-DEGREE_PIECE = 14
-DEGREE_ASYMPTOTIC = 16
+PIECE_WIDTH = 0.25
+Z_ASYMPTOTIC = 7.0
+DEGREE_PIECE = 11
+DEGREE_ASYMPTOTIC = 11
 
 
 def _aux(z: mp.mpf) -> tuple[mp.mpf, mp.mpf]:

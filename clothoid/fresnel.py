@@ -27,7 +27,7 @@ Two families of functions live here.
    Three regimes, chosen per element (always a >= 0 after the symmetry
    M_k(a, b, c) = conj(M_k(-a, -b, -c))):
 
-   * a >= A_SMALL (large a): complete the square and use Fresnel integrals (B&F 2015, Eq. 12).
+   * otherwise, for M_0 (and for M_k, k >= 1, where a >= A_SMALL = 1/2): complete the square and use Fresnel integrals (B&F 2015, Eq. 12).
      To keep full accuracy when the vertex of the parabola t* = -b/a lies far outside [0, 1]
      (large z below), M_0 is written with the auxiliary functions, which removes the large,
      cancelling phase b^2/(2a) (see ``_m0_fresnel``).  M_1, M_2, ... follow from the
@@ -35,11 +35,9 @@ Two families of functions live here.
 
          a M_{k+1} = -i (e^{i phi(1)} - [k = 0] e^{i phi(0)}) + i k M_{k-1} - b M_k.
 
-   * a < A_SMALL and |b| < B_SMALL: the double Taylor series in a and b
-
-         M_k e^{-ic} = sum_{n, p} (i a/2)^n (i b)^p / (n! p! (k + 2n + p + 1)),
-
-     one matrix product; exact (to rounding) at a = 0, including b = 0 (a straight line).
+   * a < A_TAYLOR (= 1) and |b + a/2| < B_SMALL (= 3): the double Taylor series in a and b about
+     the middle of [0, 1] (see ``_taylor_ab``; odd terms vanish there and the terms shrink like
+     (a/8)^n/n! (b/2)^p/p!), one matrix product; exact (to rounding) at a = 0, b = 0 (a line).
 
    * a < A_SMALL and |b| >= B_SMALL: M_0 by the Fresnel form above (accurate for any
      a >= 0 there, a = 0 included, because the vertex is far away); for k >= 1 the
@@ -56,6 +54,7 @@ M_0 to ~1e-15 absolute; M_1, M_2 to ~1e-14 absolute for |a|, |b| <= 100.
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -71,25 +70,29 @@ __all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel"]
 _W = _tab.PIECE_WIDTH
 _ZA = _tab.Z_ASYMPTOTIC
 _NPIECE = int(round(_ZA / _W))
-_DEG = max(len(_tab.PIECE_F[0]), len(_tab.ASYM_P)) - 1
-
-
-def _table(pieces, asym) -> np.ndarray:
-    out = np.zeros((len(pieces) + 1, _DEG + 1))
-    for i, row in enumerate(pieces):
-        out[i, : len(row)] = row
-    out[-1, : len(asym)] = asym
-    return out
-
-
-_F_TAB = _table(_tab.PIECE_F, _tab.ASYM_P)  # (9, 17): rows 0..7 pieces of [0, 4), row 8 z >= 4
-_G_TAB = _table(_tab.PIECE_G, _tab.ASYM_Q)
+_NCOEF = len(_tab.PIECE_F[0])
+# (piece, f|g, coefficient): rows 0.._NPIECE-1 are the pieces of [0, Z_A), the last row z >= Z_A
+_TAB = np.array(
+    [[pf, pg] for pf, pg in zip(_tab.PIECE_F, _tab.PIECE_G)] + [[_tab.ASYM_P, _tab.ASYM_Q]], dtype=float
+)
 _CENTRE = np.append((np.arange(_NPIECE) + 0.5) * _W, 0.0)
-_POWERS = np.arange(_DEG + 1)
+
+
+def _pow_rows(u: np.ndarray, n: int) -> np.ndarray:
+    """u^0 .. u^(n-1) stacked on a new first axis, by doubling: u^(k+j) = u^j u^k (log2 n calls)."""
+    p = np.empty((n,) + u.shape)
+    p[0] = 1.0
+    p[1] = u
+    k = 2  # rows 0..k-1 hold u^0..u^(k-1)
+    while k < n:
+        m = min(k - 1, n - k)
+        np.multiply(p[1 : 1 + m], p[k - 1], out=p[k : k + m])
+        k += m
+    return p
 
 
 def fresnel_aux(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Auxiliary Fresnel functions f(z), g(z) for z >= 0 (A&S 7.3.5-7.3.6), ~2e-16 relative.
+    """Auxiliary Fresnel functions f(z), g(z) for z >= 0 (A&S 7.3.5-7.3.6), ~3e-16 relative.
 
     Args:
         z: float array, z >= 0 (not checked), any shape; ``inf`` gives 0.
@@ -97,17 +100,17 @@ def fresnel_aux(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         (f, g), arrays of z's shape.  f(0) = g(0) = 1/2; f ~ 1/(pi z), g ~ 1/(pi^2 z^3).
     """
     z = np.asarray(z, dtype=float)
+    shape = z.shape
+    z = z.ravel()
     asym = z >= _ZA
-    idx = (np.fmin(z, _ZA) * (1.0 / _W)).astype(np.intp)  # piece index; 8 = asymptotic (z >= 4)
+    idx = (np.fmin(z, _ZA) * (1.0 / _W)).astype(np.intp)  # piece index; the last = asymptotic
     za = np.where(asym, z, _ZA)
     v = 1.0 / (za * za)
-    u = np.where(asym, (2.0 * _ZA * _ZA) * v - 1.0, (z - _CENTRE[idx]) * (2.0 / _W))
-    upow = u[..., None] ** _POWERS  # (..., 17): local variable in [-1, 1], well conditioned
-    f = np.einsum("...k,...k->...", _F_TAB[idx], upow)
-    g = np.einsum("...k,...k->...", _G_TAB[idx], upow)
-    f = np.where(asym, f / (math.pi * za), f)
-    g = np.where(asym, g * (v / (math.pi**2 * za)), g)
-    return f, g
+    u = np.where(asym, (2.0 * _ZA * _ZA) * v - 1.0, (z - _CENTRE[idx]) * (2.0 / _W))  # in [-1, 1]
+    fg = np.einsum("njk,kn->jn", _TAB[idx], _pow_rows(u, _NCOEF))  # (f|g, n)
+    f = np.where(asym, fg[0] / (math.pi * za), fg[0])
+    g = np.where(asym, fg[1] * (v / (math.pi**2 * za)), fg[1])
+    return f.reshape(shape), g.reshape(shape)
 
 
 # Maclaurin series for |z| < 0.5 (relative accuracy near 0):
@@ -169,15 +172,66 @@ def fresnel_cs(t) -> tuple[np.ndarray, np.ndarray]:
 # Generalized Fresnel integrals
 # ---------------------------------------------------------------------------------------------
 
-A_SMALL = 0.5  #: below this |a|, the small-a expansions are used
-B_SMALL = 3.0  #: below this |b| (and |a| < A_SMALL), the double Taylor series is used
-_NA = 13  # terms in a: (A_SMALL/2)^12 / 12! ~ 1e-16
+A_SMALL = 0.5  #: below this |a| (and |b| >= B_SMALL), the small-a series gives M_1, M_2, ...
+A_TAYLOR = 1.0  #: below this |a| and ...
+B_SMALL = 3.0  #: ... below this |b|, the double Taylor series is used
+_NA = 18  # terms in a: (A_TAYLOR/2)^17 / 17! ~ 2e-18
 _NB = 31  # terms in b: B_SMALL^30 / 30! ~ 8e-19
+_KMAX = 8
 _SQRT_PI = math.sqrt(math.pi)
 
+# Double Taylor series about the middle of the arc.  With t = 1/2 + tau the phase is
+#   phi = phi_m + b_m tau + a tau^2 / 2,   phi_m = c + b/2 + a/8,   b_m = b + a/2,
+# and I_j = int_{-1/2}^{1/2} tau^j e^{i(b_m tau + a tau^2/2)} dtau
+#         = sum_{n,p} (i a/2)^n (i b_m)^p / (n! p!) mu_{j+2n+p},   mu_m = int tau^m = (1/2)^m/(m+1), m even
+# (0 for odd m), so the terms shrink like (a/8)^n/n! (b_m/2)^p/p!: few terms for |a| < 1, |b_m| < 3.
+# Then M_k = e^{i phi_m} sum_j C(k, j) (1/2)^(k-j) I_j.  The powers of i go into two real tables.
+_IPOW_RE = np.array([1.0, 0.0, -1.0, 0.0])
+_IPOW_IM = np.array([0.0, 1.0, 0.0, -1.0])
+_J = np.arange(_KMAX)[:, None, None] + 2 * np.arange(_NA)[None, :, None] + np.arange(_NB)  # j + 2n + p
+_MU = np.where(_J % 2 == 0, 0.5**_J / (_J + 1.0), 0.0)
+_NP = (np.arange(_NA)[:, None] + np.arange(_NB)) % 4
+_HRE = _MU * _IPOW_RE[_NP]  # (j, n, p)
+_HIM = _MU * _IPOW_IM[_NP]
+_BINOM = np.array([[math.comb(k, j) * 0.5 ** (k - j) if j <= k else 0.0 for j in range(_KMAX)] for k in range(_KMAX)])
+_FAC_A = np.array([0.5**n / math.factorial(n) for n in range(_NA)])[:, None]  # (1/2)^n / n!
+_FAC_B = np.array([1.0 / math.factorial(p) for p in range(_NB)])[:, None]  # 1 / p!
 
-def _m0_fresnel(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """M_0(a, b, c) = int_0^1 exp(i(a/2 t^2 + b t + c)) dt for a >= 0 via Fresnel integrals.
+# Truncation: with N terms the first omitted term of sum_n x^n / n! is x^N / N!; the largest x
+# for which that is below 2^-56 (~1.4e-17), for N = 0, 1, ... (the batch's max picks N).
+_TRUNC = np.array([math.exp((math.lgamma(n + 1) - 56 * math.log(2.0)) / n) if n else 0.0 for n in range(40)])
+
+
+_TRUNC_LIST = _TRUNC.tolist()
+_H2 = np.stack([_HRE, _HIM])  # (re/im, j, n, p)
+
+
+def _terms(xmax: float, nmax: int) -> int:
+    return min(nmax, max(2, bisect.bisect_left(_TRUNC_LIST, xmax)))
+
+
+def _taylor_ab(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X_k, Y_k), k < nk, by the double series about the arc's middle; each (nk, n); 1-D input.
+
+    The number of terms follows the largest |a|/8 and |b_m|/2 of the call.
+    """
+    ab = np.stack([a, b + 0.5 * a])  # (a, b_m)
+    amax, bmax = np.abs(ab).max(axis=1).tolist()
+    na = _terms(0.125 * amax, _NA)
+    nb = _terms(0.5 * bmax, _NB)
+    pw = _pow_rows(ab, max(na, nb))  # (N, 2, n)
+    alpha = pw[:na, 0] * _FAC_A[:na]  # (na, n): (a/2)^n / n!
+    beta = pw[:nb, 1] * _FAC_B[:nb]  # (nb, n): b_m^p / p!
+    ri = np.sum(np.matmul(_H2[:, :nk, :na, :nb], beta) * alpha, axis=2)  # (re/im, j, n): I_j
+    if nk > 1:
+        ri = _BINOM[:nk, :nk] @ ri
+    phm = c + 0.5 * b + 0.125 * a
+    cc, sc = np.cos(phm), np.sin(phm)
+    return ri[0] * cc - ri[1] * sc, ri[0] * sc + ri[1] * cc
+
+
+def _m0_fresnel(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X_0, Y_0)(a, b, c) for a >= 0 via Fresnel integrals (1-D arrays).
 
     Completing the square, a/2 t^2 + b t = pi/2 z(t)^2 - b^2/(2a) with z(t) = (a t + b)/sqrt(pi a),
     so (B&F 2015, Eq. 12)
@@ -193,63 +247,63 @@ def _m0_fresnel(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
 
     free of the large phase b^2/(2a) and accurate even as a -> 0 (then it tends to
     (e^{i(b+c)} - e^{ic}) / (ib)).  When the vertex is inside [0, 1], |b| <= a and the phase
-    b^2/(2a) <= a/2 is harmless, so the first form is used.
+    b^2/(2a) <= a/2 is harmless, so the first form is used there.
     """
-    a_safe = np.maximum(a, 1e-300)
-    ra = np.sqrt(a_safe / math.pi)  # sqrt(a/pi)
-    z0 = b / (_SQRT_PI * np.sqrt(a_safe))
-    z1 = z0 + ra
-    phi0 = c
-    phi1 = 0.5 * a + b + c
-    f, g = fresnel_aux(np.abs(np.stack([z0, z1])))
-    scale = 1.0 / ra  # sqrt(pi/a)
-    sgn = np.where(z0 >= 0.0, 1.0, -1.0)
-    e0 = np.exp(1j * phi0)
-    e1 = np.exp(1j * phi1)
-    same = sgn * scale * ((g[0] + 1j * f[0]) * e0 - (g[1] + 1j * f[1]) * e1)
+    sa = np.sqrt(np.maximum(a, 1e-300))
+    z0 = b / (_SQRT_PI * sa)
+    z1 = z0 + sa * (1.0 / _SQRT_PI)
+    n = a.size
+    f, g = fresnel_aux(np.abs(np.concatenate([z0, z1])))
+    ph = np.concatenate([c, 0.5 * a + b + c])  # phi(0), phi(1)
+    cp, sp = np.cos(ph), np.sin(ph)
+    scale = np.where(z0 >= 0.0, _SQRT_PI, -_SQRT_PI) / sa  # s sqrt(pi/a)
+    # (g + i f) e^{i phi} = (g cos - f sin) + i (g sin + f cos)
+    re = g * cp - f * sp
+    im = g * sp + f * cp
+    x = scale * (re[:n] - re[n:])
+    y = scale * (im[:n] - im[n:])
     straddle = (z0 < 0.0) & (z1 > 0.0)
-    if np.any(straddle):
-        # F(z1) - F(z0) with z0 < 0 < z1: F(z) = sign(z) ((1+i)/2 - (g + i f) e^{i pi z^2/2}).
-        ez0 = np.exp(0.5j * math.pi * z0 * z0)
-        ez1 = np.exp(0.5j * math.pi * z1 * z1)
-        dF = (1 + 1j) - (g[1] + 1j * f[1]) * ez1 - (g[0] + 1j * f[0]) * ez0
-        vert = scale * np.exp(1j * (c - b * b / (2.0 * a_safe))) * dF
-        same = np.where(straddle, vert, same)
-    return same
+    if straddle.any():
+        # z0 < 0 < z1: F(z1) - F(z0) = (1+i) - (g1 + i f1) e^{i pi z1^2/2} - (g0 + i f0) e^{i pi z0^2/2}
+        i = np.flatnonzero(straddle)
+        q0, q1 = 0.5 * math.pi * z0[i] ** 2, 0.5 * math.pi * z1[i] ** 2
+        f0, g0, f1, g1 = f[i], g[i], f[n + i], g[n + i]
+        dre = 1.0 - (g1 * np.cos(q1) - f1 * np.sin(q1)) - (g0 * np.cos(q0) - f0 * np.sin(q0))
+        dim = 1.0 - (g1 * np.sin(q1) + f1 * np.cos(q1)) - (g0 * np.sin(q0) + f0 * np.cos(q0))
+        ps = c[i] - b[i] ** 2 / (2.0 * a[i])
+        sc = _SQRT_PI / sa[i]
+        x[i] = sc * (dre * np.cos(ps) - dim * np.sin(ps))
+        y[i] = sc * (dre * np.sin(ps) + dim * np.cos(ps))
+    return x, y
 
 
-def _taylor_ab(nk: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """M_k e^{-ic} for k < nk by the double series sum (ia/2)^n (ib)^p / (n! p! (k+2n+p+1)).
-
-    Returns a complex array of shape (nk, *a.shape).
-    """
-    pa = np.cumprod(np.concatenate([np.ones((1,) + a.shape), (0.5j * a) / _INV_N_A], axis=0), axis=0)
-    pb = np.cumprod(np.concatenate([np.ones((1,) + b.shape), (1j * b) / _INV_N_B], axis=0), axis=0)
-    # (nk, NA, NB) x (NB, ...) -> (nk, NA, ...)
-    hb = np.tensordot(_HILB[:nk], pb, axes=([2], [0]))
-    return np.einsum("kn...,n...->k...", hb, pa)
-
-
-_INV_N_A = np.arange(1, _NA).reshape(-1, 1)
-_INV_N_B = np.arange(1, _NB).reshape(-1, 1)
-_KMAX = 8
-_HILB = 1.0 / (
-    np.arange(_KMAX)[:, None, None] + 2 * np.arange(_NA)[None, :, None] + np.arange(_NB)[None, None, :] + 1.0
-)
-
-
-def _series_a(nk: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """M_k e^{-ic}, k < nk, by the small-a series with upward-recurrence m_j(b); |b| >= B_SMALL."""
-    jmax = nk - 1 + 2 * (_NA - 1)
+def _series_a(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X_k, Y_k), k < nk, by the small-a series with upward-recurrence m_j(b); |b| >= B_SMALL."""
+    na = _terms(0.5 * float(a.max()), _NA)
+    jmax = nk - 1 + 2 * (na - 1)
     eib = np.exp(1j * b)
     ib = 1j * b
     m = [(eib - 1.0) / ib]
     for j in range(1, jmax + 1):
         m.append((eib - j * m[-1]) / ib)
-    m = np.stack(m)  # (jmax+1, ...)
-    wa = np.cumprod(np.concatenate([np.ones((1,) + a.shape), (0.5j * a) / _INV_N_A], axis=0), axis=0)
-    out = [np.sum(wa * m[k : k + 2 * _NA : 2], axis=0) for k in range(nk)]
-    return np.stack(out)
+    m = np.stack(m)  # (jmax+1, n)
+    wa = _pow_rows(a, na) * (_FAC_A[:na] * (1j ** np.arange(na))[:, None])  # (i a/2)^n / n!
+    out = np.stack([np.sum(wa * m[k : k + 2 * na : 2], axis=0) for k in range(nk)]) * np.exp(1j * c)
+    return out.real, out.imag
+
+
+def _recurrence(nk: int, a, b, c, x0, y0):
+    """M_1.. from M_0 by a M_{k+1} = -i (t^k e^{i phi})|_0^1 + i k M_{k-1} - b M_k (a > 0)."""
+    m0 = x0 + 1j * y0
+    e1 = np.exp(1j * (0.5 * a + b + c))
+    e0 = np.exp(1j * c)
+    mk = [m0]
+    for k in range(nk - 1):
+        bnd = e1 - e0 if k == 0 else e1
+        prev = mk[k - 1] if k >= 1 else 0.0
+        mk.append((-1j * bnd + 1j * k * prev - b * mk[k]) / a)
+    out = np.stack(mk)
+    return out.real, out.imag
 
 
 def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
@@ -266,46 +320,50 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """
     if not 1 <= nk <= _KMAX:
         raise ValueError(f"nk must be in 1..{_KMAX}, got {nk}")
-    a, b, c = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c)))
+    a, b, c = (np.asarray(v, dtype=float) for v in (a, b, c))
+    shape = a.shape
+    if b.shape != shape or c.shape != shape:
+        shape = np.broadcast_shapes(a.shape, b.shape, c.shape)
+        a, b, c = (np.broadcast_to(v, shape) for v in (a, b, c))
+    a, b, c = a.ravel(), b.ravel(), c.ravel()
+    # M_k(a, b, c) = conj(M_k(-a, -b, -c)): work with a >= 0
     neg = a < 0.0
-    # M_k(a, b, c) = conj(M_k(-a, -b, -c)): work with a >= 0.
-    a = np.where(neg, -a, a)
-    b = np.where(neg, -b, b)
-    c = np.where(neg, -c, c)
-    m = _moments_nonneg(nk, a, b, c)
-    x = m.real
-    y = np.where(neg, -m.imag, m.imag)
-    return x, y
-
-
-def _moments_nonneg(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """Complex moments M_k(a, b, c), k < nk, for a >= 0; shape (nk, *a.shape)."""
+    anyneg = bool(neg.any())
+    if anyneg:
+        sgn = np.where(neg, -1.0, 1.0)
+        a, b, c = a * sgn, b * sgn, c * sgn
+    x = np.empty((nk, a.size))
+    y = np.empty((nk, a.size))
     small_a = a < A_SMALL
-    taylor = small_a & (np.abs(b) < B_SMALL)
-    out = np.empty((nk,) + a.shape, dtype=complex)
-    eic = np.exp(1j * c)
-    rest = ~taylor
-    if np.any(taylor):
-        out[:, taylor] = _taylor_ab(nk, a[taylor], b[taylor]) * eic[taylor]
-    if np.any(rest):
+    taylor = (a < A_TAYLOR) & (np.abs(b + 0.5 * a) < B_SMALL)
+    n_taylor = np.count_nonzero(taylor)
+    if n_taylor == a.size:
+        x[:], y[:] = _taylor_ab(nk, a, b, c)
+    else:
+        rest = slice(None)
+        if n_taylor:
+            it = np.flatnonzero(taylor)
+            x[:, it], y[:, it] = _taylor_ab(nk, a[it], b[it], c[it])
+            rest = np.flatnonzero(~taylor)
         ar, br, cr = a[rest], b[rest], c[rest]
-        m0 = _m0_fresnel(ar, br, cr)
-        out[0, rest] = m0
+        x0, y0 = _m0_fresnel(ar, br, cr)
+        x[0, rest], y[0, rest] = x0, y0
         if nk > 1:
-            # large a: the recurrence a M_{k+1} = -i(t^k e^{i phi})|_0^1 + i k M_{k-1} - b M_k
-            e1 = np.exp(1j * (0.5 * ar + br + cr))
-            e0 = eic[rest]
-            mk = [m0]
             big = ~small_a[rest]
-            a_safe = np.where(big, ar, 1.0)
-            for k in range(nk - 1):
-                bnd = e1 - (e0 if k == 0 else 0.0)
-                prev = mk[k - 1] if k >= 1 else 0.0
-                mk.append((-1j * bnd + 1j * k * prev - br * mk[k]) / a_safe)
-            rec = np.stack(mk[1:])
-            sm = ~big
-            if np.any(sm):
-                ser = _series_a(nk, ar[sm], br[sm]) * np.exp(1j * cr[sm])
-                rec[:, sm] = ser[1:]
-            out[1:, rest] = rec
-    return out
+            xs = np.empty((nk - 1, ar.size))
+            ys = np.empty((nk - 1, ar.size))
+            if big.any():
+                ib = np.flatnonzero(big)
+                xr, yr = _recurrence(nk, ar[ib], br[ib], cr[ib], x0[ib], y0[ib])
+                xs[:, ib], ys[:, ib] = xr[1:], yr[1:]
+            if not big.all():
+                ism = np.flatnonzero(~big)
+                xr, yr = _series_a(nk, ar[ism], br[ism], cr[ism])
+                xs[:, ism], ys[:, ism] = xr[1:], yr[1:]
+            if isinstance(rest, slice):
+                x[1:], y[1:] = xs, ys
+            else:
+                x[1:, rest], y[1:, rest] = xs, ys
+    if anyneg:
+        y *= sgn
+    return x.reshape((nk,) + shape), y.reshape((nk,) + shape)

@@ -1,0 +1,544 @@
+"""G2 Hermite interpolation with three clothoid arcs (Bertolazzi & Frego 2018).
+
+E. Bertolazzi, M. Frego, "On the G2 Hermite interpolation problem with clothoids",
+J. Comput. Appl. Math. 341 (2018) 99-116.
+
+Problem: join (x0, y0, theta0, kappa0) to (x1, y1, theta1, kappa1) by three clothoids
+S0, SM, S1 (lengths s0, sM, s1) so that position, heading and curvature match at both ends
+and at the two joints (G2).  The derivation below is ours, following the paper's plan.
+
+Normalization.  Map the chord to [-1, 1] on the x axis: lambda = |P1 - P0| / 2, phi = chord
+angle; th0 = theta0 - phi, th1 = theta1 - phi reduced to (-pi, pi]; K0 = kappa0 lambda,
+K1 = kappa1 lambda.  Lengths scale by 1/lambda, curvatures by lambda, sharpness by lambda^2.
+
+Unknowns.  Six (s0, sM, s1 and three sharpnesses) for four end conditions (x, y, theta, kappa
+at P1; curvature continuity at the joints is built in).  As in the paper, s0 and s1 are fixed
+from a G1 fit (its length L split in thirds, shortened where K0 or K1 differ much from the G1
+curvature, so that the outer arcs stay gentle), which leaves two unknowns.  We take the middle
+length sM and the curvature u at the first joint (the paper uses sM and a middle heading; the
+two are related by a smooth one-to-one change of variable).
+
+Heading balance.  Call u, v the curvatures at the joints S0|SM and SM|S1.  For an arc with
+linear curvature the heading change is length * mean curvature, so
+
+    heading at joint 1:   thA = th0 + s0 (K0 + u) / 2
+    heading at joint 2:   thB = th1 - s1 (K1 + v) / 2
+    along SM:             thB - thA = sM (u + v) / 2                                   (1)
+
+and (1) gives v in terms of the unknowns:
+
+    v = (2D - (s0 + sM) u) / (s1 + sM),    D = th1 - th0 - (s0 K0 + s1 K1) / 2.
+
+Each arc in its own parameter t = s / L_i in [0, 1] has the quadratic phase c + b t + a t^2/2
+(a = sharpness L^2, b = start curvature L, c = start heading):
+
+    S0: (c, b, a) = (th0, s0 K0, s0 (u - K0))
+    SM: (c, b, a) = (thA, sM u,  sM (v - u))
+    S1: (c, b, a) = (thB, s1 v,  s1 (K1 - v))
+
+and its displacement is L_i M_0(a, b, c) (generalized Fresnel integral, B&F 2015 Eq. 9).
+Heading and curvature at P1 and at both joints now hold by construction.
+
+Equations.  The two remaining conditions say the arcs reach P1:
+
+    F(sM, u) = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 = 0         (complex: x and y)
+
+solved by Newton's method.  With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2)
+(B&F 2015, Eq. 14), c_q, b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and
+dv/dsM = -(u + v)/(s1 + sM) (see ``_newton_step``).
+
+Evaluation.  The Newton iterations use fixed-node Gauss-Legendre quadrature of M_0, M_1, M_2
+(one matrix product for all arcs; the node count is picked from the largest phase slope
+max(|b|, |a + b|) so that the quadrature error is < 1e-13).  At convergence the residual is
+re-evaluated with the closed-form Fresnel evaluation (clothoid.fresnel); where it is not small
+enough, Newton continues with the closed-form residual.  A solution is reported ok only when
+the closed-form end point is within ``POS_TOL`` * chord of P1 and heading and curvature match.
+
+The same algorithm runs on numpy arrays (a batch) or on Python floats (one problem): the
+arithmetic below is written once against a small ``ops`` namespace (``_ARRAY`` / ``_SCALAR``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from clothoid._args import all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
+from clothoid.curve import Clothoid
+from clothoid.fresnel import generalized_fresnel
+from clothoid.g1 import guess_a
+
+__all__ = ["fit_g2", "G2Result"]
+
+MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as no solution
+POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
+NEWTON_TOL = 1e-13  #: Newton tolerance on |F| (normalized units: the chord is 2), quadrature residual
+SWITCH_TOL = 1e-5  #: quadrature residual after which one more step precedes the closed-form check
+CHECK_TOL = 1e-10  #: the same for the closed-form residual (the check; its end error is <= CHECK_TOL * chord / 2)
+MAX_ITER = 30
+GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
+FIRST_PASS = 8  # batch path: iterations on the whole batch before the stragglers go on alone
+D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
+D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
+
+# --------------------------------------------------------------------------------------------
+# Gauss-Legendre moments
+# --------------------------------------------------------------------------------------------
+
+# (node count, largest phase slope |phi'(t)| for which the quadrature error of M_0 is < 1e-12,
+# measured against mpmath; the closed-form check decides in the end)
+_GL_TABLE = ((6, 1.0), (8, 3.0), (10, 6.0), (12, 10.0), (16, 20.0), (24, 40.0), (32, 64.0), (48, 85.0), (64, 120.0))
+_GL_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _gl(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(T, W): T = [1; t; t^2/2] at the n nodes on [0, 1] (3, n); W = weights * [1, t, t^2] (n, 3)."""
+    if n not in _GL_CACHE:
+        x, w = np.polynomial.legendre.leggauss(n)
+        t, w = 0.5 * (x + 1.0), 0.5 * w
+        _GL_CACHE[n] = (np.stack([np.ones(n), t, 0.5 * t * t]), np.stack([w, w * t, w * t * t], axis=1))
+    return _GL_CACHE[n]
+
+
+def _nodes_for(slope: float) -> int:
+    for n, s in _GL_TABLE:
+        if slope <= s:
+            return n
+    return _GL_TABLE[-1][0]
+
+
+class _ArrayOps:
+    """numpy versions of the few operations the shared algorithm needs (a batch of M problems)."""
+
+    cos, sin, sqrt, abs = (staticmethod(f) for f in (np.cos, np.sin, np.sqrt, np.abs))
+    where, minimum, maximum = (staticmethod(f) for f in (np.where, np.minimum, np.maximum))
+    hypot, atan2 = staticmethod(np.hypot), staticmethod(np.arctan2)
+
+    @staticmethod
+    def all(x) -> bool:
+        return bool(np.all(x))
+
+    @staticmethod
+    def nodes(arcs) -> int:
+        """Gauss-Legendre node count for the largest phase slope max |phi'(t)| of the batch."""
+        coef = np.array(arcs)
+        b, ab = coef[:, 1], coef[:, 1] + coef[:, 2]
+        return _nodes_for(max(-b.min(), b.max(), -ab.min(), ab.max()))
+
+    @staticmethod
+    def gl_moments(arcs, n: int):
+        """arcs: [(c, b, a)] per arc, arrays (M,) -> complex moments m[arc][k] (M,), k = 0..2."""
+        coef = np.array(arcs)  # (arc, 3, M)
+        tt, ww = _gl(n)
+        ph = np.matmul(coef.transpose(0, 2, 1), tt)  # phase at the nodes (arc, M, n)
+        e = np.empty(ph.shape, complex)
+        np.cos(ph, out=e.real)
+        np.sin(ph, out=e.imag)
+        return np.matmul(e, ww).transpose(0, 2, 1)  # (arc, k, M)
+
+    @staticmethod
+    def newton(p, sm, u):
+        return _newton_array(p, sm, u)
+
+    @staticmethod
+    def weigh(m, wu, ws):
+        """sum_j w_j m_j over [M_2(S0), M_0..2(SM), M_0..2(S1)] for two weight lists."""
+        mm = m.reshape(9, -1)[2:]  # (7, M) complex
+        full = np.ones_like(wu[0])
+        w = np.array([wu, [full * ws[0], full * ws[1]] + ws[2:]])  # (2, 7, M)
+        return np.einsum("qjm,jm->qm", w, mm)
+
+    @staticmethod
+    def closed_m0(arcs):
+        """Closed-form M_0 of each arc (complex, (arc, M))."""
+        coef = np.array(arcs)  # (arc, 3, M)
+        x, y = generalized_fresnel(coef[:, 2], coef[:, 1], coef[:, 0], nk=1)
+        return x[0] + 1j * y[0]
+
+
+class _ScalarOps:
+    """The same operations on Python floats (one problem; avoids numpy's per-call overhead)."""
+
+    cos, sin, sqrt, abs = (staticmethod(f) for f in (math.cos, math.sin, math.sqrt, abs))
+    minimum, maximum = staticmethod(min), staticmethod(max)
+    hypot, atan2 = staticmethod(math.hypot), staticmethod(math.atan2)
+
+    @staticmethod
+    def where(cond, a, b):
+        return a if cond else b
+
+    @staticmethod
+    def all(x) -> bool:
+        return bool(x)
+
+    @staticmethod
+    def nodes(arcs) -> int:
+        return _nodes_for(max(max(abs(b), abs(a + b)) for _, b, a in arcs))
+
+    @staticmethod
+    def gl_moments(arcs, n: int):
+        tt, ww = _gl(n)
+        ph = np.array(arcs) @ tt  # (arc, n)
+        return (np.cos(ph) @ ww + 1j * (np.sin(ph) @ ww)).tolist()  # [arc][k] complex
+
+    @staticmethod
+    def newton(p, sm, u):
+        return _newton_scalar(p, sm, u)
+
+    @staticmethod
+    def weigh(m, wu, ws):
+        mm = [m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]]
+        return sum(w * x for w, x in zip(wu, mm)), sum(w * x for w, x in zip(ws, mm))
+
+    @staticmethod
+    def closed_m0(arcs):
+        coef = np.array(arcs)
+        x, y = generalized_fresnel(coef[:, 2], coef[:, 1], coef[:, 0], nk=1)
+        return (x[0] + 1j * y[0]).tolist()
+
+
+_ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
+_GL_SLOPES = np.array([sl for _, sl in _GL_TABLE])
+
+# --------------------------------------------------------------------------------------------
+# The algorithm (shared by both paths)
+# --------------------------------------------------------------------------------------------
+
+
+class _Problem:
+    """Normalized data and the constants of the Newton iteration (s0, s1 fixed); 1-D or floats."""
+
+    _FIELDS = ("th0", "th1", "k0", "k1", "s0", "s1")
+
+    def __init__(self, th0, th1, k0, k1, s0, s1):
+        self.th0, self.th1, self.k0, self.k1, self.s0, self.s1 = th0, th1, k0, k1, s0, s1
+        self.h0, self.h1 = 0.5 * s0, 0.5 * s1
+        self.dd2 = 2.0 * (th1 - th0) - (s0 * k0 + s1 * k1)  # 2 D
+        self.e0 = th0 + self.h0 * k0  # thA = e0 + h0 u
+        self.f1 = th1 - self.h1 * k1  # thB = f1 - h1 v
+        self.s0k0, self.s1k1 = s0 * k0, s1 * k1
+        self.q0, self.q1 = 0.5 * s0 * s0, s1 * s1
+
+    def take(self, idx) -> "_Problem":
+        """The sub-batch idx (array path)."""
+        return _Problem(*(getattr(self, f)[idx] for f in self._FIELDS))
+
+
+def _arcs(p: _Problem, sm, u):
+    """v from the heading balance (1) and the arcs' phase coefficients (c, b, a)."""
+    den = p.s1 + sm
+    v = (p.dd2 - (p.s0 + sm) * u) / den
+    smu = sm * u
+    s1v = p.s1 * v
+    arcs = [
+        (p.th0, p.s0k0, p.s0 * u - p.s0k0),  # S0
+        (p.e0 + p.h0 * u, smu, sm * v - smu),  # SM, starting at thA
+        (p.f1 - p.h1 * v, s1v, p.s1k1 - s1v),  # S1, starting at thB
+    ]
+    return arcs, (den, v)
+
+
+def _residual(p: _Problem, sm, m0):
+    """F = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 (complex; zero when the arcs reach P1)."""
+    return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
+
+
+def _newton_step(ops, p: _Problem, sm, u, aux, m, f):
+    """Newton correction (dsM, du) from F and the quadrature moments m[arc][k].
+
+    Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 over the three arcs with
+    g = dv/du = -(s0 + sM)/(s1 + sM), v_s = dv/dsM = -(u + v)/(s1 + sM) and
+    W1 = s1^2 (M_1 - (M_0 + M_2)/2)(S1):
+
+        dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
+        dF/dsM = M_0(SM) + i [sM (u M_1 + (v - u + sM v_s)/2 M_2)(SM) + v_s W1]
+
+    Both are evaluated as one weighted sum over the moments M_2(S0), M_0..2(SM), M_0..2(S1).
+    """
+    den, v = aux
+    g = -(p.s0 + sm) / den
+    v_s = -(u + v) / den
+    smsm = sm * sm
+    gq = g * p.q1
+    vq = v_s * p.q1
+    # weights of [M_2(S0), M_0(SM), M_1(SM), M_2(SM), M_0(S1), M_1(S1), M_2(S1)]
+    wu = [p.q0, p.h0 * sm, smsm, 0.5 * smsm * (g - 1.0), -0.5 * gq, gq, -0.5 * gq]
+    ws = [0.0, 0.0, sm * u, 0.5 * sm * (v - u + sm * v_s), -0.5 * vq, vq, -0.5 * vq]
+    su, ss = ops.weigh(m, wu, ws)
+    ju = 1j * su
+    js = m[1][0] + 1j * ss
+    # real (ds, du) with ds js + du ju = -F: cross with conj(ju), conj(js)
+    det = (js.conjugate() * ju).imag
+    return (ju.conjugate() * f).imag / det, -(js.conjugate() * f).imag / det
+
+
+def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
+    """Newton on (sM, u) with n-node quadrature moments.
+
+    closed=False: the residual by quadrature; stops once every |F| <= SWITCH_TOL, after that
+    step (quadratic convergence takes it far below, and the closed-form pass checks it).
+    closed=True: the residual in closed form (the check), the Jacobian still by quadrature; the
+    last evaluation is then at the returned point.
+    Returns (sM, u, converged, closed-form M_0 at the returned point or None, iterations).
+    """
+    conv, it, m0 = False, 0, None
+    for it in range(1, max_iter + 1):
+        arcs, aux = _arcs(p, sm, u)
+        if closed:
+            m0 = ops.closed_m0(arcs)
+            f = _residual(p, sm, m0)
+            conv = abs(f) <= CHECK_TOL
+            if ops.all(conv) or it == max_iter:
+                break
+            m = ops.gl_moments(arcs, n)
+        else:
+            m = ops.gl_moments(arcs, n)
+            f = _residual(p, sm, [m[0][0], m[1][0], m[2][0]])
+            res = abs(f)
+            conv = res <= NEWTON_TOL
+            if ops.all(conv):
+                break
+        ds, du = _newton_step(ops, p, sm, u, aux, m, f)
+        # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
+        du_max = (0.5 * math.pi) / (p.s0 + sm)
+        sm = ops.maximum(sm + ds, 0.5 * sm)
+        u = u + ops.maximum(-du_max, ops.minimum(du_max, du))
+        if not closed and ops.all(res <= SWITCH_TOL):
+            break
+    return sm, u, conv, (m0 if closed else None), it
+
+
+def _initial_guess(ops, th0, th1, k0, k1):
+    """G1 guess (B&F 2015 A(phi0, phi1), one Newton step by quadrature) -> s0, s1, sM, u."""
+    delta = th1 - th0
+    a = guess_a(th0, th1)
+    arc = [(th0, delta - a, 2.0 * a)]
+    m = ops.gl_moments(arc, ops.nodes(arc))[0]
+    dg = (m[2] - m[1]).real  # g'(A) = X_2 - X_1, g = Y_0
+    step = m[0].imag / ops.where(ops.abs(dg) > 1e-12, dg, 1.0)
+    step = ops.maximum(-1.0, ops.minimum(1.0, step))
+    a = a - step
+    xint = m[0].real - step * (m[1] - m[2]).imag  # X_0 at the new A, to first order
+    length = 2.0 / ops.maximum(xint, 1e-3)  # chord 2
+    ka = (delta - a) / length  # G1 curvature at the start and at the end
+    kb = (delta + a) / length
+    l3 = length / 3.0
+
+    def outer(k_end, k_g1):
+        # the paper's limits: turning by the curvature mismatch <= D_MIN, total <= D_MAX
+        s = ops.minimum(l3, 2.0 * D_MIN / ops.maximum(ops.abs(k_end - k_g1), 1e-300))
+        return ops.minimum(s, 2.0 * D_MAX / ops.maximum(ops.abs(k_end) + ops.abs(k_g1), 1e-300))
+
+    s0 = outer(k0, ka)
+    s1 = outer(k1, kb)
+    sm = length - s0 - s1
+    u = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
+    return s0, s1, sm, u
+
+
+def _newton_scalar(p, sm, u):
+    """Quadrature Newton, then the closed-form check (one problem)."""
+    ops = _SCALAR
+    n = ops.nodes(_arcs(p, sm, u)[0])
+    sm, u, _, _, it1 = _newton(ops, p, sm, u, n, closed=False, max_iter=MAX_ITER)
+    sm, u, conv, m0, it2 = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
+    return sm, u, conv, m0, it1 + it2
+
+
+def _newton_array(p, sm, u):
+    """The same on a batch, split by quadrature node count (so that a few wild problems do not
+    set the node count of all), and with a second pass on the problems still unconverged after
+    ``FIRST_PASS`` iterations (so that they do not keep the whole batch iterating)."""
+    ops = _ARRAY
+    if sm.size < GROUP_MIN:  # small batch: one node count, one pass
+        n = ops.nodes(_arcs(p, sm, u)[0])
+        sm, u, _, _, it1 = _newton(ops, p, sm, u, n, closed=False, max_iter=MAX_ITER)
+        sm, u, conv, m0, it2 = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
+        return sm, u, conv, m0, it1 + it2
+    arcs = np.array(_arcs(p, sm, u)[0])  # (arc, 3, M)
+    slope = np.maximum(np.abs(arcs[:, 1]), np.abs(arcs[:, 1] + arcs[:, 2])).max(axis=0)
+    nodes = np.array([nn for nn, _ in _GL_TABLE])[
+        np.minimum(np.searchsorted(_GL_SLOPES, slope), len(_GL_TABLE) - 1)
+    ]
+    groups = np.unique(nodes)
+    conv = np.zeros(sm.shape, bool)
+    m0 = np.empty((3,) + sm.shape, complex)
+    iters = 0
+    for n in groups:
+        idx = slice(None) if groups.size == 1 else np.flatnonzero(nodes == n)
+        pg = p if groups.size == 1 else p.take(idx)
+        smg, ug = sm[idx], u[idx]
+        smg, ug, _, _, it1 = _newton(ops, pg, smg, ug, int(n), closed=False, max_iter=FIRST_PASS)
+        arcs_g, _ = _arcs(pg, smg, ug)
+        fg = np.abs(_residual(pg, smg, ops.gl_moments(arcs_g, int(n))[:, 0])) if it1 == FIRST_PASS else None
+        if fg is not None and not np.all(fg <= SWITCH_TOL):
+            # second pass on the stragglers only
+            late = np.flatnonzero(fg > SWITCH_TOL)
+            pl = pg.take(late)
+            sml, ul, _, _, it3 = _newton(ops, pl, smg[late], ug[late], int(n), closed=False, max_iter=MAX_ITER)
+            smg, ug = smg.copy(), ug.copy()
+            smg[late], ug[late] = sml, ul
+            it1 += it3
+        smg, ug, cg, m0g, it2 = _newton(ops, pg, smg, ug, int(n), closed=True, max_iter=6)
+        if groups.size == 1:
+            sm, u, conv, m0 = smg, ug, cg, np.asarray(m0g)
+        else:
+            sm, u = sm.copy(), u.copy()
+            sm[idx], u[idx], conv[idx], m0[:, idx] = smg, ug, cg, m0g
+        iters = max(iters, it1 + it2)
+    return sm, u, conv, m0, iters
+
+
+def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
+    """The shared algorithm: normalize, guess, Newton, closed-form check, world-frame segments.
+
+    Returns (ok, segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length, iters).
+    """
+    dx, dy = x1 - x0, y1 - y0
+    d = ops.hypot(dx, dy)
+    phi = ops.atan2(dy, dx)
+    th0 = wrap_angle(t0 - phi)
+    th1 = wrap_angle(t1 - phi)
+    scale = ops.maximum(ops.maximum(ops.abs(x0), ops.abs(y0)), ops.maximum(ops.abs(x1), ops.abs(y1)))
+    scale = ops.maximum(scale, 1.0)
+    valid = d > 64.0 * 2.2e-16 * scale
+    # both headings straight back along the chord: ill-posed (the solutions on either side of
+    # this configuration differ: an S-curve, or ever larger loops), reported as no solution
+    valid = valid & ((ops.abs(th0) < math.pi - 1e-12) | (ops.abs(th1) < math.pi - 1e-12))
+    # replace invalid problems by a harmless one so the iterations stay finite
+    lam = ops.where(valid, 0.5 * d, 1.0)
+    th0 = ops.where(valid, th0, 0.0)
+    th1 = ops.where(valid, th1, 0.0)
+    kk0 = ops.where(valid, k0 * lam, 0.0)
+    kk1 = ops.where(valid, k1 * lam, 0.0)
+
+    s0, s1, sm, u = _initial_guess(ops, th0, th1, kk0, kk1)
+    p = _Problem(th0, th1, kk0, kk1, s0, s1)
+    # Newton by quadrature, then the closed-form check (continuing Newton where needed)
+    sm, u, conv, m0, iters = ops.newton(p, sm, u)
+
+    # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
+    arcs, _ = _arcs(p, sm, u)
+    rot = lam * (ops.cos(phi) + 1j * ops.sin(phi))  # normalized -> world displacement
+    pos = x0 + 1j * y0
+    segs = []
+    for (c, b, a), ln, mi in zip(arcs, (s0, sm, s1), m0):
+        big = lam * ln
+        segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
+        pos = pos + rot * (ln * mi)
+    # end conditions, re-checked in the world frame (position by the closed-form evaluation)
+    _, _, c2, kap2, dk2, l2 = segs[2]
+    th_end = c2 + l2 * (kap2 + 0.5 * dk2 * l2)
+    k_end = kap2 + dk2 * l2
+    ok = valid & conv & (abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale)
+    ok = ok & (ops.abs(wrap_angle(th_end - t1)) <= 1e-9)
+    ok = ok & (ops.abs(k_end - k1) * d <= 1e-9 * (1.0 + ops.abs(k1) * d))
+    total = s0 + sm + s1
+    ok = ok & (s0 > 0.0) & (sm > 0.0) & (s1 > 0.0) & (total <= 2.0 * MAX_LENGTH_RATIO)
+    return ok, segs, lam * total, iters
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class G2Result:
+    """Result of :func:`fit_g2`: three clothoids S0, SM, S1 in order along the curve.
+
+    Attributes:
+        segments: (S0, SM, S1), each a :class:`Clothoid` of the batch shape.
+        ok: bool (array) - True where a verified solution was found; elsewhere all fields are NaN.
+        length: total length (m), NaN where not ok.
+        iterations: Newton iterations used (the batch's maximum).
+    """
+
+    segments: tuple[Clothoid, Clothoid, Clothoid]
+    ok: bool | np.ndarray
+    length: float | np.ndarray
+    iterations: int = 0
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return np.shape(self.ok)
+
+    def __getitem__(self, index) -> "G2Result":
+        """Index the batch: ``r[3]``, ``r[mask]``."""
+        segs = tuple(s[index] for s in self.segments)
+        ok = np.asarray(self.ok)[index]
+        length = np.asarray(self.length)[index]
+        if np.ndim(ok) == 0:
+            ok, length = bool(ok), float(length)
+        return G2Result(segs, ok, length, self.iterations)
+
+    def evaluate(self, s):
+        """(x, y, theta, kappa) at arc length s (m) along the whole curve S0 + SM + S1.
+
+        s broadcasts against the batch shape like :meth:`Clothoid.evaluate`; s < 0 extrapolates
+        S0, s > length extrapolates S1.
+        """
+        s = np.asarray(s, dtype=float)
+        s0, sm, s1 = self.segments
+        l0 = np.asarray(s0.length)
+        l01 = l0 + np.asarray(sm.length)
+        p0 = s0.evaluate(s)
+        pm = sm.evaluate(s - l0)
+        p1 = s1.evaluate(s - l01)
+        in0 = s < l0
+        in1 = s < l01
+        return tuple(np.where(in0, a, np.where(in1, b, c)) for a, b, c in zip(p0, pm, p1))
+
+
+_NAMES = ("x0", "y0", "theta0", "kappa0", "x1", "y1", "theta1", "kappa1")
+
+
+def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
+    """Three-arc G2 Hermite interpolation (Bertolazzi & Frego 2018), batched.
+
+    Args:
+        x0, y0, theta0, kappa0: start point (m), heading (rad), curvature (1/m).
+        x1, y1, theta1, kappa1: end point, heading, curvature.  Floats or arrays; all eight
+            broadcast to one batch shape B (e.g. a shared start state against N end points).
+    Returns:
+        :class:`G2Result` of shape B.  ``ok`` is False, with NaN fields, where there is no valid
+        solution: coincident end points, both headings pointing straight back along the chord,
+        Newton not converged, a length over ``MAX_LENGTH_RATIO`` chords, or end conditions not
+        met on closed-form re-evaluation.
+    Raises:
+        ValueError: a non-finite argument or shapes that do not broadcast (the message names it).
+    """
+    args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
+    if all_python_scalars(args):
+        return _fit_g2_scalar(*check_scalars(_NAMES, args))
+    arrs, shape = check_arrays(_NAMES, args, broadcast=False)
+    flat = flat_args(arrs, shape)
+    if math.prod(shape) == 0:
+        nan = np.full(shape, np.nan)
+        seg = Clothoid._unchecked(*(nan.copy() for _ in range(6)))
+        return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ok, segs, total, iters = _solve(_ARRAY, *flat)
+        fields = [f if f.shape == ok.shape else np.full(ok.shape, f[0]) for sg in segs for f in sg]
+        fields = np.array(fields + [total])  # (19, M)
+        ok = ok & np.isfinite(fields).all(axis=0)
+    fields[:, ~ok] = np.nan
+    fields = fields.reshape((19,) + shape)
+    out = tuple(Clothoid._unchecked(*fields[6 * i : 6 * i + 6]) for i in range(3))
+    return G2Result(out, ok.reshape(shape), fields[18], iters)
+
+
+def _fit_g2_scalar(x0, y0, t0, k0, x1, y1, t1, k1) -> G2Result:
+    """One problem on Python floats: the same algorithm with ``_SCALAR`` operations."""
+    try:
+        ok, segs, total, iters = _solve(_SCALAR, x0, y0, t0, k0, x1, y1, t1, k1)
+        ok = ok and all(math.isfinite(f) for sg in segs for f in sg)
+    except (ZeroDivisionError, OverflowError, ValueError):
+        ok, iters = False, 0
+    if not ok:
+        nan = math.nan
+        seg = Clothoid._unchecked(nan, nan, nan, nan, nan, nan)
+        return G2Result((seg, seg, seg), False, nan, iters)
+    out = tuple(Clothoid._unchecked(*(float(f) for f in fields)) for fields in segs)
+    return G2Result(out, True, float(total), iters)
