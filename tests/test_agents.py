@@ -1,4 +1,5 @@
 """Unit tests of the controllers' equations (paper Eqs. 8-16) and of the controller interface."""
+import functools
 import math
 
 import numpy as np
@@ -75,7 +76,8 @@ def test_moving_average():
         MovingAverage(0)
 
 
-def _circle_path(radius, n=2000):
+@functools.lru_cache(maxsize=None)
+def _circle_path(radius, n=300):
     t = np.linspace(0.0, 1.5 * math.pi, n)
     return ReferencePath.from_waypoints(np.c_[radius * np.sin(t), radius * (1 - np.cos(t))], name="circle")
 
@@ -102,6 +104,7 @@ def test_pure_pursuit_commands_the_circle_curvature(speed_kph):
     assert kappa == pytest.approx(1.0 / radius, rel=5e-3)
 
 
+@functools.lru_cache(maxsize=None)
 def _straight_path(length=100.0):
     return ReferencePath.from_waypoints(np.c_[np.linspace(0, length, 201), np.zeros(201)], name="straight")
 
