@@ -51,14 +51,7 @@ def check_arrays(
     try:
         shape = shapes[0] if all(sh == shapes[0] for sh in shapes) else np.broadcast_shapes(*shapes)
     except ValueError:
-        shape = ()
-        for name, sh in zip(names, shapes):
-            try:
-                shape = np.broadcast_shapes(shape, sh)
-            except ValueError:
-                raise ValueError(
-                    f"{name} has shape {sh}, which does not broadcast with the shape {shape} of the preceding arguments"
-                ) from None
+        raise ValueError(_shape_culprit(names, shapes)) from None
     # one finiteness test on the sum; only if it fails (non-finite input, or overflow) look closer
     total = arrs[0]
     for a in arrs[1:]:
@@ -87,6 +80,24 @@ def flat_args(arrs, shape) -> list[np.ndarray]:
         else:
             out.append(np.broadcast_to(a, shape).ravel())
     return out
+
+
+def _shape_culprit(names, shapes) -> str:
+    """Message naming the argument whose shape does not fit: the one without which the rest broadcast."""
+    for i, name in enumerate(names):
+        rest = shapes[:i] + shapes[i + 1 :]
+        try:
+            common = np.broadcast_shapes(*rest)
+        except ValueError:
+            continue
+        return f"{name} has shape {shapes[i]}, which does not broadcast with the other arguments' shape {common}"
+    shape: tuple[int, ...] = ()
+    for name, sh in zip(names, shapes):
+        try:
+            shape = np.broadcast_shapes(shape, sh)
+        except ValueError:
+            return f"{name} has shape {sh}, which does not broadcast with the shape {shape} of the preceding arguments"
+    return "arguments of shapes that do not broadcast"  # pragma: no cover
 
 
 def wrap_angle(x):
