@@ -24,6 +24,11 @@ started from a guess of the form B&F 2015 propose (Sec. 3.2; constants fitted he
     A0 = (phi0 + phi1) (c1 + c2 phi0 phi1 + c3 (phi0^2 + phi1^2)),
 
 which puts Newton within a few iterations of the root for all (phi0, phi1) in (-pi, pi]^2.
+
+The Newton iterations evaluate the moments by Gauss-Legendre quadrature (clothoid/_quad.py,
+one matrix product per iteration for the whole batch); at the end g and X_0 are re-evaluated in
+closed form (clothoid.fresnel), and Newton continues with closed-form moments where |g| is not
+yet below the tolerance.
 """
 from __future__ import annotations
 
@@ -32,6 +37,7 @@ import math
 import numpy as np
 
 from clothoid._args import check_arrays, wrap_angle
+from clothoid._quad import gl, nodes_each
 from clothoid.curve import Clothoid
 from clothoid.fresnel import generalized_fresnel
 
@@ -49,10 +55,8 @@ def guess_a(phi0, phi1):
     return (phi0 + phi1) * (_C1 + _C2 * phi0 * phi1 + _C3 * (phi0 * phi0 + phi1 * phi1))
 
 
-def _solve_a(phi0: np.ndarray, phi1: np.ndarray, tol: float, max_iter: int):
-    """Newton on g(A) = Y_0(2A, delta - A, phi0) = 0 (Eq. 7).  Returns (A, X_0 at A, converged)."""
-    delta = phi1 - phi0
-    a = guess_a(phi0, phi1)
+def _newton_closed(phi0, delta, a, tol: float, max_iter: int):
+    """Newton on g(A) with closed-form moments (accurate for any phase).  Returns (A, X_0, ok)."""
     conv = np.zeros(a.shape, dtype=bool)
     x0 = np.full(a.shape, np.nan)
     for _ in range(max_iter + 1):
@@ -69,13 +73,58 @@ def _solve_a(phi0: np.ndarray, phi1: np.ndarray, tol: float, max_iter: int):
     return a, x0, conv
 
 
-def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-13, max_iter: int = 20) -> Clothoid:
+def _newton_quadrature(phi0, delta, a, n: int, max_iter: int):
+    """Newton on g(A) with n-node Gauss-Legendre moments (clothoid/_quad.py)."""
+    tt, ww = gl(n)
+    for _ in range(max_iter):
+        coef = np.stack([phi0, delta - a, 2.0 * a], axis=-1)  # (c, b, a) of the phase, (M, 3)
+        ph = coef @ tt
+        y0 = np.sin(ph) @ ww[:, 0]
+        x12 = np.cos(ph) @ ww[:, 1:]
+        step = np.clip(y0 / (x12[:, 1] - x12[:, 0]), -math.pi, math.pi)  # g / g', g' = X_2 - X_1
+        a = a - step
+        if np.all(np.abs(step) <= 1e-9):  # quadratic convergence: |g| ~ 1e-18 after this step
+            break
+    return a
+
+
+def _solve_a(phi0: np.ndarray, phi1: np.ndarray, tol: float, max_iter: int):
+    """Root A of g(A) = Y_0(2A, delta - A, phi0) (Eq. 7).  Returns (A, X_0 at A, converged).
+
+    Newton by quadrature first (grouped by the node count the phase needs), then the closed-form
+    check of g; where that fails, Newton goes on with the closed-form moments.
+    """
+    delta = phi1 - phi0
+    a = guess_a(phi0, phi1)
+    # phase slope of theta(t) = phi0 + (delta - A) t + A t^2 at t = 0 and 1: |delta - A|, |delta + A|
+    slope = np.maximum(np.abs(delta - a), np.abs(delta + a)) + 1.0  # margin: A moves a little
+    nodes = nodes_each(slope)
+    if nodes.size < 256:
+        nodes = np.full(nodes.shape, nodes.max(initial=6))
+    for n in np.unique(nodes):
+        idx = nodes == n
+        if idx.all():
+            a = _newton_quadrature(phi0, delta, a, int(n), max_iter)
+        else:
+            a = a.copy()
+            a[idx] = _newton_quadrature(phi0[idx], delta[idx], a[idx], int(n), max_iter)
+    xs, ys = generalized_fresnel(2.0 * a, delta - a, phi0, nk=1)
+    x0, conv = xs[0], np.abs(ys[0]) <= tol
+    if not conv.all():
+        bad = np.flatnonzero(~conv)
+        ab, xb, cb = _newton_closed(phi0[bad], delta[bad], a[bad], tol, max_iter)
+        a, x0 = a.copy(), x0.copy()
+        a[bad], x0[bad], conv[bad] = ab, xb, cb
+    return a, x0, conv
+
+
+def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-12, max_iter: int = 20) -> Clothoid:
     """Clothoid from (x0, y0, theta0) to (x1, y1, theta1), batched (B&F 2015).
 
     Args:
         x0, y0, theta0: start point (m) and heading (rad); floats or arrays.
         x1, y1, theta1: end point (m) and heading (rad).  All six broadcast to one shape B.
-        tol: Newton tolerance on g(A) (dimensionless, relative to the chord).
+        tol: tolerance on the closed-form g(A) (the end point's offset from the chord, in chords).
         max_iter: Newton iteration cap.
     Returns:
         A :class:`Clothoid` of shape B.  Its ``ok`` is False (and its fields NaN) where there is no
@@ -88,6 +137,9 @@ def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-13, max_iter: int 
     names = ("x0", "y0", "theta0", "x1", "y1", "theta1")
     (x0, y0, theta0, x1, y1, theta1), shape = check_arrays(names, (x0, y0, theta0, x1, y1, theta1))
     x0, y0, theta0, x1, y1, theta1 = (np.ravel(v) for v in (x0, y0, theta0, x1, y1, theta1))
+    if x0.size == 0:
+        e = np.zeros(shape)
+        return Clothoid._unchecked(e, e.copy(), e.copy(), e.copy(), e.copy(), e.copy())
     dx, dy = x1 - x0, y1 - y0
     r = np.hypot(dx, dy)
     phi = np.arctan2(dy, dx)

@@ -67,6 +67,9 @@ import numpy as np
 from clothoid._args import all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
 from clothoid.curve import Clothoid
 from clothoid.fresnel import generalized_fresnel
+from clothoid._quad import gl as _gl
+from clothoid._quad import nodes_each as _nodes_each
+from clothoid._quad import nodes_for as _nodes_for
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
@@ -83,30 +86,8 @@ D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 
 # --------------------------------------------------------------------------------------------
-# Gauss-Legendre moments
+# Gauss-Legendre moments (clothoid/_quad.py) behind a small ops namespace
 # --------------------------------------------------------------------------------------------
-
-# (node count, largest phase slope |phi'(t)| for which the quadrature error of M_0 is < 1e-12,
-# measured against mpmath; the closed-form check decides in the end)
-_GL_TABLE = ((6, 1.0), (8, 3.0), (10, 6.0), (12, 10.0), (16, 20.0), (24, 40.0), (32, 64.0), (48, 85.0), (64, 120.0))
-_GL_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-
-def _gl(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(T, W): T = [1; t; t^2/2] at the n nodes on [0, 1] (3, n); W = weights * [1, t, t^2] (n, 3)."""
-    if n not in _GL_CACHE:
-        x, w = np.polynomial.legendre.leggauss(n)
-        t, w = 0.5 * (x + 1.0), 0.5 * w
-        _GL_CACHE[n] = (np.stack([np.ones(n), t, 0.5 * t * t]), np.stack([w, w * t, w * t * t], axis=1))
-    return _GL_CACHE[n]
-
-
-def _nodes_for(slope: float) -> int:
-    for n, s in _GL_TABLE:
-        if slope <= s:
-            return n
-    return _GL_TABLE[-1][0]
-
 
 class _ArrayOps:
     """numpy versions of the few operations the shared algorithm needs (a batch of M problems)."""
@@ -199,7 +180,6 @@ class _ScalarOps:
 
 
 _ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
-_GL_SLOPES = np.array([sl for _, sl in _GL_TABLE])
 
 # --------------------------------------------------------------------------------------------
 # The algorithm (shared by both paths)
@@ -358,9 +338,7 @@ def _newton_array(p, sm, u):
         return sm, u, conv, m0, it1 + it2
     arcs = np.array(_arcs(p, sm, u)[0])  # (arc, 3, M)
     slope = np.maximum(np.abs(arcs[:, 1]), np.abs(arcs[:, 1] + arcs[:, 2])).max(axis=0)
-    nodes = np.array([nn for nn, _ in _GL_TABLE])[
-        np.minimum(np.searchsorted(_GL_SLOPES, slope), len(_GL_TABLE) - 1)
-    ]
+    nodes = _nodes_each(slope)
     groups = np.unique(nodes)
     conv = np.zeros(sm.shape, bool)
     m0 = np.empty((3,) + sm.shape, complex)

@@ -14,7 +14,7 @@ from scipy.integrate import quad
 from clothoid import Clothoid, G2Result, fit_g1, fit_g2
 
 TOL = 1e-9  # end conditions, relative to the chord
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 # ------------------------------------------------------------------------------------------------
