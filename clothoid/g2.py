@@ -98,7 +98,11 @@ class _ArrayOps:
 
     @staticmethod
     def all(x) -> bool:
-        return bool(np.all(x))
+        return bool(x.all()) if isinstance(x, np.ndarray) else bool(x)
+
+    @staticmethod
+    def clip(x, lim):
+        return np.clip(x, -lim, lim)
 
     @staticmethod
     def nodes(arcs) -> int:
@@ -106,6 +110,10 @@ class _ArrayOps:
         coef = np.array(arcs)
         b, ab = coef[:, 1], coef[:, 1] + coef[:, 2]
         return _nodes_for(max(-b.min(), b.max(), -ab.min(), ab.max()))
+
+    @staticmethod
+    def nodes_max(slope) -> int:
+        return _nodes_for(float(slope.max()))
 
     @staticmethod
     def gl_moments(arcs, n: int):
@@ -125,10 +133,10 @@ class _ArrayOps:
     @staticmethod
     def weigh(m, wu, ws):
         """sum_j w_j m_j over [M_2(S0), M_0..2(SM), M_0..2(S1)] for two weight lists."""
-        mm = m.reshape(9, -1)[2:]  # (7, M) complex
-        full = np.ones_like(wu[0])
-        w = np.array([wu, [full * ws[0], full * ws[1]] + ws[2:]])  # (2, 7, M)
-        return np.einsum("qjm,jm->qm", w, mm)
+        mm = m.reshape(9, -1)  # rows: (arc, k)
+        su = (np.array(wu) * mm[2:]).sum(axis=0)
+        ss = (np.array(ws[2:]) * mm[4:]).sum(axis=0)  # the first two weights are zero
+        return su, ss
 
     @staticmethod
     def closed_m0(arcs):
@@ -154,8 +162,14 @@ class _ScalarOps:
         return bool(x)
 
     @staticmethod
+    def clip(x, lim):
+        return -lim if x < -lim else (lim if x > lim else x)
+
+    @staticmethod
     def nodes(arcs) -> int:
         return _nodes_for(max(max(abs(b), abs(a + b)) for _, b, a in arcs))
+
+    nodes_max = staticmethod(_nodes_for)
 
     @staticmethod
     def gl_moments(arcs, n: int):
@@ -283,7 +297,7 @@ def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
         # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
         du_max = (0.5 * math.pi) / (p.s0 + sm)
         sm = ops.maximum(sm + ds, 0.5 * sm)
-        u = u + ops.maximum(-du_max, ops.minimum(du_max, du))
+        u = u + ops.clip(du, du_max)
         if not closed and ops.all(res <= SWITCH_TOL):
             break
     return sm, u, conv, (m0 if closed else None), it
@@ -294,7 +308,8 @@ def _initial_guess(ops, th0, th1, k0, k1):
     delta = th1 - th0
     a = guess_a(th0, th1)
     arc = [(th0, delta - a, 2.0 * a)]
-    m = ops.gl_moments(arc, ops.nodes(arc))[0]
+    slope = ops.maximum(ops.abs(delta - a), ops.abs(delta + a))  # |theta'| at both ends
+    m = ops.gl_moments(arc, ops.nodes_max(slope + 1.0))[0]
     dg = (m[2] - m[1]).real  # g'(A) = X_2 - X_1, g = Y_0
     step = m[0].imag / ops.where(ops.abs(dg) > 1e-12, dg, 1.0)
     step = ops.maximum(-1.0, ops.minimum(1.0, step))
@@ -384,12 +399,14 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
     # both headings straight back along the chord: ill-posed (the solutions on either side of
     # this configuration differ: an S-curve, or ever larger loops), reported as no solution
     valid = valid & ((ops.abs(th0) < math.pi - 1e-12) | (ops.abs(th1) < math.pi - 1e-12))
-    # replace invalid problems by a harmless one so the iterations stay finite
-    lam = ops.where(valid, 0.5 * d, 1.0)
-    th0 = ops.where(valid, th0, 0.0)
-    th1 = ops.where(valid, th1, 0.0)
-    kk0 = ops.where(valid, k0 * lam, 0.0)
-    kk1 = ops.where(valid, k1 * lam, 0.0)
+    lam = 0.5 * d
+    kk0, kk1 = k0 * lam, k1 * lam
+    if not ops.all(valid):  # replace invalid problems by a harmless one (finite iterations)
+        lam = ops.where(valid, lam, 1.0)
+        th0 = ops.where(valid, th0, 0.0)
+        th1 = ops.where(valid, th1, 0.0)
+        kk0 = ops.where(valid, kk0, 0.0)
+        kk1 = ops.where(valid, kk1, 0.0)
 
     s0, s1, sm, u = _initial_guess(ops, th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
