@@ -48,11 +48,15 @@ solved by Newton's method.  With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1
 dv/dsM = -(u + v)/(s1 + sM) (see ``_newton_step``).
 
 Evaluation.  The Newton iterations use fixed-node Gauss-Legendre quadrature of M_0, M_1, M_2
-(one matrix product for all arcs; the node count is picked from the largest phase slope
-max(|b|, |a + b|) so that the quadrature error is < 1e-13).  At convergence the residual is
-re-evaluated with the closed-form Fresnel evaluation (clothoid.fresnel); where it is not small
-enough, Newton continues with the closed-form residual.  A solution is reported ok only when
-the closed-form end point is within ``POS_TOL`` * chord of P1 and heading and curvature match.
+(clothoid/_quad.py: one cos, one sin and one matrix product for all arcs of the batch; the node
+count follows the largest phase slope max(|b|, |a + b|) so that the quadrature error is < 1e-12;
+batches of >= GROUP_MIN problems are split by node count, and problems still unconverged after
+FIRST_PASS iterations go on alone).  Once |F| <= SWITCH_TOL, one more step is taken (quadratic
+convergence puts |F| near 1e-12) and the residual is re-evaluated with the closed-form Fresnel
+evaluation (clothoid.fresnel); where it exceeds CHECK_TOL, Newton continues with the closed-form
+residual.  A solution is reported ok only when the closed-form end point is within
+``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are positive and
+at most ``MAX_LENGTH_RATIO`` chords in total.
 
 The same algorithm runs on numpy arrays (a batch) or on Python floats (one problem): the
 arithmetic below is written once against a small ``ops`` namespace (``_ARRAY`` / ``_SCALAR``).
