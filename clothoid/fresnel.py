@@ -332,38 +332,40 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
     if anyneg:
         sgn = np.where(neg, -1.0, 1.0)
         a, b, c = a * sgn, b * sgn, c * sgn
-    x = np.empty((nk, a.size))
-    y = np.empty((nk, a.size))
     small_a = a < A_SMALL
     taylor = (a < A_TAYLOR) & (np.abs(b + 0.5 * a) < B_SMALL)
     n_taylor = np.count_nonzero(taylor)
-    if n_taylor == a.size:
-        x[:], y[:] = _taylor_ab(nk, a, b, c)
-    else:
-        rest = slice(None)
-        if n_taylor:
-            it = np.flatnonzero(taylor)
-            x[:, it], y[:, it] = _taylor_ab(nk, a[it], b[it], c[it])
-            rest = np.flatnonzero(~taylor)
-        ar, br, cr = a[rest], b[rest], c[rest]
-        x0, y0 = _m0_fresnel(ar, br, cr)
-        x[0, rest], y[0, rest] = x0, y0
-        if nk > 1:
-            big = ~small_a[rest]
-            xs = np.empty((nk - 1, ar.size))
-            ys = np.empty((nk - 1, ar.size))
-            if big.any():
-                ib = np.flatnonzero(big)
-                xr, yr = _recurrence(nk, ar[ib], br[ib], cr[ib], x0[ib], y0[ib])
-                xs[:, ib], ys[:, ib] = xr[1:], yr[1:]
-            if not big.all():
-                ism = np.flatnonzero(~big)
-                xr, yr = _series_a(nk, ar[ism], br[ism], cr[ism])
-                xs[:, ism], ys[:, ism] = xr[1:], yr[1:]
-            if isinstance(rest, slice):
-                x[1:], y[1:] = xs, ys
-            else:
-                x[1:, rest], y[1:, rest] = xs, ys
+    if n_taylor == a.size:  # all in the series regime (short arcs, gentle turns): one path
+        x, y = _taylor_ab(nk, a, b, c)
+        if anyneg:
+            y *= sgn
+        return x.reshape((nk,) + shape), y.reshape((nk,) + shape)
+    x = np.empty((nk, a.size))
+    y = np.empty((nk, a.size))
+    rest = slice(None)
+    if n_taylor:
+        it = np.flatnonzero(taylor)
+        x[:, it], y[:, it] = _taylor_ab(nk, a[it], b[it], c[it])
+        rest = np.flatnonzero(~taylor)
+    ar, br, cr = a[rest], b[rest], c[rest]
+    x0, y0 = _m0_fresnel(ar, br, cr)
+    x[0, rest], y[0, rest] = x0, y0
+    if nk > 1:
+        big = ~small_a[rest]
+        xs = np.empty((nk - 1, ar.size))
+        ys = np.empty((nk - 1, ar.size))
+        if big.any():
+            ib = np.flatnonzero(big)
+            xr, yr = _recurrence(nk, ar[ib], br[ib], cr[ib], x0[ib], y0[ib])
+            xs[:, ib], ys[:, ib] = xr[1:], yr[1:]
+        if not big.all():
+            ism = np.flatnonzero(~big)
+            xr, yr = _series_a(nk, ar[ism], br[ism], cr[ism])
+            xs[:, ism], ys[:, ism] = xr[1:], yr[1:]
+        if isinstance(rest, slice):
+            x[1:], y[1:] = xs, ys
+        else:
+            x[1:, rest], y[1:, rest] = xs, ys
     if anyneg:
         y *= sgn
     return x.reshape((nk,) + shape), y.reshape((nk,) + shape)

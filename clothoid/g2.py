@@ -135,14 +135,6 @@ class _ArrayOps:
         return _newton_array(p, sm, u)
 
     @staticmethod
-    def weigh(m, wu, ws):
-        """sum_j w_j m_j over [M_2(S0), M_0..2(SM), M_0..2(S1)] for two weight lists."""
-        mm = m.reshape(9, -1)  # rows: (arc, k)
-        su = (np.array(wu) * mm[2:]).sum(axis=0)
-        ss = (np.array(ws[2:]) * mm[4:]).sum(axis=0)  # the first two weights are zero
-        return su, ss
-
-    @staticmethod
     def closed_m0(arcs):
         """Closed-form M_0 of each arc (complex, (arc, M))."""
         coef = np.array(arcs)  # (arc, 3, M)
@@ -184,11 +176,6 @@ class _ScalarOps:
     @staticmethod
     def newton(p, sm, u):
         return _newton_scalar(p, sm, u)
-
-    @staticmethod
-    def weigh(m, wu, ws):
-        mm = [m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2]]
-        return sum(w * x for w, x in zip(wu, mm)), sum(w * x for w, x in zip(ws, mm))
 
     @staticmethod
     def closed_m0(arcs):
@@ -242,7 +229,7 @@ def _residual(p: _Problem, sm, m0):
     return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
 
 
-def _newton_step(ops, p: _Problem, sm, u, aux, m, f):
+def _newton_step(p: _Problem, sm, u, aux, m, f):
     """Newton correction (dsM, du) from F and the quadrature moments m[arc][k].
 
     Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 over the three arcs with
@@ -251,24 +238,20 @@ def _newton_step(ops, p: _Problem, sm, u, aux, m, f):
 
         dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
         dF/dsM = M_0(SM) + i [sM (u M_1 + (v - u + sM v_s)/2 M_2)(SM) + v_s W1]
-
-    Both are evaluated as one weighted sum over the moments M_2(S0), M_0..2(SM), M_0..2(S1).
     """
     den, v = aux
+    ma, mm, mb = m
     g = -(p.s0 + sm) / den
     v_s = -(u + v) / den
-    smsm = sm * sm
-    gq = g * p.q1
-    vq = v_s * p.q1
-    # weights of [M_2(S0), M_0(SM), M_1(SM), M_2(SM), M_0(S1), M_1(S1), M_2(S1)]
-    wu = [p.q0, p.h0 * sm, smsm, 0.5 * smsm * (g - 1.0), -0.5 * gq, gq, -0.5 * gq]
-    ws = [0.0, 0.0, sm * u, 0.5 * sm * (v - u + sm * v_s), -0.5 * vq, vq, -0.5 * vq]
-    su, ss = ops.weigh(m, wu, ws)
-    ju = 1j * su
-    js = m[1][0] + 1j * ss
-    # real (ds, du) with ds js + du ju = -F: cross with conj(ju), conj(js)
-    det = (js.conjugate() * ju).imag
-    return (ju.conjugate() * f).imag / det, -(js.conjugate() * f).imag / det
+    w1 = p.q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
+    # dF/du = i su, dF/dsM = M_0(SM) + i ss
+    su = p.q0 * ma[2] + sm * (p.h0 * mm[0] + sm * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
+    ss = sm * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1
+    js = mm[0] + 1j * ss
+    # real (ds, du) with ds js + du (i su) = -F: cross with conj(i su) and conj(js), using
+    # Im(i z) = Re(z): D = Im(conj(js) i su) = Re(conj(js) su), ds = -Re(conj(su) F) / D
+    det = (js.conjugate() * su).real
+    return -(su.conjugate() * f).real / det, -(js.conjugate() * f).imag / det
 
 
 def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
@@ -297,7 +280,7 @@ def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
             conv = res <= NEWTON_TOL
             if ops.all(conv):
                 break
-        ds, du = _newton_step(ops, p, sm, u, aux, m, f)
+        ds, du = _newton_step(p, sm, u, aux, m, f)
         # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
         du_max = (0.5 * math.pi) / (p.s0 + sm)
         sm = ops.maximum(sm + ds, 0.5 * sm)
