@@ -203,7 +203,8 @@ _TRUNC = np.array([math.exp((math.lgamma(n + 1) - 56 * math.log(2.0)) / n) if n 
 
 
 _TRUNC_LIST = _TRUNC.tolist()
-_H2 = np.stack([_HRE, _HIM])  # (re/im, j, n, p)
+# with the factorials folded in: sum_{n,p} a^n b_m^p H2[., j, n, p] = (Re, Im) I_j
+_H2 = np.stack([_HRE, _HIM]) * _FAC_A[:, :1] * _FAC_B[:, 0]  # (re/im, j, n, p)
 
 
 def _terms(xmax: float, nmax: int) -> int:
@@ -219,10 +220,8 @@ def _taylor_ab(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np
     amax, bmax = np.abs(ab).max(axis=1).tolist()
     na = _terms(0.125 * amax, _NA)
     nb = _terms(0.5 * bmax, _NB)
-    pw = _pow_rows(ab, max(na, nb))  # (N, 2, n)
-    alpha = pw[:na, 0] * _FAC_A[:na]  # (na, n): (a/2)^n / n!
-    beta = pw[:nb, 1] * _FAC_B[:nb]  # (nb, n): b_m^p / p!
-    ri = np.sum(np.matmul(_H2[:, :nk, :na, :nb], beta) * alpha, axis=2)  # (re/im, j, n): I_j
+    pw = _pow_rows(ab, max(na, nb))  # (N, 2, n): a^n and b_m^p
+    ri = np.sum(np.matmul(_H2[:, :nk, :na, :nb], pw[:nb, 1]) * pw[:na, 0], axis=2)  # (re/im, j, n): I_j
     if nk > 1:
         ri = _BINOM[:nk, :nk] @ ri
     phm = c + 0.5 * b + 0.125 * a
