@@ -5,8 +5,10 @@
 ``pyclothoids.SolveG2`` called in a Python loop (one problem per call, as a user would), and
 reports microseconds per solve and the ratio ours / C++.  It also times a single-problem
 ``fit_g2`` call and the controller's call: one batch of candidate end points sharing the start
-state.  Timings use ``time.perf_counter``: batched calls are repeated and the median taken; the
-C++ loop is repeated and its median taken.
+state.  Timings use ``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2,
+C++ G2) are interleaved and repeated; the table shows the fastest repeat of each (the machine's
+cores are shared, so slow repeats are load, not code), the JSON also the medians.  The single
+and controller calls report the median of many calls.
 
 Problems ("general"): chord 1-20 m in a random direction, headings relative to the chord uniform
 in (-pi, pi), curvatures uniform in [-0.3, 0.3] 1/m; seed fixed.
@@ -57,15 +59,28 @@ def run(quick: bool = False) -> dict:
     from clothoid import fit_g1, fit_g2
 
     n = 50 if quick else 2000
-    rep_ours, rep_cpp = (3, 1) if quick else (9, 3)
+    rep = 2 if quick else 7
     rng = np.random.default_rng(SEED)
     x0, y0, t0, k0, x1, y1, t1, k1 = _problems(n, rng)
     rows = list(zip(*(v.tolist() for v in (x0, y0, t0, k0, x1, y1, t1, k1))))
 
-    g1_ours = _median_time(lambda: fit_g1(x0, y0, t0, x1, y1, t1), rep_ours)
-    g1_cpp = _median_time(lambda: [pyclothoids.Clothoid.G1Hermite(a, b, c, e, f, g) for a, b, c, _, e, f, g, _ in rows], rep_cpp)
-    g2_ours = _median_time(lambda: fit_g2(x0, y0, t0, k0, x1, y1, t1, k1), rep_ours)
-    g2_cpp = _median_time(lambda: [pyclothoids.SolveG2(*r) for r in rows], rep_cpp)
+    # ours and C++ interleaved, so that both see the same machine load (2 shared cores here)
+    calls = {
+        "g1": lambda: fit_g1(x0, y0, t0, x1, y1, t1),
+        "g1_cpp": lambda: [pyclothoids.Clothoid.G1Hermite(a, b, c, e, f, g) for a, b, c, _, e, f, g, _ in rows],
+        "g2": lambda: fit_g2(x0, y0, t0, k0, x1, y1, t1, k1),
+        "g2_cpp": lambda: [pyclothoids.SolveG2(*r) for r in rows],
+    }
+    times: dict[str, list[float]] = {k: [] for k in calls}
+    for fn in calls.values():
+        fn()  # warm-up
+    for _ in range(rep):
+        for key, fn in calls.items():
+            t = time.perf_counter()
+            fn()
+            times[key].append(time.perf_counter() - t)
+    best = {k: min(v) for k, v in times.items()}
+    med = {k: float(np.median(v)) for k, v in times.items()}
     ok1 = float(np.mean(fit_g1(x0, y0, t0, x1, y1, t1).ok))
     res2 = fit_g2(x0, y0, t0, k0, x1, y1, t1, k1)
 
@@ -93,13 +108,18 @@ def run(quick: bool = False) -> dict:
     return {
         "problems": n,
         "quick": quick,
-        "g1_us_per_solve": g1_ours / n * 1e6,
-        "g1_cpp_us_per_solve": g1_cpp / n * 1e6,
-        "g1_ratio": g1_ours / g1_cpp,
+        "repeats": rep,
+        "g1_us_per_solve": best["g1"] / n * 1e6,
+        "g1_cpp_us_per_solve": best["g1_cpp"] / n * 1e6,
+        "g1_ratio": best["g1"] / best["g1_cpp"],
+        "g1_ratio_of_medians": med["g1"] / med["g1_cpp"],
         "g1_ok_fraction": ok1,
-        "g2_us_per_solve": g2_ours / n * 1e6,
-        "g2_cpp_us_per_solve": g2_cpp / n * 1e6,
-        "g2_ratio": g2_ours / g2_cpp,
+        "g2_us_per_solve": best["g2"] / n * 1e6,
+        "g2_cpp_us_per_solve": best["g2_cpp"] / n * 1e6,
+        "g2_ratio": best["g2"] / best["g2_cpp"],
+        "g2_ratio_of_medians": med["g2"] / med["g2_cpp"],
+        "g2_median_us_per_solve": med["g2"] / n * 1e6,
+        "g2_cpp_median_us_per_solve": med["g2_cpp"] / n * 1e6,
         "g2_ok_fraction": float(np.mean(res2.ok)),
         "g2_newton_iterations_max": int(res2.iterations),
         "g2_single_call_us": single_us,
@@ -114,7 +134,10 @@ def run(quick: bool = False) -> dict:
 def format_table(result: dict) -> str:
     """The figures as a small text table."""
     r = result
-    head = f"clothoid fits: {r['problems']} random problems, batched numpy vs pyclothoids (C++) in a Python loop"
+    head = (
+        f"clothoid fits: {r['problems']} random problems, batched numpy vs pyclothoids (C++) in a Python loop"
+        f" (best of {r['repeats']} interleaved repeats)"
+    )
     if r.get("quick"):
         head += "  [--quick: smoke run, not a measurement]"
     lines = [
@@ -124,6 +147,8 @@ def format_table(result: dict) -> str:
         f"{r['g1_ok_fraction']:9.3f}",
         f"{'G2 (fit_g2, 3 arcs)':26s}{r['g2_us_per_solve']:15.2f}{r['g2_cpp_us_per_solve']:15.2f}{r['g2_ratio']:8.2f}"
         f"{r['g2_ok_fraction']:9.3f}",
+        f"{'  G2, medians':26s}{r['g2_median_us_per_solve']:15.2f}{r['g2_cpp_median_us_per_solve']:15.2f}"
+        f"{r['g2_ratio_of_medians']:8.2f}",
         f"G2 single-problem call (floats): {r['g2_single_call_us']:.1f} us (median of {r['g2_single_call_repeats']})",
         f"G2 controller call, {r['controller_batch_size']} end points, shared start: "
         f"{r['controller_batch_call_us']:.0f} us per call (median; C++ loop {r['controller_batch_cpp_loop_us']:.0f} us,"
