@@ -27,30 +27,31 @@ Two families of functions live here.
    Three regimes, chosen per element (always a >= 0 after the symmetry
    M_k(a, b, c) = conj(M_k(-a, -b, -c))):
 
-   * otherwise, for M_0 (and for M_k, k >= 1, where a >= A_SMALL = 1/2): complete the square and use Fresnel integrals (B&F 2015, Eq. 12).
-     To keep full accuracy when the vertex of the parabola t* = -b/a lies far outside [0, 1]
-     (large z below), M_0 is written with the auxiliary functions, which removes the large,
-     cancelling phase b^2/(2a) (see ``_m0_fresnel``).  M_1, M_2, ... follow from the
-     integration-by-parts recurrence (B&F 2015, Eq. 13)
+   * a < A_TAYLOR (= 1) and |b + a/2| < B_SMALL (= 3), i.e. short arcs and gentle turns: the
+     double Taylor series in a and b about the middle of [0, 1] (``_taylor_ab``; odd terms vanish
+     there and the terms shrink like (a/8)^n/n! (b/2)^p/p!), one matrix product; exact (to
+     rounding) at a = 0 and b = 0 (a straight line), and smooth as a -> 0.
 
-         a M_{k+1} = -i (e^{i phi(1)} - [k = 0] e^{i phi(0)}) + i k M_{k-1} - b M_k.
+   * otherwise M_0 by completing the square, via Fresnel integrals (B&F 2015, Eq. 12).  To keep
+     full accuracy when the vertex of the parabola t* = -b/a lies far outside [0, 1], M_0 is
+     written with the auxiliary functions, which removes the large, cancelling phase b^2/(2a)
+     (``_m0_fresnel``); this form is accurate for any a >= 0 there, a = 0 (circular arcs)
+     included.  For k >= 1:
 
-   * a < A_TAYLOR (= 1) and |b + a/2| < B_SMALL (= 3): the double Taylor series in a and b about
-     the middle of [0, 1] (see ``_taylor_ab``; odd terms vanish there and the terms shrink like
-     (a/8)^n/n! (b/2)^p/p!), one matrix product; exact (to rounding) at a = 0, b = 0 (a line).
+     - a >= A_SMALL (= 1/2): the integration-by-parts recurrence (B&F 2015, Eq. 13)
 
-   * a < A_SMALL and |b| >= B_SMALL: M_0 by the Fresnel form above (accurate for any
-     a >= 0 there, a = 0 included, because the vertex is far away); for k >= 1 the
-     small-a series of B&F 2015 (Sec. 4, "asymptotic expansion for small a")
+           a M_{k+1} = -i (e^{i phi(1)} - [k = 0] e^{i phi(0)}) + i k M_{k-1} - b M_k;
 
-         M_k(a, b, c) = e^{ic} sum_n (i a/2)^n / n! * m_{k+2n}(b),  m_j(b) = int_0^1 t^j e^{ibt} dt,
+     - a < A_SMALL (then |b| >= ~2.5): the small-a series of B&F 2015 (Sec. 4)
 
-     with m_j from the upward recurrence m_j = (e^{ib} - j m_{j-1}) / (ib), which is stable
-     enough here because |b| >= B_SMALL and the terms carry the small weights (a/2)^n / n!.
+           M_k(a, b, c) = e^{ic} sum_n (i a/2)^n / n! m_{k+2n}(b),  m_j(b) = int_0^1 t^j e^{ibt} dt,
+
+       with m_j from the upward recurrence m_j = (e^{ib} - j m_{j-1}) / (ib), stable enough
+       here because |b| is not small and the terms carry the small weights (a/2)^n / n!.
 
 Accuracy (tests/test_clothoid_fresnel.py, against mpmath): C, S to ~1e-16 absolute for
 |z| <~ 1e3 (beyond, the limit is the conditioning of the input: dC/dz = cos(pi z^2/2));
-M_0 to ~1e-15 absolute; M_1, M_2 to ~1e-14 absolute for |a|, |b| <= 100.
+M_0 and M_1 to ~1e-15 absolute; M_2 to ~5e-14 (worst near a = 1/2 with large |b|).
 """
 from __future__ import annotations
 
