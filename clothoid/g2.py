@@ -106,7 +106,7 @@ class _ArrayOps:
 
     @staticmethod
     def clip(x, lim):
-        return np.clip(x, -lim, lim)
+        return np.minimum(np.maximum(x, -lim), lim)
 
     @staticmethod
     def nodes(arcs) -> int:
