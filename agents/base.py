@@ -68,6 +68,7 @@ _REGISTRY: Dict[str, Union[str, Callable[..., Controller]]] = {
     "clothoid": "agents.clothoid_tracking:ClothoidTrackingController",
     "pure-pursuit": "agents.pure_pursuit:PurePursuitController",
     "stanley": "agents.stanley:StanleyController",
+    "ppo": "agents.ppo:PPOController",
 }
 
 
@@ -81,6 +82,30 @@ def available_controllers() -> list[str]:
     return list(_REGISTRY)
 
 
+def _factory(name: str) -> Callable[..., Controller]:
+    """The factory registered as ``name``, imported on first use (``KeyError`` if unknown)."""
+    factory = _REGISTRY[name]
+    if isinstance(factory, str):
+        module, attr = factory.split(":")
+        factory = getattr(importlib.import_module(module), attr)
+        _REGISTRY[name] = factory
+    return factory
+
+
+def ready_controllers() -> list[str]:
+    """The names whose factories can be built with default arguments right now, in registration order.
+
+    A factory may have a ``ready()`` (class)method saying so (``"ppo"`` is ready only when its default
+    model file exists); one without is always ready. Importing a factory's module must stay cheap.
+    """
+    names = []
+    for name in list(_REGISTRY):
+        ready = getattr(_factory(name), "ready", None)
+        if ready is None or ready():
+            names.append(name)
+    return names
+
+
 def make_controller(name: str, **kwargs: Any) -> Controller:
     """Build a controller by name with keyword parameters.
 
@@ -88,13 +113,9 @@ def make_controller(name: str, **kwargs: Any) -> Controller:
         ValueError: for an unknown name (the message lists the known ones) or an unknown parameter.
     """
     try:
-        factory = _REGISTRY[name]
+        factory = _factory(name)
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; known controllers: {', '.join(available_controllers())}") from None
-    if isinstance(factory, str):
-        module, attr = factory.split(":")
-        factory = getattr(importlib.import_module(module), attr)
-        _REGISTRY[name] = factory
     try:
         return factory(**kwargs)
     except TypeError as exc:

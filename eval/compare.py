@@ -189,10 +189,12 @@ def check_speeds(speeds_kph: Sequence[Any]) -> List[float]:
 
 
 def check_controllers(names: Optional[Sequence[str]]) -> List[str]:
-    """The controller names (all available ones when ``None``); ``ValueError`` for an unknown one."""
+    """The controller names (when ``None``: every one that builds with default arguments now, e.g.
+    ``"ppo"`` only once its model is trained); ``ValueError`` for an unknown or unbuildable one."""
     from agents import available_controllers, make_controller
+    from agents.base import ready_controllers
     known = available_controllers()
-    names = list(known) if names is None else list(names)
+    names = ready_controllers() if names is None else list(names)
     if not names:
         raise ValueError(f"no controllers given; known controllers: {', '.join(known)}")
     for name in names:
@@ -693,7 +695,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="track names (paper, double-lane-change, random), circuit names "
                              "(Norisring, BrandsHatch, Zandvoort) or CSV paths; default: paper")
     parser.add_argument("--speeds", nargs="+", metavar="KPH", help="speed limits in km/h; default: 10 15 20")
-    parser.add_argument("--controllers", nargs="+", metavar="NAME", help="controller names; default: all available")
+    parser.add_argument("--controllers", nargs="+", metavar="NAME", help="controller names; default: all that build now (ppo once its model is trained)")
     parser.add_argument("--seeds", type=int, default=1, metavar="N",
                         help="run seeds 0..N-1 (they differ through the env's noise keys or the random track); "
                              "default: 1")

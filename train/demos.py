@@ -1,0 +1,241 @@
+"""Expert demonstrations: the clothoid controller driving ``lane-following-v0``, saved as ``.npz``.
+
+``python -m train demos [--episodes N] [--track random|paper|...] [--speeds 10 15 20] [--seed S]
+[--noise STD] [--max-steps T] [--out FILE]``
+
+Episode ``i`` is ``env.reset(seed=seed + i)`` at speed limit ``speeds[i % len(speeds)]`` (on the
+``"random"`` track the reset seed also draws the road). Each step the expert's action is
+``ctrl.action(info["state"], obs)``. With ``--noise STD > 0`` the env is driven by the expert's action
+plus Gaussian noise (std in action units, clipped to [-1, 1]; DART-style noise injection, so the data
+also covers the states just off the expert's line), while the *label* stays the expert's own action.
+The run is deterministic for a seed.
+
+File format (``numpy.savez_compressed``; load with :func:`load_demos` or ``np.load``), N steps over
+E episodes, steps of an episode contiguous and episodes in order:
+
+======================  ===============  ======================================================
+key                     shape, dtype     meaning
+======================  ===============  ======================================================
+observations            (N, D) float32   observation before the step
+actions                 (N, 1) float32   the expert's action for that observation (the label)
+executed_actions        (N, 1) float32   the action the env applied (= actions without noise)
+rewards                 (N,) float32     env reward of the step
+terminations            (N,) bool        the step ended the episode (completed or off-road)
+truncations             (N,) bool        the step hit the env's time limit or ``--max-steps``
+episode_lengths         (E,) int64       steps per episode (sums to N)
+episode_speed_kph       (E,) float64     speed limit of each episode
+episode_seeds           (E,) int64       reset seed of each episode
+episode_completed       (E,) bool        the episode reached the end of the path
+final_observations      (E, D) float32   observation after each episode's last step
+metadata                () str           JSON: format, env id and config, expert, seed, command,
+                                         observation layout
+======================  ===============  ======================================================
+
+The file is written atomically (a temp file in the same folder, then ``os.replace``), so a failed
+or interrupted run never leaves a partial file under the final name.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Dict, Mapping, Optional, Sequence, Union
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+
+import numpy as np
+
+ENV_ID = "envs:lane-following-v0"
+FORMAT = "lane-following-demos/1"
+EXPERT = "clothoid"
+DEFAULT_OUT = "results/demos/clothoid_demos.npz"
+DEFAULT_SPEEDS_KPH = (10.0, 15.0, 20.0)
+ARRAY_KEYS = ("observations", "actions", "executed_actions", "rewards", "terminations", "truncations",
+              "episode_lengths", "episode_speed_kph", "episode_seeds", "episode_completed",
+              "final_observations")
+
+
+def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequence[float] = DEFAULT_SPEEDS_KPH,
+                  seed: int = 0, noise: float = 0.0, max_steps: Optional[int] = None,
+                  env_overrides: Optional[Mapping[str, Any]] = None, progress: bool = False) -> Dict[str, Any]:
+    """Roll out the clothoid expert; returns the arrays of the file format and ``metadata`` (a dict).
+
+    Raises:
+        ValueError: bad episodes, speeds, noise or max_steps, or a bad track / env config (the env's message).
+    """
+    import gymnasium as gym
+    import envs  # noqa: F401  (registers the env)
+    from agents import make_controller
+
+    if int(episodes) < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes!r}")
+    speeds = [float(v) for v in speeds_kph]
+    if not speeds or not all(np.isfinite(speeds)) or min(speeds) <= 0:
+        raise ValueError(f"speeds must be positive numbers in km/h, got {list(speeds_kph)!r}")
+    if not np.isfinite(noise) or noise < 0:
+        raise ValueError(f"noise must be >= 0, got {noise!r}")
+    if max_steps is not None and int(max_steps) < 1:
+        raise ValueError(f"max_steps must be >= 1 or None, got {max_steps!r}")
+    overrides = dict(env_overrides or {})
+    if "track" in overrides or "speed_limit_kph" in overrides:
+        raise ValueError("env overrides cannot set track or speed_limit_kph: use track / speeds_kph")
+
+    rng = np.random.default_rng(seed)  # the injected noise only; the env has its own seeded RNG
+    config = {**overrides, "track": track, "speed_limit_kph": speeds[0]}
+    env = gym.make(ENV_ID, config=config)
+    base = env.unwrapped
+    ctrl = make_controller(EXPERT)
+    cols: Dict[str, list] = {k: [] for k in ("observations", "actions", "executed_actions", "rewards",
+                                             "terminations", "truncations")}
+    ep_len, ep_speed, ep_seed, ep_done, finals = [], [], [], [], []
+    try:
+        for i in range(int(episodes)):
+            speed = speeds[i % len(speeds)]
+            base.configure({"speed_limit_kph": speed})
+            obs, info = env.reset(seed=int(seed) + i)
+            ctrl.reset(base.path, base.vehicle_params, dt=1.0 / base.config["policy_frequency"])
+            n = 0
+            while True:
+                label = np.asarray(ctrl.action(info["state"], obs), dtype=np.float32).reshape(1)
+                applied = label
+                if noise > 0:
+                    applied = np.clip(label + noise * rng.standard_normal(1), -1.0, 1.0).astype(np.float32)
+                next_obs, reward, terminated, truncated, info = env.step(applied)
+                n += 1
+                truncated = bool(truncated) or (max_steps is not None and n >= int(max_steps) and not terminated)
+                cols["observations"].append(obs)
+                cols["actions"].append(label)
+                cols["executed_actions"].append(applied)
+                cols["rewards"].append(reward)
+                cols["terminations"].append(bool(terminated))
+                cols["truncations"].append(bool(truncated))
+                obs = next_obs
+                if terminated or truncated:
+                    break
+            ep_len.append(n)
+            ep_speed.append(speed)
+            ep_seed.append(int(seed) + i)
+            ep_done.append(bool(info["completed"]))
+            finals.append(obs)
+            if progress:
+                print(f"  episode {i + 1}/{episodes}: {speed:g} km/h, {n} steps, "
+                      f"{'completed' if info['completed'] else 'not completed'}", file=sys.stderr)
+        layout = base.observation_layout()
+        env_config = {k: v for k, v in base.config.items() if k in ("policy_frequency", "simulation_frequency",
+                                                                      "comm_delay_s", "preview_offsets_m")}
+    finally:
+        env.close()
+
+    data: Dict[str, Any] = {
+        "observations": np.asarray(cols["observations"], dtype=np.float32),
+        "actions": np.asarray(cols["actions"], dtype=np.float32).reshape(-1, 1),
+        "executed_actions": np.asarray(cols["executed_actions"], dtype=np.float32).reshape(-1, 1),
+        "rewards": np.asarray(cols["rewards"], dtype=np.float32),
+        "terminations": np.asarray(cols["terminations"], dtype=bool),
+        "truncations": np.asarray(cols["truncations"], dtype=bool),
+        "episode_lengths": np.asarray(ep_len, dtype=np.int64),
+        "episode_speed_kph": np.asarray(ep_speed, dtype=np.float64),
+        "episode_seeds": np.asarray(ep_seed, dtype=np.int64),
+        "episode_completed": np.asarray(ep_done, dtype=bool),
+        "final_observations": np.asarray(finals, dtype=np.float32),
+    }
+    data["metadata"] = {
+        "format": FORMAT, "env_id": ENV_ID, "expert": EXPERT,
+        "track": track if isinstance(track, str) else "array", "speeds_kph": speeds, "episodes": int(episodes),
+        "seed": int(seed), "noise": float(noise), "max_steps": None if max_steps is None else int(max_steps),
+        "env_overrides": overrides, "env_config": env_config, "observation_layout": layout,
+    }
+    return data
+
+
+def save_demos(path: Union[str, os.PathLike], data: Mapping[str, Any]) -> Path:
+    """Write ``data`` (as returned by :func:`collect_demos`) to ``path`` atomically; returns the path."""
+    path = Path(path)
+    missing = [k for k in ARRAY_KEYS + ("metadata",) if k not in data]
+    if missing:
+        raise ValueError(f"demos data lacks {missing}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            arrays = {k: np.asarray(data[k]) for k in ARRAY_KEYS}
+            np.savez_compressed(fh, metadata=np.array(json.dumps(data["metadata"])), **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def load_demos(path: Union[str, os.PathLike]) -> Dict[str, Any]:
+    """Read a demos file: the arrays of the format and ``metadata`` (a dict). ``ValueError`` if not one."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"demos file {str(path)!r} does not exist; make one with `python -m train demos --out {path}`")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out: Dict[str, Any] = {k: z[k] for k in ARRAY_KEYS}
+            out["metadata"] = json.loads(str(z["metadata"]))
+    except (KeyError, ValueError, OSError) as exc:
+        raise ValueError(f"{str(path)!r} is not a demos file ({FORMAT}): {exc}") from None
+    if out["metadata"].get("format") != FORMAT:
+        raise ValueError(f"{str(path)!r}: format {out['metadata'].get('format')!r}, expected {FORMAT!r}")
+    n = len(out["observations"])
+    if int(out["episode_lengths"].sum()) != n or any(len(out[k]) != n for k in ARRAY_KEYS[:6]):
+        raise ValueError(f"{str(path)!r}: inconsistent array lengths")
+    return out
+
+
+def discounted_returns(rewards: np.ndarray, episode_lengths: np.ndarray, gamma: float) -> np.ndarray:
+    """Per-step discounted return to the end of its episode (no bootstrap past a truncation)."""
+    out = np.empty(len(rewards), dtype=np.float64)
+    start = 0
+    for n in np.asarray(episode_lengths, dtype=int):
+        g = 0.0
+        for t in range(start + n - 1, start - 1, -1):
+            g = float(rewards[t]) + gamma * g
+            out[t] = g
+        start += n
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# command line
+# --------------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--episodes", type=int, default=20, metavar="N", help="episodes; default: 20")
+    parser.add_argument("--track", default="random", metavar="T",
+                        help="env track: random (a new road per episode), paper, double-lane-change or a CSV path; "
+                             "default: random")
+    parser.add_argument("--speeds", type=float, nargs="+", default=list(DEFAULT_SPEEDS_KPH), metavar="KPH",
+                        help="speed limits (km/h), cycled over the episodes; default: 10 15 20")
+    parser.add_argument("--seed", type=int, default=0, metavar="S", help="episode i resets with seed S+i; default: 0")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="STD",
+                        help="std of Gaussian noise added to the applied action (labels stay the expert's); default: 0")
+    parser.add_argument("--max-steps", type=int, default=None, metavar="T", help="cut episodes after T steps")
+    parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"output .npz; default: {DEFAULT_OUT}")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    t0 = time.perf_counter()
+    try:
+        data = collect_demos(args.episodes, args.track, args.speeds, args.seed, args.noise, args.max_steps,
+                             progress=True)
+    except ValueError as exc:
+        args._parser.error(str(exc))
+    data["metadata"]["command"] = "python -m train " + shlex.join(sys.argv[1:])
+    path = save_demos(args.out, data)
+    n, e = len(data["observations"]), len(data["episode_lengths"])
+    print(f"{n} steps in {e} episodes ({int(data['episode_completed'].sum())} completed) in "
+          f"{time.perf_counter() - t0:.1f} s -> {path}")
+    return 0

@@ -1,0 +1,488 @@
+"""PPO for ``lane-following-v0``, started from the clothoid expert by behaviour cloning.
+
+``python -m train ppo [--timesteps N] [--bc-epochs E] [--demos FILE] [--n-envs K] [--seed S]
+[--out models/ppo_lane_following.zip] [--set key=value ...]``
+
+One pass, top to bottom (:func:`train`):
+
+1. **Demonstrations**: load ``--demos FILE`` (:mod:`train.demos` format) or roll out the clothoid
+   expert now (``demo_*`` settings; DART-style action noise so the data covers states just off the
+   expert's line; the labels are always the expert's own actions).
+2. **Behaviour cloning**: regress the mean of SB3's Gaussian policy on the expert actions (MSE), and
+   the value head on the demos' discounted returns (cheap, and it keeps PPO's first advantages
+   meaningful instead of noise from a random critic). Then set the policy's log-std to a small
+   ``log_std_init``: at 100 Hz the reward charges every change of command (``w_rate``), so broad
+   white exploration noise would swamp the signal. By default the noise is gSDE (state-dependent,
+   re-drawn once per rollout), which is smooth along a trajectory.
+3. **PPO fine-tuning** on the ``"random"`` track (a new road each reset) with a speed limit drawn
+   uniformly from ``speed_range_kph`` each episode (:class:`RandomSpeedLimit`), ``n_envs`` envs in a
+   ``DummyVecEnv`` (the env steps in ~40 µs, so processes would cost more than they save; ``--set
+   vec_env=subproc`` for a ``SubprocVecEnv``). The observation stays that of the evaluation env:
+   policy_frequency 100 (the delay-pipe entries depend on it), and a ``--set`` that changes the
+   observation's shape is refused.
+4. **Save** the SB3 model atomically, and beside it a JSON sidecar (``<out>.json``): the command, the
+   config, the training curve (per rollout: mean return of the episodes that ended in it, mean
+   reward per step) and a quick deterministic check on the ``"paper"`` track after BC and after PPO.
+
+Deterministic for a seed: ``torch.manual_seed``/SB3's ``set_random_seed``, env seeds ``seed + i``, one
+torch thread. Every setting is a :class:`TrainConfig` field; ``--set key=value`` sets a field, or an
+env config key (``LaneFollowingEnv.default_config``) for the training env. The trained model drives
+the comparison as ``make_controller("ppo")`` (:class:`agents.ppo.PPOController`).
+"""
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import json
+import shlex
+import math
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+
+os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+
+import numpy as np
+
+from train import demos as demos_mod
+
+ENV_ID = "envs:lane-following-v0"
+DEFAULT_OUT = "models/ppo_lane_following.zip"
+#: Env config keys that training may not change: the comparison sets them, or they change the
+#: meaning of the observation the model reads.
+FIXED_ENV_KEYS = ("track", "speed_limit_kph", "policy_frequency", "simulation_frequency")
+
+
+@dataclass
+class TrainConfig:
+    """Every setting of a training run (``--set key=value`` changes one)."""
+
+    timesteps: int = 200_000          # PPO environment steps (0: behaviour cloning only)
+    bc_epochs: int = 20               # passes over the demonstrations
+    demos: Optional[str] = None       # demos .npz; None: generate with the demo_* settings
+    n_envs: int = 8
+    seed: int = 0
+    out: str = DEFAULT_OUT
+    vec_env: str = "dummy"            # "dummy" or "subproc"
+    torch_threads: int = 1
+    # (1) demonstrations, when generated
+    demo_episodes: int = 24
+    demo_track: str = "random"
+    demo_speeds_kph: Tuple[float, ...] = (10.0, 15.0, 20.0)
+    demo_noise: float = 0.05          # std of the injected action noise (action units)
+    demo_max_steps: Optional[int] = None
+    # (2) behaviour cloning
+    bc_batch_size: int = 256
+    bc_learning_rate: float = 1e-3
+    bc_value: bool = True             # also fit the value head to the demos' discounted returns
+    # (3) PPO
+    train_track: str = "random"
+    speed_range_kph: Tuple[float, float] = (8.0, 22.0)
+    net_arch: Tuple[int, ...] = (64, 64)
+    learning_rate: float = 5e-5
+    n_steps: int = 1024
+    batch_size: int = 1024
+    n_epochs: int = 5
+    gamma: float = 0.99               # horizon ~1 s at 100 Hz
+    gae_lambda: float = 0.95
+    clip_range: float = 0.1
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    target_kl: Optional[float] = 0.02
+    use_sde: bool = True
+    sde_sample_freq: int = -1         # -1: one noise draw per rollout
+    log_std_init: float = -5.5        # set after BC
+    # (4) the quick check
+    eval_track: str = "paper"
+    eval_speeds_kph: Tuple[float, ...] = (10.0, 15.0, 20.0)
+    env_overrides: Dict[str, Any] = field(default_factory=dict)
+
+
+# --------------------------------------------------------------------------------------------------
+# configuration from the command line
+# --------------------------------------------------------------------------------------------------
+def _parse_value(text: str) -> Any:
+    try:
+        return json.loads(text)
+    except ValueError:
+        try:
+            return ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            return text
+
+
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    """``value`` in the type of the field's default (lists become tuples); ``ValueError`` if it cannot be."""
+    if default is None or value is None:
+        return value
+    try:
+        if isinstance(default, bool):
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
+        if isinstance(default, int):
+            if isinstance(value, bool) or not float(value).is_integer():
+                raise TypeError
+            return int(value)
+        if isinstance(default, float):
+            if isinstance(value, bool):
+                raise TypeError
+            return float(value)
+        if isinstance(default, tuple):
+            return tuple(type(default[0])(v) for v in value) if default else tuple(value)
+        if isinstance(default, str):
+            return str(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"--set {name}={value!r}: expected a value like {default!r}") from None
+    return value
+
+
+def apply_overrides(cfg: TrainConfig, items: Sequence[str]) -> TrainConfig:
+    """``cfg`` with ``key=value`` items applied: a :class:`TrainConfig` field, or an env config key."""
+    from envs.lane_following import LaneFollowingEnv
+
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig) if f.name != "env_overrides"}
+    env_keys = LaneFollowingEnv.default_config()
+    changes: Dict[str, Any] = {}
+    env_overrides = dict(cfg.env_overrides)
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"bad --set {item!r}: expected key=value")
+        value = _parse_value(text)
+        if key in fields:
+            changes[key] = _coerce(key, value, getattr(cfg, key))
+        elif key in FIXED_ENV_KEYS:
+            raise ValueError(f"--set cannot set the env's {key!r}: the model must read the evaluation env's "
+                             f"observation (use train_track / speed_range_kph for the track and speeds)")
+        elif key in env_keys:
+            env_overrides[key] = value
+        else:
+            raise ValueError(f"unknown --set key {key!r}; training keys: {', '.join(fields)}; "
+                             f"or an env config key: {', '.join(k for k in env_keys if k not in FIXED_ENV_KEYS)}")
+    return dataclasses.replace(cfg, **changes, env_overrides=env_overrides)
+
+
+def check_config(cfg: TrainConfig) -> None:
+    """``ValueError`` for a setting that cannot work, before anything runs."""
+    import gymnasium as gym
+    import envs  # noqa: F401
+
+    if cfg.timesteps < 0 or cfg.bc_epochs < 0 or cfg.n_envs < 1 or cfg.n_steps < 2 or cfg.batch_size < 2:
+        raise ValueError("timesteps and bc_epochs must be >= 0, n_envs >= 1, n_steps and batch_size >= 2")
+    if cfg.vec_env not in ("dummy", "subproc"):
+        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {cfg.vec_env!r}")
+    lo, hi = cfg.speed_range_kph
+    if not 0 < lo <= hi:
+        raise ValueError(f"speed_range_kph must be (lo, hi) with 0 < lo <= hi, got {cfg.speed_range_kph!r}")
+    if cfg.demos is not None and not Path(cfg.demos).is_file():
+        raise ValueError(f"demos file {cfg.demos!r} does not exist; make one with `python -m train demos --out {cfg.demos}`")
+    try:
+        env = gym.make(ENV_ID, config={**cfg.env_overrides, "track": cfg.train_track})
+        ref = gym.make(ENV_ID)
+    except ValueError as exc:
+        raise ValueError(f"bad training env config: {exc}") from None
+    shape, ref_shape = env.observation_space.shape, ref.observation_space.shape
+    env.close(), ref.close()
+    if shape != ref_shape:
+        raise ValueError(f"the training env's observation has shape {shape}, the evaluation env's {ref_shape}: "
+                         f"the env overrides {cfg.env_overrides} change it")
+
+
+# --------------------------------------------------------------------------------------------------
+# the training env
+# --------------------------------------------------------------------------------------------------
+def _random_speed_limit_wrapper():
+    import gymnasium as gym
+
+    class RandomSpeedLimit(gym.Wrapper):
+        """Draw the speed limit uniformly from ``speed_range_kph`` at each reset (seeded by the reset seed)."""
+
+        def __init__(self, env, speed_range_kph: Tuple[float, float]):
+            super().__init__(env)
+            self.speed_range_kph = (float(speed_range_kph[0]), float(speed_range_kph[1]))
+            self._rng = np.random.default_rng(0)
+
+        def reset(self, *, seed=None, options=None):
+            if seed is not None:
+                self._rng = np.random.default_rng(seed)
+            self.env.unwrapped.configure({"speed_limit_kph": float(self._rng.uniform(*self.speed_range_kph))})
+            return self.env.reset(seed=seed, options=options)
+
+    return RandomSpeedLimit
+
+
+def make_env_fn(cfg: TrainConfig) -> Callable[[], Any]:
+    """A thunk that builds one training env (picklable for ``SubprocVecEnv``)."""
+    overrides, track, speeds = dict(cfg.env_overrides), cfg.train_track, tuple(cfg.speed_range_kph)
+
+    def thunk():
+        import gymnasium as gym
+        import envs  # noqa: F401
+        env = gym.make(ENV_ID, config={**overrides, "track": track, "speed_limit_kph": speeds[0]})
+        return _random_speed_limit_wrapper()(env, speeds)
+
+    return thunk
+
+
+def make_vec_env(cfg: TrainConfig):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    fns = [make_env_fn(cfg) for _ in range(cfg.n_envs)]
+    venv = SubprocVecEnv(fns) if cfg.vec_env == "subproc" else DummyVecEnv(fns)
+    return VecMonitor(venv, info_keywords=("completed",))
+
+
+# --------------------------------------------------------------------------------------------------
+# (2) behaviour cloning
+# --------------------------------------------------------------------------------------------------
+def behaviour_cloning(model, data: Mapping[str, Any], cfg: TrainConfig) -> Dict[str, Any]:
+    """Fit the policy mean to the expert actions (and the value head to discounted returns) in place."""
+    import torch
+    import torch.nn.functional as F
+
+    policy = model.policy
+    obs = torch.as_tensor(np.asarray(data["observations"], dtype=np.float32))
+    act = torch.as_tensor(np.asarray(data["actions"], dtype=np.float32).reshape(-1, 1))
+    ret = torch.as_tensor(demos_mod.discounted_returns(data["rewards"], data["episode_lengths"], cfg.gamma),
+                          dtype=torch.float32)
+    params = [p for name, p in policy.named_parameters() if name != "log_std"]
+    with torch.no_grad():  # start the critic at the mean return (~1 / (1 - gamma)), not at 0
+        policy.value_net.bias.fill_(float(ret.mean()))
+    optimizer = torch.optim.Adam(params, lr=cfg.bc_learning_rate)
+    generator = torch.Generator().manual_seed(cfg.seed)
+    history: List[Dict[str, float]] = []
+    policy.set_training_mode(True)
+    for epoch in range(cfg.bc_epochs):
+        sums = np.zeros(2)
+        batches = torch.randperm(len(obs), generator=generator).split(cfg.bc_batch_size)
+        for idx in batches:
+            latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(obs[idx]))
+            loss_pi = F.mse_loss(policy.action_net(latent_pi), act[idx])
+            loss_v = F.mse_loss(policy.value_net(latent_vf).flatten(), ret[idx]) if cfg.bc_value else 0 * loss_pi
+            optimizer.zero_grad()
+            (loss_pi + loss_v).backward()  # disjoint parameters: the sum trains both heads independently
+            optimizer.step()
+            sums += (loss_pi.item(), loss_v.item())
+        history.append({"epoch": epoch + 1, "action_mse": sums[0] / len(batches), "value_mse": sums[1] / len(batches)})
+    policy.set_training_mode(False)
+    with torch.no_grad():  # small exploration noise around the cloned mean
+        policy.log_std.fill_(cfg.log_std_init)
+    return {"epochs": history, "samples": int(len(obs))}
+
+
+# --------------------------------------------------------------------------------------------------
+# (3) PPO, and the training curve
+# --------------------------------------------------------------------------------------------------
+def _curve_callback():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TrainingCurve(BaseCallback):
+        """Per rollout: mean return of the episodes that ended in it, their completed share, mean step reward."""
+
+        def __init__(self):
+            super().__init__()
+            self.rows: List[Dict[str, Any]] = []
+            self._returns: List[float] = []
+            self._completed: List[bool] = []
+            self._reward_sum, self._reward_n = 0.0, 0
+
+        def _on_step(self) -> bool:
+            self._reward_sum += float(np.sum(self.locals["rewards"]))
+            self._reward_n += len(self.locals["rewards"])
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self._returns.append(float(info["episode"]["r"]))
+                    self._completed.append(bool(info.get("completed", False)))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.rows.append({
+                "timesteps": int(self.num_timesteps),
+                "episodes": len(self._returns),
+                "mean_episode_return": float(np.mean(self._returns)) if self._returns else None,
+                "completed_fraction": float(np.mean(self._completed)) if self._completed else None,
+                "mean_step_reward": self._reward_sum / max(1, self._reward_n),
+            })
+            self._returns, self._completed, self._reward_sum, self._reward_n = [], [], 0.0, 0
+
+    return TrainingCurve()
+
+
+def make_model(cfg: TrainConfig, venv):
+    from stable_baselines3 import PPO
+
+    policy_kwargs = dict(net_arch=dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch)), log_std_init=cfg.log_std_init)
+    return PPO("MlpPolicy", venv, learning_rate=cfg.learning_rate, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
+               n_epochs=cfg.n_epochs, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+               ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
+               use_sde=cfg.use_sde, sde_sample_freq=cfg.sde_sample_freq, policy_kwargs=policy_kwargs,
+               seed=cfg.seed, device="cpu", verbose=0)
+
+
+# --------------------------------------------------------------------------------------------------
+# (4) a quick deterministic check, and saving
+# --------------------------------------------------------------------------------------------------
+def quick_check(model, cfg: TrainConfig) -> List[Dict[str, Any]]:
+    """One deterministic episode per ``eval_speeds_kph`` on ``eval_track`` (seed 0)."""
+    import gymnasium as gym
+    import envs  # noqa: F401
+
+    out = []
+    for speed in cfg.eval_speeds_kph:
+        env = gym.make(ENV_ID, config={**cfg.env_overrides, "track": cfg.eval_track, "speed_limit_kph": float(speed)})
+        obs, info = env.reset(seed=0)
+        total, n, max_e, done = 0.0, 0, 0.0, False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total, n = total + float(reward), n + 1
+            max_e = max(max_e, abs(float(info["lateral_error"])))
+            done = terminated or truncated
+        out.append({"speed_kph": float(speed), "completed": bool(info["completed"]), "steps": n,
+                    "return": total, "progress_m": float(info["s"]), "path_length_m": float(env.unwrapped.path.length),
+                    "max_abs_lateral_m": max_e})
+        env.close()
+    return out
+
+
+def _atomic(path: Path, write: Callable[[str], None], suffix: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def sidecar_path(model_path: os.PathLike) -> Path:
+    """``models/ppo_lane_following.zip`` -> ``models/ppo_lane_following.json``."""
+    return Path(model_path).with_suffix(".json")
+
+
+# --------------------------------------------------------------------------------------------------
+# the whole run
+# --------------------------------------------------------------------------------------------------
+def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], None] = print) -> Dict[str, Any]:
+    """Run steps 1-4; returns the sidecar dict (also written beside ``cfg.out``)."""
+    import torch
+    import gymnasium
+    import stable_baselines3
+    from stable_baselines3.common.utils import set_random_seed
+
+    check_config(cfg)
+    out = Path(cfg.out if str(cfg.out).endswith(".zip") else f"{cfg.out}.zip")
+    torch.set_num_threads(cfg.torch_threads)
+    set_random_seed(cfg.seed)  # python, numpy, torch
+    torch.manual_seed(cfg.seed)
+    times: Dict[str, float] = {}
+    t_start = time.perf_counter()
+
+    # (1) demonstrations
+    t0 = time.perf_counter()
+    if cfg.demos:
+        data = demos_mod.load_demos(cfg.demos)
+        demo_source = {"file": str(cfg.demos), **{k: data["metadata"].get(k) for k in ("track", "speeds_kph", "seed", "noise")}}
+    else:
+        log(f"[1/4] demonstrations: {cfg.demo_episodes} clothoid episodes on {cfg.demo_track!r}")
+        data = demos_mod.collect_demos(cfg.demo_episodes, cfg.demo_track, cfg.demo_speeds_kph, cfg.seed,
+                                       cfg.demo_noise, cfg.demo_max_steps, env_overrides=cfg.env_overrides)
+        demo_source = {"generated": True, "track": cfg.demo_track, "speeds_kph": list(cfg.demo_speeds_kph),
+                       "seed": cfg.seed, "noise": cfg.demo_noise, "episodes": cfg.demo_episodes}
+    demo_source.update(steps=int(len(data["observations"])), episodes=int(len(data["episode_lengths"])),
+                       expert_completed=int(np.sum(data["episode_completed"])))
+    times["demos_s"] = time.perf_counter() - t0
+
+    venv = make_vec_env(cfg)
+    try:
+        model = make_model(cfg, venv)
+        if data["observations"].shape[1:] != venv.observation_space.shape:
+            raise ValueError(f"the demos' observations have shape {data['observations'].shape[1:]}, "
+                             f"the env's {venv.observation_space.shape}")
+
+        # (2) behaviour cloning
+        t0 = time.perf_counter()
+        log(f"[2/4] behaviour cloning: {cfg.bc_epochs} epochs over {len(data['observations'])} steps")
+        bc = behaviour_cloning(model, data, cfg) if cfg.bc_epochs > 0 else {"epochs": [], "samples": 0}
+        if bc["epochs"]:
+            log(f"      action MSE {bc['epochs'][-1]['action_mse']:.2e}, value MSE {bc['epochs'][-1]['value_mse']:.3g}")
+        times["bc_s"] = time.perf_counter() - t0
+        check_bc = quick_check(model, cfg) if cfg.eval_speeds_kph else []
+        for r in check_bc:
+            log(f"      after BC on {cfg.eval_track} at {r['speed_kph']:g} km/h: completed {r['completed']}, "
+                f"max |e| {r['max_abs_lateral_m']:.3f} m, return {r['return']:.0f}")
+
+        # (3) PPO fine-tuning
+        t0 = time.perf_counter()
+        curve = _curve_callback()
+        if cfg.timesteps > 0:
+            log(f"[3/4] PPO: {cfg.timesteps} steps, {cfg.n_envs} envs, track {cfg.train_track!r}, "
+                f"speed limits {cfg.speed_range_kph[0]:g}-{cfg.speed_range_kph[1]:g} km/h")
+            model.learn(total_timesteps=cfg.timesteps, callback=curve, progress_bar=False)
+        times["ppo_s"] = time.perf_counter() - t0
+        check_ppo = quick_check(model, cfg) if cfg.eval_speeds_kph and cfg.timesteps > 0 else []
+        for r in check_ppo:
+            log(f"      after PPO on {cfg.eval_track} at {r['speed_kph']:g} km/h: completed {r['completed']}, "
+                f"max |e| {r['max_abs_lateral_m']:.3f} m, return {r['return']:.0f}")
+
+        # (4) save
+        _atomic(out, lambda tmp: model.save(tmp), ".zip")
+    finally:
+        venv.close()
+    times["total_s"] = time.perf_counter() - t_start
+    sidecar = {
+        "model": str(out), "command": command, "config": dataclasses.asdict(cfg),
+        "observation_shape": list(model.observation_space.shape),
+        "versions": {"stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
+                     "gymnasium": gymnasium.__version__, "numpy": np.__version__},
+        "demos": demo_source, "behaviour_cloning": bc, "training_curve": curve.rows,
+        "quick_check": {"track": cfg.eval_track, "after_bc": check_bc, "after_ppo": check_ppo},
+        "times_s": times, "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+    text = json.dumps(sidecar, indent=2, default=str) + "\n"
+    _atomic(sidecar_path(out), lambda tmp: Path(tmp).write_text(text), ".json")
+    log(f"[4/4] saved {out} and {sidecar_path(out)} ({times['total_s']:.0f} s)")
+    return sidecar
+
+
+# --------------------------------------------------------------------------------------------------
+# command line
+# --------------------------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    d = TrainConfig()
+    parser.add_argument("--timesteps", type=int, default=d.timesteps, metavar="N",
+                        help=f"PPO environment steps (0: behaviour cloning only); default: {d.timesteps}")
+    parser.add_argument("--bc-epochs", type=int, default=d.bc_epochs, metavar="E",
+                        help=f"behaviour-cloning epochs; default: {d.bc_epochs}")
+    parser.add_argument("--demos", metavar="FILE", help="demos .npz (python -m train demos); default: generate")
+    parser.add_argument("--n-envs", type=int, default=d.n_envs, metavar="K", help=f"parallel envs; default: {d.n_envs}")
+    parser.add_argument("--seed", type=int, default=d.seed, metavar="S", help=f"default: {d.seed}")
+    parser.add_argument("--out", default=d.out, metavar="FILE", help=f"model .zip; default: {d.out}")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="a TrainConfig field (e.g. learning_rate=3e-5, speed_range_kph=[8,22]) or an env "
+                             "config key for the training env (repeatable)")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        cfg = TrainConfig(timesteps=args.timesteps, bc_epochs=args.bc_epochs, demos=args.demos, n_envs=args.n_envs,
+                          seed=args.seed, out=args.out)
+        cfg = apply_overrides(cfg, args.overrides)
+        check_config(cfg)
+    except ValueError as exc:
+        args._parser.error(str(exc))
+    train(cfg, command="python -m train " + shlex.join(sys.argv[1:]))
+    return 0
