@@ -62,13 +62,18 @@ class Clothoid:
                 object.__setattr__(self, name, a)
 
     @classmethod
-    def _unchecked(cls, x0, y0, theta0, kappa0, dkappa, length) -> "Clothoid":
-        """Build without conversion or checks (internal; fields already of one shape)."""
+    def _unchecked(cls, x0, y0, theta0, kappa0, dkappa, length, *, readonly: bool = False) -> "Clothoid":
+        """Build without conversion or checks (internal; fields already of one shape).
+
+        readonly=True: array fields are already read-only (e.g. views of a read-only array).
+        """
         obj = object.__new__(cls)
-        for name, v in zip(_FIELDS, (x0, y0, theta0, kappa0, dkappa, length)):
-            if isinstance(v, np.ndarray):
-                v.flags.writeable = False
-            object.__setattr__(obj, name, v)
+        values = (x0, y0, theta0, kappa0, dkappa, length)
+        if not readonly:
+            for v in values:
+                if isinstance(v, np.ndarray):
+                    v.flags.writeable = False
+        obj.__dict__.update(zip(_FIELDS, values))
         return obj
 
     # -- batch helpers ---------------------------------------------------------------------

@@ -62,7 +62,7 @@ import numpy as np
 
 from clothoid import _fresnel_tables as _tab
 
-__all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel"]
+__all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel", "moments"]
 
 # ---------------------------------------------------------------------------------------------
 # Normalized Fresnel integrals
@@ -212,22 +212,20 @@ def _terms(xmax: float, nmax: int) -> int:
     return min(nmax, max(2, bisect.bisect_left(_TRUNC_LIST, xmax)))
 
 
-def _taylor_ab(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(X_k, Y_k), k < nk, by the double series about the arc's middle; each (nk, n); 1-D input.
+def _taylor_ab(nk: int, ab: np.ndarray, c: np.ndarray, amax: float, bmax: float) -> np.ndarray:
+    """M_k = X_k + i Y_k, k < nk, by the double series about the arc's middle; (nk, n) complex.
 
-    The number of terms follows the largest |a|/8 and |b_m|/2 of the call.
+    ab: (a, b_m) stacked, (2, n); c: (n,); amax, bmax: the largest |a|, |b_m| (they set the
+    number of terms).  Any sign of a (the series does not need a >= 0).
     """
-    ab = np.stack([a, b + 0.5 * a])  # (a, b_m)
-    amax, bmax = np.abs(ab).max(axis=1).tolist()
     na = _terms(0.125 * amax, _NA)
     nb = _terms(0.5 * bmax, _NB)
     pw = _pow_rows(ab, max(na, nb))  # (N, 2, n): a^n and b_m^p
-    ri = np.sum(np.matmul(_H2[:, :nk, :na, :nb], pw[:nb, 1]) * pw[:na, 0], axis=2)  # (re/im, j, n): I_j
+    ri = np.einsum("rjnm,nm->rjm", np.matmul(_H2[:, :nk, :na, :nb], pw[:nb, 1]), pw[:na, 0])  # (re/im, j, n): I_j
     if nk > 1:
         ri = _BINOM[:nk, :nk] @ ri
-    phm = c + 0.5 * b + 0.125 * a
-    cc, sc = np.cos(phm), np.sin(phm)
-    return ri[0] * cc - ri[1] * sc, ri[0] * sc + ri[1] * cc
+    phm = c + 0.5 * ab[1] - 0.125 * ab[0]  # phase at the middle: c + b/2 + a/8
+    return (ri[0] + 1j * ri[1]) * np.exp(1j * phm)
 
 
 def _m0_fresnel(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -325,27 +323,39 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
     if b.shape != shape or c.shape != shape:
         shape = np.broadcast_shapes(a.shape, b.shape, c.shape)
         a, b, c = (np.broadcast_to(v, shape) for v in (a, b, c))
-    a, b, c = a.ravel(), b.ravel(), c.ravel()
+    m = moments(nk, a.ravel(), b.ravel(), c.ravel()).reshape((nk,) + shape)
+    return m.real.copy(), m.imag.copy()
+
+
+def moments(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """M_k = X_k + i Y_k (a, b, c), k < nk, for 1-D float arrays of one size: (nk, n) complex.
+
+    The engine behind :func:`generalized_fresnel`, without its conversions and checks (for the
+    fits, which call it on arrays they built).
+    """
+    if a.size == 0:
+        return np.empty((nk, 0), complex)
+    ab = np.array([a, b + 0.5 * a])  # (a, b_m): b_m = b + a/2 is the phase slope at the middle
+    amax, bmax = np.abs(ab).max(axis=1).tolist()
+    if amax < A_TAYLOR and bmax < B_SMALL:  # all in the series regime (short arcs, gentle turns)
+        return _taylor_ab(nk, ab, c, amax, bmax)
     # M_k(a, b, c) = conj(M_k(-a, -b, -c)): work with a >= 0
     neg = a < 0.0
     anyneg = bool(neg.any())
     if anyneg:
         sgn = np.where(neg, -1.0, 1.0)
         a, b, c = a * sgn, b * sgn, c * sgn
+        ab = ab * sgn
     small_a = a < A_SMALL
-    taylor = (a < A_TAYLOR) & (np.abs(b + 0.5 * a) < B_SMALL)
-    n_taylor = np.count_nonzero(taylor)
-    if n_taylor == a.size:  # all in the series regime (short arcs, gentle turns): one path
-        x, y = _taylor_ab(nk, a, b, c)
-        if anyneg:
-            y *= sgn
-        return x.reshape((nk,) + shape), y.reshape((nk,) + shape)
+    taylor = (a < A_TAYLOR) & (np.abs(ab[1]) < B_SMALL)
     x = np.empty((nk, a.size))
     y = np.empty((nk, a.size))
     rest = slice(None)
-    if n_taylor:
+    if taylor.any():
         it = np.flatnonzero(taylor)
-        x[:, it], y[:, it] = _taylor_ab(nk, a[it], b[it], c[it])
+        abt = ab[:, it]
+        mt = _taylor_ab(nk, abt, c[it], *np.abs(abt).max(axis=1).tolist())
+        x[:, it], y[:, it] = mt.real, mt.imag
         rest = np.flatnonzero(~taylor)
     ar, br, cr = a[rest], b[rest], c[rest]
     x0, y0 = _m0_fresnel(ar, br, cr)
@@ -368,4 +378,4 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
             x[1:, rest], y[1:, rest] = xs, ys
     if anyneg:
         y *= sgn
-    return x.reshape((nk,) + shape), y.reshape((nk,) + shape)
+    return x + 1j * y

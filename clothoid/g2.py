@@ -70,7 +70,7 @@ import numpy as np
 
 from clothoid._args import all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
 from clothoid.curve import Clothoid
-from clothoid.fresnel import generalized_fresnel
+from clothoid.fresnel import moments as _moments
 from clothoid._quad import gl as _gl
 from clothoid._quad import nodes_each as _nodes_each
 from clothoid._quad import nodes_for as _nodes_for
@@ -111,9 +111,8 @@ class _ArrayOps:
     @staticmethod
     def nodes(arcs) -> int:
         """Gauss-Legendre node count for the largest phase slope max |phi'(t)| of the batch."""
-        coef = np.array(arcs)
-        b, ab = coef[:, 1], coef[:, 1] + coef[:, 2]
-        return _nodes_for(max(-b.min(), b.max(), -ab.min(), ab.max()))
+        slope = [(b, a + b) for _, b, a in arcs]
+        return _nodes_for(float(np.abs(np.array(slope)).max()))
 
     @staticmethod
     def nodes_max(slope) -> int:
@@ -137,9 +136,8 @@ class _ArrayOps:
     @staticmethod
     def closed_m0(arcs):
         """Closed-form M_0 of each arc (complex, (arc, M))."""
-        coef = np.array(arcs)  # (arc, 3, M)
-        x, y = generalized_fresnel(coef[:, 2], coef[:, 1], coef[:, 0], nk=1)
-        return x[0] + 1j * y[0]
+        c, b, a = np.array(list(zip(*arcs))).reshape(3, -1)  # (c|b|a, arc * M)
+        return _moments(1, a, b, c).reshape(len(arcs), -1)
 
 
 class _ScalarOps:
@@ -170,8 +168,7 @@ class _ScalarOps:
     @staticmethod
     def gl_moments(arcs, n: int):
         tt, ww = _gl(n)
-        ph = np.array(arcs) @ tt  # (arc, n)
-        return (np.cos(ph) @ ww + 1j * (np.sin(ph) @ ww)).tolist()  # [arc][k] complex
+        return (np.exp(1j * (np.array(arcs) @ tt)) @ ww).tolist()  # [arc][k] complex
 
     @staticmethod
     def newton(p, sm, u):
@@ -179,9 +176,8 @@ class _ScalarOps:
 
     @staticmethod
     def closed_m0(arcs):
-        coef = np.array(arcs)
-        x, y = generalized_fresnel(coef[:, 2], coef[:, 1], coef[:, 0], nk=1)
-        return (x[0] + 1j * y[0]).tolist()
+        c, b, a = np.array(arcs).T
+        return _moments(1, a, b, c)[0].tolist()
 
 
 _ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
@@ -254,18 +250,20 @@ def _newton_step(p: _Problem, sm, u, aux, m, f):
     return -(su.conjugate() * f).real / det, -(js.conjugate() * f).imag / det
 
 
-def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
-    """Newton on (sM, u) with n-node quadrature moments.
+def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int):
+    """Newton on (sM, u) with n-node quadrature moments (n None: from the first iterate's arcs).
 
     closed=False: the residual by quadrature; stops once every |F| <= SWITCH_TOL, after that
     step (quadratic convergence takes it far below, and the closed-form pass checks it).
     closed=True: the residual in closed form (the check), the Jacobian still by quadrature; the
     last evaluation is then at the returned point.
-    Returns (sM, u, converged, closed-form M_0 at the returned point or None, iterations).
+    Returns (sM, u, converged, closed-form M_0 at the returned point or None, iterations, n).
     """
     conv, it, m0 = False, 0, None
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
+        if n is None:
+            n = ops.nodes(arcs)
         if closed:
             m0 = ops.closed_m0(arcs)
             f = _residual(p, sm, m0)
@@ -287,7 +285,7 @@ def _newton(ops, p: _Problem, sm, u, n: int, closed: bool, max_iter: int):
         u = u + ops.clip(du, du_max)
         if not closed and ops.all(res <= SWITCH_TOL):
             break
-    return sm, u, conv, (m0 if closed else None), it
+    return sm, u, conv, (m0 if closed else None), it, n
 
 
 def _initial_guess(ops, th0, th1, k0, k1):
@@ -322,9 +320,8 @@ def _initial_guess(ops, th0, th1, k0, k1):
 def _newton_scalar(p, sm, u):
     """Quadrature Newton, then the closed-form check (one problem)."""
     ops = _SCALAR
-    n = ops.nodes(_arcs(p, sm, u)[0])
-    sm, u, _, _, it1 = _newton(ops, p, sm, u, n, closed=False, max_iter=MAX_ITER)
-    sm, u, conv, m0, it2 = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
+    sm, u, _, _, it1, n = _newton(ops, p, sm, u, None, closed=False, max_iter=MAX_ITER)
+    sm, u, conv, m0, it2, _ = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
     return sm, u, conv, m0, it1 + it2
 
 
@@ -334,9 +331,8 @@ def _newton_array(p, sm, u):
     ``FIRST_PASS`` iterations (so that they do not keep the whole batch iterating)."""
     ops = _ARRAY
     if sm.size < GROUP_MIN:  # small batch: one node count, one pass
-        n = ops.nodes(_arcs(p, sm, u)[0])
-        sm, u, _, _, it1 = _newton(ops, p, sm, u, n, closed=False, max_iter=MAX_ITER)
-        sm, u, conv, m0, it2 = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
+        sm, u, _, _, it1, n = _newton(ops, p, sm, u, None, closed=False, max_iter=MAX_ITER)
+        sm, u, conv, m0, it2, _ = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
         return sm, u, conv, m0, it1 + it2
     arcs = np.array(_arcs(p, sm, u)[0])  # (arc, 3, M)
     slope = np.maximum(np.abs(arcs[:, 1]), np.abs(arcs[:, 1] + arcs[:, 2])).max(axis=0)
@@ -349,18 +345,18 @@ def _newton_array(p, sm, u):
         idx = slice(None) if groups.size == 1 else np.flatnonzero(nodes == n)
         pg = p if groups.size == 1 else p.take(idx)
         smg, ug = sm[idx], u[idx]
-        smg, ug, _, _, it1 = _newton(ops, pg, smg, ug, int(n), closed=False, max_iter=FIRST_PASS)
+        smg, ug, _, _, it1, _ = _newton(ops, pg, smg, ug, int(n), closed=False, max_iter=FIRST_PASS)
         arcs_g, _ = _arcs(pg, smg, ug)
         fg = np.abs(_residual(pg, smg, ops.gl_moments(arcs_g, int(n))[:, 0])) if it1 == FIRST_PASS else None
         if fg is not None and not np.all(fg <= SWITCH_TOL):
             # second pass on the stragglers only
             late = np.flatnonzero(fg > SWITCH_TOL)
             pl = pg.take(late)
-            sml, ul, _, _, it3 = _newton(ops, pl, smg[late], ug[late], int(n), closed=False, max_iter=MAX_ITER)
+            sml, ul, _, _, it3, _ = _newton(ops, pl, smg[late], ug[late], int(n), closed=False, max_iter=MAX_ITER)
             smg, ug = smg.copy(), ug.copy()
             smg[late], ug[late] = sml, ul
             it1 += it3
-        smg, ug, cg, m0g, it2 = _newton(ops, pg, smg, ug, int(n), closed=True, max_iter=6)
+        smg, ug, cg, m0g, it2, _ = _newton(ops, pg, smg, ug, int(n), closed=True, max_iter=6)
         if groups.size == 1:
             sm, u, conv, m0 = smg, ug, cg, np.asarray(m0g)
         else:
@@ -507,7 +503,8 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
         ok = ok & np.isfinite(fields).all(axis=0)
     fields[:, ~ok] = np.nan
     fields = fields.reshape((19,) + shape)
-    out = tuple(Clothoid._unchecked(*fields[6 * i : 6 * i + 6]) for i in range(3))
+    fields.flags.writeable = False  # and with it every row handed out below
+    out = tuple(Clothoid._unchecked(*fields[6 * i : 6 * i + 6], readonly=True) for i in range(3))
     return G2Result(out, ok.reshape(shape), fields[18], iters)
 
 
@@ -515,12 +512,12 @@ def _fit_g2_scalar(x0, y0, t0, k0, x1, y1, t1, k1) -> G2Result:
     """One problem on Python floats: the same algorithm with ``_SCALAR`` operations."""
     try:
         ok, segs, total, iters = _solve(_SCALAR, x0, y0, t0, k0, x1, y1, t1, k1)
-        ok = ok and all(math.isfinite(f) for sg in segs for f in sg)
+        ok = ok and all(map(math.isfinite, [f for sg in segs for f in sg]))
     except (ZeroDivisionError, OverflowError, ValueError):
         ok, iters = False, 0
     if not ok:
         nan = math.nan
         seg = Clothoid._unchecked(nan, nan, nan, nan, nan, nan)
         return G2Result((seg, seg, seg), False, nan, iters)
-    out = tuple(Clothoid._unchecked(*(float(f) for f in fields)) for fields in segs)
+    out = tuple(Clothoid._unchecked(*map(float, fields)) for fields in segs)
     return G2Result(out, True, float(total), iters)
