@@ -80,9 +80,15 @@ _CENTRE = np.append((np.arange(_NPIECE) + 0.5) * _W, 0.0)
 
 
 def _pow_rows(u: np.ndarray, n: int) -> np.ndarray:
-    """u^0 .. u^(n-1) stacked on a new first axis, by doubling: u^(k+j) = u^j u^k (log2 n calls)."""
+    """u^0 .. u^(n-1) stacked on a new first axis, by doubling: u^(k+j) = u^j u^k (log2 n calls).
+
+    (For a few values a running product, one call, is cheaper than the doubling's log2 n calls.)
+    """
     p = np.empty((n,) + u.shape)
     p[0] = 1.0
+    if u.size * n <= 512:
+        p[1:] = u
+        return np.multiply.accumulate(p, axis=0, out=p)
     p[1] = u
     k = 2  # rows 0..k-1 hold u^0..u^(k-1)
     while k < n:
