@@ -24,8 +24,9 @@ Two families of functions live here.
 
        x(L) + i y(L) = x0 + i y0 + L * M_0(dkappa L^2, kappa0 L, theta0).
 
-   Three regimes, chosen per element (always a >= 0 after the symmetry
-   M_k(a, b, c) = conj(M_k(-a, -b, -c))):
+   Three regimes, chosen per element (a >= 0 after the symmetry M_k(a, b, c) =
+   conj(M_k(-a, -b, -c)); the series of the first regime needs no symmetry, and a call whose
+   elements are all in that regime is one pass of a few array operations):
 
    * a < A_TAYLOR (= 1) and |b + a/2| < B_SMALL (= 3), i.e. short arcs and gentle turns: the
      double Taylor series in a and b about the middle of [0, 1] (``_taylor_ab``; odd terms vanish
@@ -210,6 +211,9 @@ _TRUNC = np.array([math.exp((math.lgamma(n + 1) - 56 * math.log(2.0)) / n) if n 
 
 
 _TRUNC_LIST = _TRUNC.tolist()
+# (a, b_m, phi_m) = _MID @ (c, b, a): the sharpness, and the phase slope and phase at t = 1/2
+_MID = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.5], [1.0, 0.5, 0.125]])
+_ONE_I = np.array([[1.0], [1j]])
 # with the factorials folded in: sum_{n,p} a^n b_m^p H2[., j, n, p] = (Re, Im) I_j
 _H2 = np.stack([_HRE, _HIM]) * _FAC_A[:, :1] * _FAC_B[:, 0]  # (re/im, j, n, p)
 
@@ -218,20 +222,20 @@ def _terms(xmax: float, nmax: int) -> int:
     return min(nmax, max(2, bisect.bisect_left(_TRUNC_LIST, xmax)))
 
 
-def _taylor_ab(nk: int, ab: np.ndarray, c: np.ndarray, amax: float, bmax: float) -> np.ndarray:
+def _taylor_ab(nk: int, mid: np.ndarray, amax: float, bmax: float) -> np.ndarray:
     """M_k = X_k + i Y_k, k < nk, by the double series about the arc's middle; (nk, n) complex.
 
-    ab: (a, b_m) stacked, (2, n); c: (n,); amax, bmax: the largest |a|, |b_m| (they set the
-    number of terms).  Any sign of a (the series does not need a >= 0).
+    mid: rows (a, b_m, phi_m), (3, n); amax, bmax: the largest |a|, |b_m| (they set the number
+    of terms).  Any sign of a (the series does not need a >= 0).
     """
     na = _terms(0.125 * amax, _NA)
     nb = _terms(0.5 * bmax, _NB)
-    pw = _pow_rows(ab, max(na, nb))  # (N, 2, n): a^n and b_m^p
-    ri = np.einsum("rjnm,nm->rjm", np.matmul(_H2[:, :nk, :na, :nb], pw[:nb, 1]), pw[:na, 0])  # (re/im, j, n): I_j
-    if nk > 1:
-        ri = _BINOM[:nk, :nk] @ ri
-    phm = c + 0.5 * ab[1] - 0.125 * ab[0]  # phase at the middle: c + b/2 + a/8
-    return (ri[0] + 1j * ri[1]) * np.exp(1j * phm)
+    pw = _pow_rows(mid[:2], max(na, nb))  # (N, 2, n): a^n and b_m^p
+    q = np.matmul(_H2[:, :nk, :na, :nb], pw[:nb, 1])  # (re/im, j, n, elements)
+    rot = np.exp(1j * mid[2]) * _ONE_I  # e^{i phi_m}, i e^{i phi_m}
+    ri = np.einsum("rjnm,nm->rjm", q, pw[:na, 0])  # (re/im, j, elements): I_j
+    m = np.einsum("rjm,rm->jm", ri, rot)  # e^{i phi_m} I_j
+    return _BINOM[:nk, :nk] @ m if nk > 1 else m
 
 
 def _m0_fresnel(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -329,38 +333,39 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
     if b.shape != shape or c.shape != shape:
         shape = np.broadcast_shapes(a.shape, b.shape, c.shape)
         a, b, c = (np.broadcast_to(v, shape) for v in (a, b, c))
-    m = moments(nk, a.ravel(), b.ravel(), c.ravel()).reshape((nk,) + shape)
+    m = moments(nk, np.array([c.ravel(), b.ravel(), a.ravel()])).reshape((nk,) + shape)
     return m.real.copy(), m.imag.copy()
 
 
-def moments(nk: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """M_k = X_k + i Y_k (a, b, c), k < nk, for 1-D float arrays of one size: (nk, n) complex.
+def moments(nk: int, coef: np.ndarray) -> np.ndarray:
+    """M_k = X_k + i Y_k, k < nk, of the phases c + b t + a t^2/2: (nk, n) complex.
 
-    The engine behind :func:`generalized_fresnel`, without its conversions and checks (for the
-    fits, which call it on arrays they built).
+    coef: float array (3, n), rows (c, b, a).  The engine behind :func:`generalized_fresnel`,
+    without its conversions and checks (for the fits, which call it on arrays they built).
     """
-    if a.size == 0:
+    if coef.shape[1] == 0:
         return np.empty((nk, 0), complex)
-    ab = np.array([a, b + 0.5 * a])  # (a, b_m): b_m = b + a/2 is the phase slope at the middle
-    amax, bmax = np.abs(ab).max(axis=1).tolist()
+    mid = _MID @ coef
+    amax, bmax = np.abs(mid[:2]).max(axis=1).tolist()
     if amax < A_TAYLOR and bmax < B_SMALL:  # all in the series regime (short arcs, gentle turns)
-        return _taylor_ab(nk, ab, c, amax, bmax)
+        return _taylor_ab(nk, mid, amax, bmax)
+    c, b, a = coef
     # M_k(a, b, c) = conj(M_k(-a, -b, -c)): work with a >= 0
     neg = a < 0.0
     anyneg = bool(neg.any())
     if anyneg:
         sgn = np.where(neg, -1.0, 1.0)
         a, b, c = a * sgn, b * sgn, c * sgn
-        ab = ab * sgn
+        mid = mid * sgn
     small_a = a < A_SMALL
-    taylor = (a < A_TAYLOR) & (np.abs(ab[1]) < B_SMALL)
+    taylor = (a < A_TAYLOR) & (np.abs(mid[1]) < B_SMALL)
     x = np.empty((nk, a.size))
     y = np.empty((nk, a.size))
     rest = slice(None)
     if taylor.any():
         it = np.flatnonzero(taylor)
-        abt = ab[:, it]
-        mt = _taylor_ab(nk, abt, c[it], *np.abs(abt).max(axis=1).tolist())
+        midt = mid[:, it]
+        mt = _taylor_ab(nk, midt, *np.abs(midt[:2]).max(axis=1).tolist())
         x[:, it], y[:, it] = mt.real, mt.imag
         rest = np.flatnonzero(~taylor)
     ar, br, cr = a[rest], b[rest], c[rest]

@@ -136,8 +136,8 @@ class _ArrayOps:
     @staticmethod
     def closed_m0(arcs):
         """Closed-form M_0 of each arc (complex, (arc, M))."""
-        c, b, a = np.array(list(zip(*arcs))).reshape(3, -1)  # (c|b|a, arc * M)
-        return _moments(1, a, b, c).reshape(len(arcs), -1)
+        coef = np.array(list(zip(*arcs))).reshape(3, -1)  # (c|b|a, arc * M)
+        return _moments(1, coef).reshape(len(arcs), -1)
 
 
 class _ScalarOps:
@@ -176,8 +176,7 @@ class _ScalarOps:
 
     @staticmethod
     def closed_m0(arcs):
-        c, b, a = np.array(arcs).T
-        return _moments(1, a, b, c)[0].tolist()
+        return _moments(1, np.array(arcs).T)[0].tolist()
 
 
 _ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
