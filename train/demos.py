@@ -1,13 +1,14 @@
 """Expert demonstrations: the clothoid controller driving ``lane-following-v0``, saved as ``.npz``.
 
 ``python -m train demos [--episodes N] [--track random|paper|...] [--speeds 10 15 20] [--seed S]
-[--noise STD] [--max-steps T] [--out FILE]``
+[--noise STD] [--noise-tau S] [--max-steps T] [--out FILE]``
 
 Episode ``i`` is ``env.reset(seed=seed + i)`` at speed limit ``speeds[i % len(speeds)]`` (on the
 ``"random"`` track the reset seed also draws the road). Each step the expert's action is
 ``ctrl.action(info["state"], obs)``. With ``--noise STD > 0`` the env is driven by the expert's action
-plus Gaussian noise (std in action units, clipped to [-1, 1]; DART-style noise injection, so the data
-also covers the states just off the expert's line), while the *label* stays the expert's own action.
+plus Gaussian noise (std in action units, an AR(1) process with correlation time ``--noise-tau``,
+applied action clipped to [-1, 1]; DART-style noise injection, so the data also covers the states
+just off the expert's line), while the *label* stays the expert's own action.
 The run is deterministic for a seed.
 
 File format (``numpy.savez_compressed``; load with :func:`load_demos` or ``np.load``), N steps over
@@ -38,6 +39,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shlex
 import os
 import sys
@@ -61,7 +63,7 @@ ARRAY_KEYS = ("observations", "actions", "executed_actions", "rewards", "termina
 
 
 def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequence[float] = DEFAULT_SPEEDS_KPH,
-                  seed: int = 0, noise: float = 0.0, max_steps: Optional[int] = None,
+                  seed: int = 0, noise: float = 0.0, max_steps: Optional[int] = None, noise_tau_s: float = 0.5,
                   env_overrides: Optional[Mapping[str, Any]] = None, progress: bool = False) -> Dict[str, Any]:
     """Roll out the clothoid expert; returns the arrays of the file format and ``metadata`` (a dict).
 
@@ -79,6 +81,8 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
         raise ValueError(f"speeds must be positive numbers in km/h, got {list(speeds_kph)!r}")
     if not np.isfinite(noise) or noise < 0:
         raise ValueError(f"noise must be >= 0, got {noise!r}")
+    if not np.isfinite(noise_tau_s) or noise_tau_s < 0:
+        raise ValueError(f"noise_tau_s must be >= 0, got {noise_tau_s!r}")
     if max_steps is not None and int(max_steps) < 1:
         raise ValueError(f"max_steps must be >= 1 or None, got {max_steps!r}")
     overrides = dict(env_overrides or {})
@@ -98,13 +102,17 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
             speed = speeds[i % len(speeds)]
             base.configure({"speed_limit_kph": speed})
             obs, info = env.reset(seed=int(seed) + i)
-            ctrl.reset(base.path, base.vehicle_params, dt=1.0 / base.config["policy_frequency"])
+            dt = 1.0 / base.config["policy_frequency"]
+            ctrl.reset(base.path, base.vehicle_params, dt=dt)
+            rho = math.exp(-dt / noise_tau_s) if noise_tau_s > 0 else 0.0
+            eps = noise * rng.standard_normal() if noise > 0 else 0.0  # AR(1), stationary std = noise
             n = 0
             while True:
                 label = np.asarray(ctrl.action(info["state"], obs), dtype=np.float32).reshape(1)
                 applied = label
                 if noise > 0:
-                    applied = np.clip(label + noise * rng.standard_normal(1), -1.0, 1.0).astype(np.float32)
+                    applied = np.clip(label + eps, -1.0, 1.0).astype(np.float32)
+                    eps = rho * eps + math.sqrt(1.0 - rho * rho) * noise * rng.standard_normal()
                 next_obs, reward, terminated, truncated, info = env.step(applied)
                 n += 1
                 truncated = bool(truncated) or (max_steps is not None and n >= int(max_steps) and not terminated)
@@ -147,7 +155,7 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
     data["metadata"] = {
         "format": FORMAT, "env_id": ENV_ID, "expert": EXPERT,
         "track": track if isinstance(track, str) else "array", "speeds_kph": speeds, "episodes": int(episodes),
-        "seed": int(seed), "noise": float(noise), "max_steps": None if max_steps is None else int(max_steps),
+        "seed": int(seed), "noise": float(noise), "noise_tau_s": float(noise_tau_s), "max_steps": None if max_steps is None else int(max_steps),
         "env_overrides": overrides, "env_config": env_config, "observation_layout": layout,
     }
     return data
@@ -221,6 +229,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="episode i resets with seed S+i; default: 0")
     parser.add_argument("--noise", type=float, default=0.0, metavar="STD",
                         help="std of Gaussian noise added to the applied action (labels stay the expert's); default: 0")
+    parser.add_argument("--noise-tau", type=float, default=0.5, metavar="S",
+                        help="correlation time of the noise (AR(1); 0: white); default: 0.5 s. Smooth noise moves the "
+                             "car off the line (the servo filters white noise away) without a large steering-rate cost")
     parser.add_argument("--max-steps", type=int, default=None, metavar="T", help="cut episodes after T steps")
     parser.add_argument("--out", default=DEFAULT_OUT, metavar="FILE", help=f"output .npz; default: {DEFAULT_OUT}")
     parser.set_defaults(func=main)
@@ -229,7 +240,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
-        data = collect_demos(args.episodes, args.track, args.speeds, args.seed, args.noise, args.max_steps,
+        data = collect_demos(args.episodes, args.track, args.speeds, args.seed, args.noise, args.max_steps, args.noise_tau,
                              progress=True)
     except ValueError as exc:
         args._parser.error(str(exc))

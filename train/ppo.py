@@ -62,7 +62,7 @@ FIXED_ENV_KEYS = ("track", "speed_limit_kph", "policy_frequency", "simulation_fr
 class TrainConfig:
     """Every setting of a training run (``--set key=value`` changes one)."""
 
-    timesteps: int = 200_000          # PPO environment steps (0: behaviour cloning only)
+    timesteps: int = 400_000          # PPO environment steps (0: behaviour cloning only)
     bc_epochs: int = 20               # passes over the demonstrations
     demos: Optional[str] = None       # demos .npz; None: generate with the demo_* settings
     n_envs: int = 8
@@ -75,6 +75,7 @@ class TrainConfig:
     demo_track: str = "random"
     demo_speeds_kph: Tuple[float, ...] = (10.0, 15.0, 20.0)
     demo_noise: float = 0.05          # std of the injected action noise (action units)
+    demo_noise_tau_s: float = 0.5     # its correlation time (AR(1))
     demo_max_steps: Optional[int] = None
     # (2) behaviour cloning
     bc_batch_size: int = 256
@@ -84,7 +85,7 @@ class TrainConfig:
     train_track: str = "random"
     speed_range_kph: Tuple[float, float] = (8.0, 22.0)
     net_arch: Tuple[int, ...] = (64, 64)
-    learning_rate: float = 5e-5
+    learning_rate: float = 1e-5        # small: BC already drives well; larger rates drift off it
     n_steps: int = 1024
     batch_size: int = 1024
     n_epochs: int = 5
@@ -394,13 +395,15 @@ def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], 
     t0 = time.perf_counter()
     if cfg.demos:
         data = demos_mod.load_demos(cfg.demos)
-        demo_source = {"file": str(cfg.demos), **{k: data["metadata"].get(k) for k in ("track", "speeds_kph", "seed", "noise")}}
+        demo_source = {"file": str(cfg.demos), **{k: data["metadata"].get(k) for k in ("track", "speeds_kph", "seed", "noise", "noise_tau_s")}}
     else:
         log(f"[1/4] demonstrations: {cfg.demo_episodes} clothoid episodes on {cfg.demo_track!r}")
         data = demos_mod.collect_demos(cfg.demo_episodes, cfg.demo_track, cfg.demo_speeds_kph, cfg.seed,
-                                       cfg.demo_noise, cfg.demo_max_steps, env_overrides=cfg.env_overrides)
+                                       cfg.demo_noise, cfg.demo_max_steps, cfg.demo_noise_tau_s,
+                                       env_overrides=cfg.env_overrides)
         demo_source = {"generated": True, "track": cfg.demo_track, "speeds_kph": list(cfg.demo_speeds_kph),
-                       "seed": cfg.seed, "noise": cfg.demo_noise, "episodes": cfg.demo_episodes}
+                       "seed": cfg.seed, "noise": cfg.demo_noise, "noise_tau_s": cfg.demo_noise_tau_s,
+                       "episodes": cfg.demo_episodes}
     demo_source.update(steps=int(len(data["observations"])), episodes=int(len(data["episode_lengths"])),
                        expert_completed=int(np.sum(data["episode_completed"])))
     times["demos_s"] = time.perf_counter() - t0
