@@ -1,13 +1,14 @@
-# Two entry points; each creates .venv on first use.
+# Entry points; each creates .venv on first use.
 #   make compare   the side-by-side comparison of the controllers (the main job)
 #   make test      the test suite
+#   make train     behaviour cloning + PPO -> models/ppo_lane_following.zip (ARGS: python -m train ppo options)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
 export SDL_VIDEODRIVER ?= offscreen
 export MPLBACKEND ?= Agg
 
-.PHONY: compare test bench setup clean
+.PHONY: compare test bench train setup clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +28,9 @@ bench: setup
 
 test: setup
 	$(PY) -m pytest $(ARGS)
+
+train: setup
+	$(PY) -m train ppo $(ARGS)
 
 clean:
 	rm -rf $(VENV) results
