@@ -105,6 +105,10 @@ class _ArrayOps:
         return bool(x.all()) if isinstance(x, np.ndarray) else bool(x)
 
     @staticmethod
+    def largest(x) -> float:
+        return float(x.max())
+
+    @staticmethod
     def clip(x, lim):
         return np.minimum(np.maximum(x, -lim), lim)
 
@@ -154,6 +158,10 @@ class _ScalarOps:
     @staticmethod
     def all(x) -> bool:
         return bool(x)
+
+    @staticmethod
+    def largest(x) -> float:
+        return x
 
     @staticmethod
     def clip(x, lim):
@@ -256,7 +264,8 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int)
     step (quadratic convergence takes it far below, and the closed-form pass checks it).
     closed=True: the residual in closed form (the check), the Jacobian still by quadrature; the
     last evaluation is then at the returned point.
-    Returns (sM, u, converged, closed-form M_0 at the returned point or None, iterations, n).
+    Returns (sM, u, converged (closed=True: per problem, else: all), closed-form M_0 at the
+    returned point or None, iterations, n).
     """
     conv, it, m0 = False, 0, None
     for it in range(1, max_iter + 1):
@@ -273,16 +282,16 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int)
         else:
             m = ops.gl_moments(arcs, n)
             f = _residual(p, sm, [m[0][0], m[1][0], m[2][0]])
-            res = abs(f)
+            res = ops.largest(abs(f))  # NaN if any is
             conv = res <= NEWTON_TOL
-            if ops.all(conv):
+            if conv:
                 break
         ds, du = _newton_step(p, sm, u, aux, m, f)
         # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
         du_max = (0.5 * math.pi) / (p.s0 + sm)
         sm = ops.maximum(sm + ds, 0.5 * sm)
         u = u + ops.clip(du, du_max)
-        if not closed and ops.all(res <= SWITCH_TOL):
+        if not closed and res <= SWITCH_TOL:
             break
     return sm, u, conv, (m0 if closed else None), it, n
 
@@ -497,8 +506,9 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
         return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ok, segs, total, iters = _solve(_ARRAY, *flat)
-        fields = [f if f.shape == ok.shape else np.full(ok.shape, f[0]) for sg in segs for f in sg]
-        fields = np.array(fields + [total])  # (19, M)
+        fields = np.empty((19, ok.size))  # 3 x 6 segment fields, total length
+        for i, f in enumerate([f for sg in segs for f in sg] + [total]):
+            fields[i] = f  # (a shared start state broadcasts)
         ok = ok & np.isfinite(fields).all(axis=0)
     fields[:, ~ok] = np.nan
     fields = fields.reshape((19,) + shape)
