@@ -216,7 +216,8 @@ class _Problem:
 def _arcs(p: _Problem, sm, u):
     """v from the heading balance (1) and the arcs' phase coefficients (c, b, a)."""
     den = p.s1 + sm
-    v = (p.dd2 - (p.s0 + sm) * u) / den
+    s0m = p.s0 + sm
+    v = (p.dd2 - s0m * u) / den
     smu = sm * u
     s1v = p.s1 * v
     arcs = [
@@ -224,7 +225,7 @@ def _arcs(p: _Problem, sm, u):
         (p.e0 + p.h0 * u, smu, sm * v - smu),  # SM, starting at thA
         (p.f1 - p.h1 * v, s1v, p.s1k1 - s1v),  # S1, starting at thB
     ]
-    return arcs, (den, v)
+    return arcs, (den, v, s0m)
 
 
 def _residual(p: _Problem, sm, m0):
@@ -242,9 +243,9 @@ def _newton_step(p: _Problem, sm, u, aux, m, f):
         dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
         dF/dsM = M_0(SM) + i [sM (u M_1 + (v - u + sM v_s)/2 M_2)(SM) + v_s W1]
     """
-    den, v = aux
+    den, v, s0m = aux
     ma, mm, mb = m
-    g = -(p.s0 + sm) / den
+    g = -s0m / den
     v_s = -(u + v) / den
     w1 = p.q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
     # dF/du = i su, dF/dsM = M_0(SM) + i ss
@@ -288,7 +289,7 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int)
                 break
         ds, du = _newton_step(p, sm, u, aux, m, f)
         # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
-        du_max = (0.5 * math.pi) / (p.s0 + sm)
+        du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
         sm = ops.maximum(sm + ds, 0.5 * sm)
         u = u + ops.clip(du, du_max)
         if not closed and res <= SWITCH_TOL:
