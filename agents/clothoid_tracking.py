@@ -204,28 +204,29 @@ class ClothoidTrackingController(Controller):
         self.cycle = ClothoidCycle()
         self.fallback_count = 0
         self.cycle_count = 0
+        if path is not None and len(path.s) >= 2:
+            # Cumulative turn int_0^s |kappa| ds at the path samples (trapezoidal), for Algorithm 2.
+            k = np.abs(path.curvature)
+            self._turn = np.concatenate(([0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(path.s))))
 
     # -- Algorithm 2 ------------------------------------------------------------------------------
     def interval_length(self, s_start: float, speed: float) -> float:
         """Length of the preview-point interval (Algorithm 2), m.
 
         Starts from ``s_init``, grows with speed (``interval_time * v``), is shortened where the
-        reference bends by more than ``max_interval_turn`` over it (never below what Eq. 12 needs
-        for a three-arc solution: about three first-arc lengths), and ends at the path's end.
+        reference turns by more than ``max_interval_turn`` over it (never below what Eq. 12 needs
+        of a three-arc solution: about three first-arc lengths), and ends at the path's end; near
+        the end it may reach onto the path's straight extension so that Eq. 12 can still be met.
         """
         path = self.path
-        s_length = max(self.s_init, self.interval_time * speed)
-        # Curvature: integrate |kappa| ahead and cut where the turn exceeds max_interval_turn.
-        grid = s_start + np.arange(0.0, s_length + 1e-9, self.candidate_spacing)
-        kappa = np.abs(path.interpolate(grid)[3])
-        turn = np.cumsum(kappa) * self.candidate_spacing
-        over = np.nonzero(turn > self.max_interval_turn)[0]
-        if over.size:
-            floor = 3.0 * min_first_arc_length(speed) + self.candidate_spacing
-            s_length = max(float(grid[over[0]] - s_start), floor)
-        # Length of the path ahead; near its end the interval may reach onto the path's straight
-        # extension, so that Eq. 12 can still be met by a three-arc fit.
         floor = 3.0 * min_first_arc_length(speed) + self.candidate_spacing
+        s_length = max(self.s_init, self.interval_time * speed)
+        # Curvature: the turn int |kappa| ds from s_start, from the path's cumulative turn.
+        turn_start = float(np.interp(s_start, path.s, self._turn))
+        if float(np.interp(s_start + s_length, path.s, self._turn)) - turn_start > self.max_interval_turn:
+            s_cut = float(np.interp(turn_start + self.max_interval_turn, self._turn, path.s))
+            s_length = max(s_cut - s_start, floor)
+        # Length of the path ahead.
         return float(min(s_length, max(path.length - s_start, floor)))
 
     # -- Algorithm 1 ------------------------------------------------------------------------------
