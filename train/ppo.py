@@ -21,8 +21,11 @@ One pass, top to bottom (:func:`train`):
    policy_frequency 100 (the delay-pipe entries depend on it), and a ``--set`` that changes the
    observation's shape is refused.
 4. **Save** the SB3 model atomically, and beside it a JSON sidecar (``<out>.json``): the command, the
-   config, the training curve (per rollout: mean return of the episodes that ended in it, mean
-   reward per step) and a quick deterministic check on the ``"paper"`` track after BC and after PPO.
+   config, the training curve (per rollout of ``n_steps * n_envs`` steps: the mean return and
+   completed share of the episodes that ended in it, often none, as an episode is 4000-9000 steps;
+   and the mean reward per step, the comparable figure, as returns scale with a road's length and
+   speed), the behaviour-cloning losses, and a quick deterministic check on the ``"paper"`` track
+   after BC and after PPO.
 
 Deterministic for a seed: ``torch.manual_seed``/SB3's ``set_random_seed``, env seeds ``seed + i``, one
 torch thread. Every setting is a :class:`TrainConfig` field; ``--set key=value`` sets a field, or an
