@@ -39,6 +39,7 @@ class Controller(ABC):
         self.dt: float = 0.01
         #: The command returned by the last :meth:`act` (rad at the steering wheel).
         self.last_command: float = 0.0
+        self._s_hint: Optional[float] = None
 
     def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
         """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s).
@@ -52,6 +53,17 @@ class Controller(ABC):
         self.params = params
         self.dt = float(dt)
         self.last_command = 0.0
+        self._s_hint = None
+
+    def has_path(self) -> bool:
+        """Whether a usable reference path (two points or more) is set."""
+        return self.path is not None and len(self.path.s) >= 2
+
+    def project(self, x: float, y: float, heading: float):
+        """Project a pose on the path, searching near the last projection (``ReferencePath.project``)."""
+        proj = self.path.project(x, y, heading, s_hint=self._s_hint)
+        self._s_hint = proj.s
+        return proj
 
     @abstractmethod
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:

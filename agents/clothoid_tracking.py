@@ -191,7 +191,6 @@ class ClothoidTrackingController(Controller):
         self.cap_curvature_at_steering_limit = bool(cap_curvature_at_steering_limit)
         self.filter = MovingAverage(filter_window)
         self.t1 = 0.1 if t1 is None else float(t1)
-        self._s_hint: Optional[float] = None
         self.cycle = ClothoidCycle()
         self.fallback_count = 0
         self.cycle_count = 0
@@ -200,11 +199,10 @@ class ClothoidTrackingController(Controller):
         super().reset(path, params, dt)
         self.t1 = params.comm_delay_s if self.t1_param is None else self.t1_param
         self.filter.reset()
-        self._s_hint = None
         self.cycle = ClothoidCycle()
         self.fallback_count = 0
         self.cycle_count = 0
-        if path is not None and len(path.s) >= 2:
+        if self.has_path():
             # Cumulative turn int_0^s |kappa| ds at the path samples (trapezoidal), for Algorithm 2.
             k = np.abs(path.curvature)
             self._turn = np.concatenate(([0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * np.diff(path.s))))
@@ -234,7 +232,7 @@ class ClothoidTrackingController(Controller):
         params = self.params
         path = self.path
         # Step 1: no usable reference path -> the previous cycle's command.
-        if path is None or len(path.s) < 2:
+        if not self.has_path():
             return self.last_command
         self.cycle_count += 1
         v = max(float(state.speed), 0.0)
@@ -245,8 +243,7 @@ class ClothoidTrackingController(Controller):
         xg, yg, thg, kg = predict_after_delay(state.x, state.y, state.heading, v, kappa_v, self.t1)
 
         # Step 3: the preview interval (Algorithm 2), starting at the nearest path point.
-        proj = path.project(xg, yg, thg, s_hint=self._s_hint)
-        self._s_hint = proj.s
+        proj = self.project(xg, yg, thg)
         s_start = float(proj.s)
         s_length = self.interval_length(s_start, v)
         n = max(1, int(math.floor(s_length / self.candidate_spacing + 1e-9)))

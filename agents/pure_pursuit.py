@@ -25,7 +25,7 @@ import numpy as np
 
 from agents.base import Controller
 from envs.path import ReferencePath
-from envs.vehicle import VehicleParams, VehicleState
+from envs.vehicle import VehicleState
 
 MPS_TO_KPH = 3.6
 
@@ -72,19 +72,13 @@ class PurePursuitController(Controller):
 
     def __init__(self) -> None:
         super().__init__()
-        self._s_hint: Optional[float] = None
         self.last_lookahead = (math.nan, math.nan)
 
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
-        super().reset(path, params, dt)
-        self._s_hint = None
-
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
-        path = self.path
-        if path is None or len(path.s) < 2:
+        if not self.has_path():
             return self.last_command
-        proj = path.project(state.x, state.y, state.heading, s_hint=self._s_hint)
-        self._s_hint = proj.s
+        path = self.path
+        proj = self.project(state.x, state.y, state.heading)
         l_d = lookahead_distance(max(float(state.speed), 0.0))          # Eq. 15
         tx, ty, _ = lookahead_point(path, state.x, state.y, float(proj.s), l_d)
         self.last_lookahead = (tx, ty)

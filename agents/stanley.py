@@ -18,8 +18,7 @@ from typing import Optional
 import numpy as np
 
 from agents.base import Controller
-from envs.path import ReferencePath
-from envs.vehicle import VehicleParams, VehicleState
+from envs.vehicle import VehicleState
 
 
 class StanleyController(Controller):
@@ -39,21 +38,14 @@ class StanleyController(Controller):
                 raise ValueError(f"stanley parameter {key} must be a finite number > 0, got {value!r}")
         self.gain = float(gain)
         self.softening = float(softening)
-        self._s_hint: Optional[float] = None
-
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
-        super().reset(path, params, dt)
-        self._s_hint = None
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
-        path = self.path
-        if path is None or len(path.s) < 2:
+        if not self.has_path():
             return self.last_command
         L = self.params.wheelbase_m
         fx = state.x + L * math.cos(state.heading)
         fy = state.y + L * math.sin(state.heading)
-        proj = path.project(fx, fy, state.heading, s_hint=self._s_hint)
-        self._s_hint = proj.s
+        proj = self.project(fx, fy, state.heading)
         psi_e = -float(proj.yaw_error)           # path heading - vehicle heading
         e = float(proj.lateral_error)            # left of the path positive -> steer right
         delta = psi_e + math.atan(-self.gain * e / (self.softening + max(float(state.speed), 0.0)))
