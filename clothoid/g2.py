@@ -43,7 +43,9 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
     F(sM, u) = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 = 0         (complex: x and y)
 
-solved by Newton's method.  With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2)
+solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
+the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``);
+where Newton fails from there it is restarted from u = the G1 curvature at the joint.  With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2)
 (B&F 2015, Eq. 14), c_q, b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and
 dv/dsM = -(u + v)/(s1 + sM) (see ``_newton_step``).
 
@@ -54,7 +56,7 @@ batches of >= GROUP_MIN problems are split by node count, and problems still unc
 FIRST_PASS iterations go on alone).  Once |F| <= SWITCH_TOL, one more step is taken (quadratic
 convergence puts |F| near 1e-12) and the residual is re-evaluated with the closed-form Fresnel
 evaluation (clothoid.fresnel); where it exceeds CHECK_TOL, Newton continues with the closed-form
-residual.  A solution is reported ok only when the closed-form end point is within
+residual (on those problems only).  A solution is reported ok only when the closed-form end point is within
 ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are positive and
 at most ``MAX_LENGTH_RATIO`` chords in total.
 
@@ -134,8 +136,8 @@ class _ArrayOps:
         return np.matmul(e, ww).transpose(0, 2, 1)  # (arc, k, M)
 
     @staticmethod
-    def newton(p, sm, u):
-        return _newton_array(p, sm, u)
+    def newton(p, sm, u, u_g1):
+        return _newton_array(p, sm, u, u_g1)
 
     @staticmethod
     def closed_m0(arcs):
@@ -179,8 +181,8 @@ class _ScalarOps:
         return (np.exp(1j * (np.array(arcs) @ tt)) @ ww).tolist()  # [arc][k] complex
 
     @staticmethod
-    def newton(p, sm, u):
-        return _newton_scalar(p, sm, u)
+    def newton(p, sm, u, u_g1):
+        return _newton_scalar(p, sm, u, u_g1)
 
     @staticmethod
     def closed_m0(arcs):
@@ -298,7 +300,12 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int)
 
 
 def _initial_guess(ops, th0, th1, k0, k1):
-    """G1 guess (B&F 2015 A(phi0, phi1), one Newton step by quadrature) -> s0, s1, sM, u."""
+    """G1 guess (B&F 2015 A(phi0, phi1), one Newton step by quadrature) -> s0, s1, sM, u, u_g1.
+
+    u: the first-joint curvature that gives the three arcs the G1 curve's mean heading (it
+    saves about one Newton iteration); u_g1: the G1 curvature at the first joint, the fallback
+    start for problems on which Newton from u fails.
+    """
     delta = th1 - th0
     a = guess_a(th0, th1)
     arc = [(th0, delta - a, 2.0 * a)]
@@ -322,11 +329,31 @@ def _initial_guess(ops, th0, th1, k0, k1):
     s0 = outer(k0, ka)
     s1 = outer(k1, kb)
     sm = length - s0 - s1
-    u = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
-    return s0, s1, sm, u
+    u_g1 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
+    # u from the small-deflection linearization about the G1 curve: with the same length
+    # (sM = L - s0 - s1) and a heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly
+    # against the heading itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean
+    # heading, int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6); with v
+    # from (1), v = v0 + g u (v0 = 2D / (s1 + sM), g = -(s0 + sM) / (s1 + sM)), this is linear
+    # in u, int th_3arc ds = I0 + u (s0 + sM) L / 6, and for the G1 curve
+    # int th_G1 ds = L (th0 + delta / 2 - A / 6).
+    v0 = (2.0 * delta - s0 * k0 - s1 * k1) / (s1 + sm)
+    i0 = (s0 + sm) * th0 + s1 * th1 + s0 * (s0 / 3.0 + 0.5 * sm) * k0 - (s1 * s1 / 3.0) * k1
+    i0 = i0 + (sm * sm - s1 * s1) * v0 / 6.0
+    u = 6.0 * (length * (th0 + 0.5 * delta - a / 6.0) - i0) / ((s0 + sm) * length)
+    return s0, s1, sm, u, u_g1
 
 
-def _newton_scalar(p, sm, u):
+def _newton_scalar(p, sm, u, u_g1):
+    """Newton from (sM, u); where it fails, again from (sM, u_g1) (one problem)."""
+    out = _newton_scalar_from(p, sm, u)
+    if not out[2]:
+        again = _newton_scalar_from(p, sm, u_g1)
+        out = again[:4] + (out[4] + again[4],)
+    return out
+
+
+def _newton_scalar_from(p, sm, u):
     """Quadrature Newton, then the closed-form check (one problem)."""
     ops = _SCALAR
     sm, u, _, _, it1, n = _newton(ops, p, sm, u, None, closed=False, max_iter=MAX_ITER)
@@ -334,8 +361,20 @@ def _newton_scalar(p, sm, u):
     return sm, u, conv, m0, it1 + it2
 
 
-def _newton_array(p, sm, u):
-    """The same on a batch, split by quadrature node count (so that a few wild problems do not
+def _newton_array(p, sm, u, u_g1):
+    """Newton from (sM, u); where it fails, again from (sM, u_g1) (a batch)."""
+    sm_n, u_n, conv, m0, iters = _newton_array_from(p, sm, u)
+    if not conv.all():
+        bad = np.flatnonzero(~conv)
+        smb, ub, cb, m0b, itb = _newton_array_from(p.take(bad), sm[bad], u_g1[bad])
+        sm_n, u_n, conv, m0 = sm_n.copy(), u_n.copy(), conv.copy(), np.array(m0)
+        sm_n[bad], u_n[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
+        iters += itb
+    return sm_n, u_n, conv, m0, iters
+
+
+def _newton_array_from(p, sm, u):
+    """Newton on a batch, split by quadrature node count (so that a few wild problems do not
     set the node count of all), and with a second pass on the problems still unconverged after
     ``FIRST_PASS`` iterations (so that they do not keep the whole batch iterating)."""
     ops = _ARRAY
@@ -365,7 +404,7 @@ def _newton_array(p, sm, u):
             smg, ug = smg.copy(), ug.copy()
             smg[late], ug[late] = sml, ul
             it1 += it3
-        smg, ug, cg, m0g, it2, _ = _newton(ops, pg, smg, ug, int(n), closed=True, max_iter=6)
+        smg, ug, cg, m0g, it2 = _check_array(pg, smg, ug, int(n))
         if groups.size == 1:
             sm, u, conv, m0 = smg, ug, cg, np.asarray(m0g)
         else:
@@ -373,6 +412,19 @@ def _newton_array(p, sm, u):
             sm[idx], u[idx], conv[idx], m0[:, idx] = smg, ug, cg, m0g
         iters = max(iters, it1 + it2)
     return sm, u, conv, m0, iters
+
+
+def _check_array(p, sm, u, n: int):
+    """The closed-form check on a batch; Newton with the closed-form residual then goes on
+    for the problems that fail it only (not the whole batch)."""
+    sm, u, conv, m0, it, _ = _newton(_ARRAY, p, sm, u, n, closed=True, max_iter=1)
+    if not conv.all():
+        bad = np.flatnonzero(~conv)
+        smb, ub, cb, m0b, itb, _ = _newton(_ARRAY, p.take(bad), sm[bad], u[bad], n, closed=True, max_iter=6)
+        sm, u, conv, m0 = sm.copy(), u.copy(), conv.copy(), np.array(m0)
+        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
+        it += itb - 1  # its first evaluation repeats the check
+    return sm, u, conv, m0, it
 
 
 def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
@@ -400,10 +452,10 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
         kk0 = ops.where(valid, kk0, 0.0)
         kk1 = ops.where(valid, kk1, 0.0)
 
-    s0, s1, sm, u = _initial_guess(ops, th0, th1, kk0, kk1)
+    s0, s1, sm, u, u_g1 = _initial_guess(ops, th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
     # Newton by quadrature, then the closed-form check (continuing Newton where needed)
-    sm, u, conv, m0, iters = ops.newton(p, sm, u)
+    sm, u, conv, m0, iters = ops.newton(p, sm, u, u_g1)
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     arcs, _ = _arcs(p, sm, u)
