@@ -45,9 +45,11 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
 solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
 the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``);
-where Newton fails from there it is restarted from u = the G1 curvature at the joint.  With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2)
-(B&F 2015, Eq. 14), c_q, b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and
-dv/dsM = -(u + v)/(s1 + sM) (see ``_newton_step``).
+where Newton fails from there it is restarted from u = the G1 curvature at the joint.
+
+With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
+b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
+(see ``_newton_step``).
 
 Evaluation.  The Newton iterations use fixed-node Gauss-Legendre quadrature of M_0, M_1, M_2
 (clothoid/_quad.py: one cos, one sin and one matrix product for all arcs of the batch; the node
@@ -56,9 +58,9 @@ batches of >= GROUP_MIN problems are split by node count, and problems still unc
 FIRST_PASS iterations go on alone).  Once |F| <= SWITCH_TOL, one more step is taken (quadratic
 convergence puts |F| near 1e-12) and the residual is re-evaluated with the closed-form Fresnel
 evaluation (clothoid.fresnel); where it exceeds CHECK_TOL, Newton continues with the closed-form
-residual (on those problems only).  A solution is reported ok only when the closed-form end point is within
-``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are positive and
-at most ``MAX_LENGTH_RATIO`` chords in total.
+residual (on those problems only).  A solution is reported ok only when the closed-form end
+point is within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths
+are positive and at most ``MAX_LENGTH_RATIO`` chords in total.
 
 The same algorithm runs on numpy arrays (a batch) or on Python floats (one problem): the
 arithmetic below is written once against a small ``ops`` namespace (``_ARRAY`` / ``_SCALAR``).
@@ -333,14 +335,12 @@ def _initial_guess(ops, th0, th1, k0, k1):
     # u from the small-deflection linearization about the G1 curve: with the same length
     # (sM = L - s0 - s1) and a heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly
     # against the heading itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean
-    # heading, int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6); with v
-    # from (1), v = v0 + g u (v0 = 2D / (s1 + sM), g = -(s0 + sM) / (s1 + sM)), this is linear
-    # in u, int th_3arc ds = I0 + u (s0 + sM) L / 6, and for the G1 curve
-    # int th_G1 ds = L (th0 + delta / 2 - A / 6).
-    v0 = (2.0 * delta - s0 * k0 - s1 * k1) / (s1 + sm)
-    i0 = (s0 + sm) * th0 + s1 * th1 + s0 * (s0 / 3.0 + 0.5 * sm) * k0 - (s1 * s1 / 3.0) * k1
-    i0 = i0 + (sm * sm - s1 * s1) * v0 / 6.0
-    u = 6.0 * (length * (th0 + 0.5 * delta - a / 6.0) - i0) / ((s0 + sm) * length)
+    # heading, int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6), the G1
+    # curve L (th0 + delta/2 - A/6); with thA, thB and v = (2D - (s0 + sM) u) / (s1 + sM) from
+    # (1) the condition is linear in u, and solving it (th0 drops out) gives
+    #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
+    u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
+    u = u / ((s0 + sm) * length)
     return s0, s1, sm, u, u_g1
 
 
