@@ -20,7 +20,7 @@ from envs.actuator import SteeringActuator, delay_steps
 from envs.dynamics import make_dynamics
 from envs.path import ReferencePath
 from envs.speed_profile import SpeedProfile
-from envs.tracks import make_track
+from envs.tracks import RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M, make_track, random_track
 from envs.vehicle import VehicleParams, VehicleState
 
 KPH = 1.0 / 3.6  # m/s per km/h
@@ -129,6 +129,9 @@ class LaneFollowingEnv(gym.Env):
         "reward_offroad_penalty": "subtracted on the step that leaves the road",
         "preview_offsets_m": "arc-length offsets (m, increasing, > 0) of the path preview in the observation",
         "time_limit_factor": "truncate after this factor times the profile's time for the whole path",
+        "random_min_radius_m": "smallest arc radius of the 'random' track (m); the car's limit is "
+                               "wheelbase_m / tan(max_front_wheel_angle_rad), about 5.6 m",
+        "random_max_radius_m": "largest arc radius of the 'random' track (m)",
         "screen_width": "render width (px)",
         "screen_height": "render height (px)",
         "scaling": "render scale (px/m)",
@@ -179,6 +182,8 @@ class LaneFollowingEnv(gym.Env):
             "reward_offroad_penalty": 10.0,
             "preview_offsets_m": (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0),
             "time_limit_factor": 1.5,
+            "random_min_radius_m": RANDOM_MIN_RADIUS_M,
+            "random_max_radius_m": RANDOM_MAX_RADIUS_M,
             "screen_width": 600,
             "screen_height": 600,
             "scaling": 8.0,
@@ -219,7 +224,7 @@ class LaneFollowingEnv(gym.Env):
 
         for key in ("speed_limit_kph", "max_lateral_accel_mps2", "max_accel_mps2", "max_decel_mps2",
                     "max_lateral_error_m", "time_limit_factor", "scaling", "wheelbase_m", "steering_ratio",
-                    "max_front_wheel_angle_rad", "max_steering_wheel_rate"):
+                    "max_front_wheel_angle_rad", "max_steering_wheel_rate", "random_min_radius_m", "random_max_radius_m"):
             number(key, 0.0, lo_open=True)
         for key in ("position_noise_std", "heading_noise_std", "comm_delay_s", "steer_time_constant_s",
                     "reward_lateral_weight", "reward_yaw_weight", "reward_steering_rate_weight",
@@ -228,6 +233,9 @@ class LaneFollowingEnv(gym.Env):
         number("initial_speed_kph", 0.0, allow_none=True)
         number("initial_lateral_offset_m")
         number("initial_yaw_offset_rad")
+        if not float(c["random_min_radius_m"]) <= float(c["random_max_radius_m"]):
+            raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
+                             f"random_max_radius_m ({c['random_max_radius_m']!r})")
         if not c["max_front_wheel_angle_rad"] < math.pi / 2:
             raise ValueError("config['max_front_wheel_angle_rad'] must be below pi/2")
         if abs(float(c["initial_lateral_offset_m"])) >= float(c["max_lateral_error_m"]):
@@ -314,7 +322,9 @@ class LaneFollowingEnv(gym.Env):
         super().reset(seed=seed)
         c = self.config
         if self._random_track:
-            self.path = make_track("random", seed=int(self.np_random.integers(2 ** 31 - 1)))
+            self.path = random_track(int(self.np_random.integers(2 ** 31 - 1)),
+                                     min_radius_m=float(c["random_min_radius_m"]),
+                                     max_radius_m=float(c["random_max_radius_m"]))
             profile = None
         else:
             self.path = self._fixed_path

@@ -13,7 +13,9 @@
     25 m transition, 15 m exit, 3.5 m lateral offset (cosine transitions), with 30 m lead-in and
     lead-out straights.
   - ``"random"``: a seeded procedural road (straights, arcs, S-bends, lane changes), about
-    200-300 m, different for each ``seed`` (the env draws a new seed at each reset).
+    200-300 m, different for each ``seed`` (the env draws a new seed at each reset). Its arcs have
+    radii drawn uniformly from [``min_radius_m``, ``max_radius_m``] (default 8-60 m; the env's
+    ``random_min_radius_m`` / ``random_max_radius_m``).
 
 * an (N, 2) array of waypoints in metres (an open path, smoothed and resampled);
 * a CSV file path in the format of ``shared/tracks/``: first two columns ``x_m, y_m``, ``#``
@@ -132,8 +134,18 @@ def double_lane_change_track(lead_m: float = 30.0) -> ReferencePath:
     ], name="double-lane-change")
 
 
-def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0) -> ReferencePath:
-    """A procedural road from ``seed``: straights, arcs (R >= 8 m), S-bends and lane changes."""
+#: Default radius range (m) of the ``"random"`` road's arcs.
+RANDOM_MIN_RADIUS_M = 8.0
+RANDOM_MAX_RADIUS_M = 60.0
+
+
+def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
+                 min_radius_m: float = RANDOM_MIN_RADIUS_M, max_radius_m: float = RANDOM_MAX_RADIUS_M) -> ReferencePath:
+    """A procedural road from ``seed``: straights, arcs (R uniform in [min_radius_m, max_radius_m]), S-bends
+    (R 15-60 m) and lane changes. The defaults give the same road for a seed as before the radius arguments."""
+    if not 0.0 < min_radius_m <= max_radius_m:
+        raise ValueError(f"random track radii must satisfy 0 < min_radius_m <= max_radius_m, "
+                         f"got {min_radius_m!r}, {max_radius_m!r}")
     rng = np.random.default_rng(seed)
     segs = [_arc(float(rng.uniform(20.0, 30.0)), 0.0)]
     total = segs[0][0][-1]
@@ -143,7 +155,7 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0) -> 
         if kind == 0:
             new = [_arc(float(rng.uniform(8.0, 35.0)), 0.0)]
         elif kind == 1:
-            radius = float(rng.uniform(8.0, 60.0))
+            radius = float(rng.uniform(min_radius_m, max_radius_m))
             new = [_turn(sign * math.radians(rng.uniform(20.0, 100.0)), 1.0 / radius), _arc(float(rng.uniform(5.0, 20.0)), 0.0)]
         elif kind == 2:
             radius = float(rng.uniform(15.0, 60.0))
@@ -249,5 +261,5 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None) -> Referen
     return ReferencePath.from_waypoints(pts, name="waypoints")
 
 
-__all__ = ["TRACK_NAMES", "PAPER_TURN_CURVATURE", "make_track", "paper_track", "double_lane_change_track",
-           "random_track", "read_track_csv"]
+__all__ = ["TRACK_NAMES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "make_track", "paper_track",
+           "double_lane_change_track", "random_track", "read_track_csv"]

@@ -346,9 +346,21 @@ def test_initial_offset_and_random_track_redrawn():
     assert env.unwrapped.path is not p1
 
 
+def test_random_track_radius_keys():
+    env = make({"track": "random", "random_min_radius_m": 5.8, "random_max_radius_m": 6.5})
+    kmax = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        kmax.append(np.max(np.abs(env.unwrapped.path.curvature)))
+    assert max(kmax) <= 1 / 5.8 + 1e-9 and max(kmax) >= 1 / 6.5 - 1e-9
+    with pytest.raises(ValueError, match="random_min_radius_m.*must not exceed random_max_radius_m"):
+        make({"random_min_radius_m": 10.0, "random_max_radius_m": 9.0})
+
+
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("config, key", [
     ({"speed_limit_kph": -5}, "speed_limit_kph"),
+    ({"random_min_radius_m": 0}, "random_min_radius_m"),
     ({"speed_limit_kph": float("nan")}, "speed_limit_kph"),
     ({"simulation_frequency": 100.5}, "simulation_frequency"),
     ({"policy_frequency": 30}, "policy_frequency"),

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from envs.path import ReferencePath
-from envs.tracks import TRACK_NAMES, make_track
+from envs.tracks import TRACK_NAMES, make_track, random_track
 
 TRACK_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tracks")
 if not os.path.isdir(TRACK_DIR):
@@ -51,6 +51,15 @@ def test_random_is_seeded():
     a, b, c = make_track("random", seed=5), make_track("random", seed=5), make_track("random", seed=6)
     assert np.array_equal(a.x, b.x) and not (len(a) == len(c) and np.array_equal(a.x, c.x))
     assert np.max(np.abs(a.curvature)) <= 1 / 8 + 1e-9
+
+
+def test_random_radius_range():
+    # the default range gives the roads of before the radius arguments; a tighter one reaches R = 5.8 m
+    assert np.array_equal(random_track(5, min_radius_m=8.0, max_radius_m=60.0).x, make_track("random", seed=5).x)
+    kmax = [np.max(np.abs(random_track(s, min_radius_m=5.8, max_radius_m=6.5).curvature)) for s in range(8)]
+    assert max(kmax) <= 1 / 5.8 + 1e-9 and max(kmax) >= 1 / 6.5 - 1e-9
+    with pytest.raises(ValueError, match="min_radius_m <= max_radius_m"):
+        random_track(0, min_radius_m=10.0, max_radius_m=9.0)
 
 
 @pytest.mark.parametrize("name", sorted(CIRCUITS))
