@@ -39,7 +39,8 @@ def demos_file(tmp_path_factory):
 
 def _tiny_config(demos_file, out, seed=0):
     return ppo_mod.TrainConfig(timesteps=128, bc_epochs=1, demos=str(demos_file), n_envs=2, seed=seed, out=str(out),
-                               n_steps=32, batch_size=32, n_epochs=1, eval_speeds_kph=())
+                               n_steps=32, batch_size=32, n_epochs=1, eval_speeds_kph=(),
+                               dagger_rounds=1, dagger_episodes=2, dagger_bc_epochs=1, demo_max_steps=50)
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +97,26 @@ def test_demos_without_noise_apply_the_experts_action_and_match_a_plain_rollout(
         assert reward == pytest.approx(float(d["rewards"][t]), rel=1e-6)
 
 
+def test_demos_driven_by_a_learner_keep_the_experts_labels_along_its_trajectory():
+    """DAgger data: the driver's actions are applied, the labels are those of an expert stepped along the way."""
+    def driver(obs):
+        return np.array([0.05 * np.sin(obs[0] + len(obs))], np.float32)  # not the expert
+
+    d = demos_mod.collect_demos(episodes=1, track="double-lane-change", speeds_kph=(20.0,), seed=0, max_steps=60,
+                                driver=driver)
+    assert d["metadata"]["driver"] == "learner"
+    env = gym.make(ENV_ID, config={"track": "double-lane-change", "speed_limit_kph": 20.0})
+    obs, info = env.reset(seed=0)
+    ctrl = make_controller("clothoid")
+    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=0.01)
+    for t in range(60):
+        np.testing.assert_array_equal(obs, d["observations"][t])
+        np.testing.assert_array_equal(ctrl.action(info["state"], obs), d["actions"][t])
+        np.testing.assert_array_equal(driver(obs), d["executed_actions"][t])
+        obs, *_, info = env.step(d["executed_actions"][t])
+    assert not np.array_equal(d["actions"], d["executed_actions"])
+
+
 def test_demos_write_is_atomic(tmp_path, monkeypatch):
     data = demos_mod.collect_demos(episodes=1, track="double-lane-change", speeds_kph=(20.0,), max_steps=5)
     path = tmp_path / "demos.npz"
@@ -150,6 +171,9 @@ def test_ppo_trains_saves_and_writes_a_sidecar(tiny_models):
     assert on_disk["training_curve"] and all("mean_step_reward" in r for r in on_disk["training_curve"])
     assert on_disk["training_curve"][-1]["timesteps"] >= 128
     assert on_disk["behaviour_cloning"]["samples"] == 300 and len(on_disk["behaviour_cloning"]["epochs"]) == 1
+    (dagger,) = on_disk["dagger"]  # one round of two learner episodes of 50 steps, re-fit on 300 + 100 steps
+    assert dagger["steps"] == 100 and dagger["aggregate_steps"] == 400 and len(dagger["bc_epochs"]) == 1
+    assert on_disk["config"]["random_radius_m"] == [5.8, 60.0] and "dagger_s" in on_disk["times_s"]
     assert sorted(p.name for p in path.parent.iterdir()) == ["a.json", "a.zip", "b.json", "b.zip"]
 
 
@@ -212,6 +236,13 @@ def test_set_keys(tmp_path, capsys):
     assert cfg.env_overrides == {"reward_yaw_weight": 0.7}
     with pytest.raises(ValueError, match="unknown --set key 'bogus'.*training keys: timesteps"):
         ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["bogus=1"])
+    with pytest.raises(ValueError, match="random_min_radius_m: set the training field random_radius_m"):
+        ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_min_radius_m=6"])
+    assert ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_radius_m=[6, 20]"]).random_radius_m == (6.0, 20.0)
+    with pytest.raises(ValueError, match="random_min_radius_m"):
+        ppo_mod.check_config(ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_radius_m=[9, 8]"]))
+    with pytest.raises(ValueError, match="dagger_rounds"):
+        ppo_mod.check_config(ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["dagger_rounds=-1"]))
     with pytest.raises(ValueError, match="cannot set the env's 'policy_frequency'"):
         ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["policy_frequency=50"])
     with pytest.raises(ValueError, match="n_steps=.*expected a value like"):

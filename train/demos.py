@@ -19,7 +19,7 @@ key                     shape, dtype     meaning
 ======================  ===============  ======================================================
 observations            (N, D) float32   observation before the step
 actions                 (N, 1) float32   the expert's action for that observation (the label)
-executed_actions        (N, 1) float32   the action the env applied (= actions without noise)
+executed_actions        (N, 1) float32   the action the env applied (= actions without noise and driver)
 rewards                 (N,) float32     env reward of the step
 terminations            (N,) bool        the step ended the episode (completed or off-road)
 truncations             (N,) bool        the step hit the env's time limit or ``--max-steps``
@@ -46,7 +46,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Dict, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
 
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 
@@ -64,8 +64,13 @@ ARRAY_KEYS = ("observations", "actions", "executed_actions", "rewards", "termina
 
 def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequence[float] = DEFAULT_SPEEDS_KPH,
                   seed: int = 0, noise: float = 0.0, max_steps: Optional[int] = None, noise_tau_s: float = 0.5,
-                  env_overrides: Optional[Mapping[str, Any]] = None, progress: bool = False) -> Dict[str, Any]:
+                  env_overrides: Optional[Mapping[str, Any]] = None, progress: bool = False,
+                  driver: Optional[Callable[[np.ndarray], Any]] = None) -> Dict[str, Any]:
     """Roll out the clothoid expert; returns the arrays of the file format and ``metadata`` (a dict).
+
+    With ``driver`` (``obs -> action``, e.g. a learner's policy) the env is driven by ``driver(obs)``
+    (plus the noise) instead of the expert, while the expert still runs along the visited states (its
+    own reset, one ``action`` call per step) and labels them: the data of a DAgger round.
 
     Raises:
         ValueError: bad episodes, speeds, noise or max_steps, or a bad track / env config (the env's message).
@@ -109,9 +114,9 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
             n = 0
             while True:
                 label = np.asarray(ctrl.action(info["state"], obs), dtype=np.float32).reshape(1)
-                applied = label
+                applied = label if driver is None else np.asarray(driver(obs), dtype=np.float32).reshape(1)
                 if noise > 0:
-                    applied = np.clip(label + eps, -1.0, 1.0).astype(np.float32)
+                    applied = np.clip(applied + eps, -1.0, 1.0).astype(np.float32)
                     eps = rho * eps + math.sqrt(1.0 - rho * rho) * noise * rng.standard_normal()
                 next_obs, reward, terminated, truncated, info = env.step(applied)
                 n += 1
@@ -157,6 +162,7 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
         "track": track if isinstance(track, str) else "array", "speeds_kph": speeds, "episodes": int(episodes),
         "seed": int(seed), "noise": float(noise), "noise_tau_s": float(noise_tau_s), "max_steps": None if max_steps is None else int(max_steps),
         "env_overrides": overrides, "env_config": env_config, "observation_layout": layout,
+        "driver": "expert" if driver is None else "learner",
     }
     return data
 
