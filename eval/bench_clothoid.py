@@ -1,17 +1,20 @@
-"""Benchmark: batched clothoid fits (clothoid/) against the C++ Clothoids library (pyclothoids).
+"""Benchmark: batched clothoid fits (clothoid/) against the C++ Clothoids library.
 
 ``python -m eval bench clothoid`` times, on the same random problems, the batched
-:func:`clothoid.fit_g1` / :func:`clothoid.fit_g2` against ``pyclothoids.Clothoid.G1Hermite`` and
-``pyclothoids.SolveG2`` called in a Python loop (one problem per call, as a user would), and
-reports microseconds per solve and the ratio ours / C++.  It also times a single-problem
+:func:`clothoid.fit_g1` / :func:`clothoid.fit_g2` against the C++ library called in a Python loop
+(one problem per call, as a user would) through both of its Python bindings when installed:
+``pyclothoids`` (``Clothoid.G1Hermite``, ``SolveG2``) and the ``Clothoids`` wheel
+(``ClothoidCurve.build_G1``, ``G2solve3arc.build``), and reports microseconds per solve and the
+ratio ours / C++.  It also times a single-problem
 ``fit_g2`` call and the controller's call: one batch of candidate end points sharing the start
 state.  Timings use ``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2,
 C++ G2) are interleaved and repeated; the table shows the fastest repeat of each (the machine's
 cores are shared, so slow repeats are load, not code), the JSON also the medians.  The single
 and controller calls report the median of many calls.
 
-Problems ("general"): chord 1-20 m in a random direction, headings relative to the chord uniform
-in (-pi, pi), curvatures uniform in [-0.3, 0.3] 1/m; seed fixed.
+Problems: "general": chord 1-20 m in a random direction, headings relative to the chord uniform
+in (-pi, pi), curvatures uniform in [-0.3, 0.3] 1/m; "well-posed" (what a path follower asks):
+headings within +-pi/2 of the chord, |kappa| <= 0.2 1/m. Seed fixed.
 """
 from __future__ import annotations
 
@@ -52,26 +55,44 @@ def _median_time(fn, repeat: int) -> float:
     return float(np.median(ts))
 
 
-def run(quick: bool = False) -> dict:
-    """Run the benchmark; returns the figures (times in microseconds)."""
+def _anchors() -> dict:
+    """The C++ Clothoids library through each Python binding that is installed, one problem per call.
+
+    ``pyclothoids`` (a test extra) wraps every arc in Python objects; the ``Clothoids`` wheel
+    (SWIG, ``pip install Clothoids``) is a thinner binding, so it is the faster anchor.
+    """
+    out = {}
     import pyclothoids
 
+    out["pyclothoids"] = (
+        lambda rows: [pyclothoids.Clothoid.G1Hermite(a, b, c, e, f, g) for a, b, c, _, e, f, g, _ in rows],
+        lambda rows: [pyclothoids.SolveG2(*r) for r in rows],
+    )
+    try:
+        import Clothoids
+    except ImportError:
+        return out
+    curve, g2 = Clothoids.ClothoidCurve(), Clothoids.G2solve3arc()
+    out["Clothoids wheel"] = (
+        lambda rows: [curve.build_G1(a, b, c, e, f, g) for a, b, c, _, e, f, g, _ in rows],
+        lambda rows: [g2.build(*r) for r in rows],
+    )
+    return out
+
+
+def _time_set(name: str, problems: tuple, rep: int, anchors: dict) -> dict:
+    """Ours (one batched call) and each anchor (a Python loop), interleaved, on one problem set."""
     from clothoid import fit_g1, fit_g2
 
-    n = 50 if quick else 2000
-    rep = 2 if quick else 7
-    rng = np.random.default_rng(SEED)
-    x0, y0, t0, k0, x1, y1, t1, k1 = _problems(n, rng)
-    rows = list(zip(*(v.tolist() for v in (x0, y0, t0, k0, x1, y1, t1, k1))))
-
-    # ours and C++ interleaved, so that both see the same machine load (2 shared cores here)
-    calls = {
-        "g1": lambda: fit_g1(x0, y0, t0, x1, y1, t1),
-        "g1_cpp": lambda: [pyclothoids.Clothoid.G1Hermite(a, b, c, e, f, g) for a, b, c, _, e, f, g, _ in rows],
-        "g2": lambda: fit_g2(x0, y0, t0, k0, x1, y1, t1, k1),
-        "g2_cpp": lambda: [pyclothoids.SolveG2(*r) for r in rows],
-    }
-    times: dict[str, list[float]] = {k: [] for k in calls}
+    x0, y0, t0, k0, x1, y1, t1, k1 = problems
+    n = x0.size
+    rows = list(zip(*(v.tolist() for v in problems)))
+    calls = {("ours", "g1"): lambda: fit_g1(x0, y0, t0, x1, y1, t1),
+             ("ours", "g2"): lambda: fit_g2(x0, y0, t0, k0, x1, y1, t1, k1)}
+    for anchor, (g1, g2) in anchors.items():
+        calls[(anchor, "g1")] = lambda g1=g1: g1(rows)
+        calls[(anchor, "g2")] = lambda g2=g2: g2(rows)
+    times = {k: [] for k in calls}
     for fn in calls.values():
         fn()  # warm-up
     for _ in range(rep):
@@ -79,13 +100,39 @@ def run(quick: bool = False) -> dict:
             t = time.perf_counter()
             fn()
             times[key].append(time.perf_counter() - t)
-    best = {k: min(v) for k, v in times.items()}
-    med = {k: float(np.median(v)) for k, v in times.items()}
-    ok1 = float(np.mean(fit_g1(x0, y0, t0, x1, y1, t1).ok))
     res2 = fit_g2(x0, y0, t0, k0, x1, y1, t1, k1)
+    out = {"set": name, "problems": n,
+           "g1_ok_fraction": float(np.mean(fit_g1(x0, y0, t0, x1, y1, t1).ok)),
+           "g2_ok_fraction": float(np.mean(res2.ok)), "g2_newton_iterations_max": int(res2.iterations),
+           "us_per_solve": {}, "median_us_per_solve": {}}
+    for (who, fit), ts in times.items():
+        out["us_per_solve"].setdefault(who, {})[fit] = min(ts) / n * 1e6
+        out["median_us_per_solve"].setdefault(who, {})[fit] = float(np.median(ts)) / n * 1e6
+    return out
+
+
+def _well_posed(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """Path-following problems: headings within +-pi/2 of the chord, |kappa| <= 0.2 1/m."""
+    x0, y0, t0, k0, x1, y1, t1, k1 = _problems(n, rng)
+    ang = np.arctan2(y1 - y0, x1 - x0)
+    t0 = ang + rng.uniform(-0.5 * math.pi, 0.5 * math.pi, n)
+    t1 = ang + rng.uniform(-0.5 * math.pi, 0.5 * math.pi, n)
+    return x0, y0, t0, 0.2 / 0.3 * k0, x1, y1, t1, 0.2 / 0.3 * k1
+
+
+def run(quick: bool = False) -> dict:
+    """Run the benchmark; returns the figures (times in microseconds)."""
+    from clothoid import fit_g2
+
+    n = 50 if quick else 2000
+    rep = 2 if quick else 7
+    rng = np.random.default_rng(SEED)
+    anchors = _anchors()
+    general = _problems(n, rng)
+    sets = [_time_set("general", general, rep, anchors), _time_set("well-posed", _well_posed(n, rng), rep, anchors)]
 
     # one problem per call, Python floats (the single-problem path)
-    single = rows[0]
+    single = tuple(float(v[0]) for v in general)
     n_single = 200 if quick else 2000
     ts = []
     fit_g2(*single)
@@ -94,64 +141,54 @@ def run(quick: bool = False) -> dict:
         fit_g2(*single)
         ts.append(time.perf_counter() - t)
     single_us = float(np.median(ts)) * 1e6
+    single_anchor_us = {name: _median_time(lambda g2=g2: g2([single]), n_single) * 1e6
+                        for name, (_, g2) in anchors.items()}
 
     # the controller's call: ~50 candidate end points, start state shared (broadcast)
     batch = 50
     ctrl = _controller_batch(batch)
     ctrl_us = _median_time(lambda: fit_g2(*ctrl), 50 if quick else 500) * 1e6
-    ctrl_ok = float(np.mean(fit_g2(*ctrl).ok))
-    ctrl_cpp = _median_time(
-        lambda: [pyclothoids.SolveG2(0.0, 0.0, 0.05, 0.02, a, b, c, d) for a, b, c, d in zip(*(np.asarray(v).tolist() for v in ctrl[4:]))],
-        5 if quick else 50,
-    ) * 1e6
+    ctrl_rows = [(0.0, 0.0, 0.05, 0.02, a, b, c, d) for a, b, c, d in zip(*(np.asarray(v).tolist() for v in ctrl[4:]))]
+    ctrl_anchor_us = {name: _median_time(lambda g2=g2: g2(ctrl_rows), 5 if quick else 50) * 1e6
+                      for name, (_, g2) in anchors.items()}
 
     return {
-        "problems": n,
         "quick": quick,
         "repeats": rep,
-        "g1_us_per_solve": best["g1"] / n * 1e6,
-        "g1_cpp_us_per_solve": best["g1_cpp"] / n * 1e6,
-        "g1_ratio": best["g1"] / best["g1_cpp"],
-        "g1_ratio_of_medians": med["g1"] / med["g1_cpp"],
-        "g1_ok_fraction": ok1,
-        "g2_us_per_solve": best["g2"] / n * 1e6,
-        "g2_cpp_us_per_solve": best["g2_cpp"] / n * 1e6,
-        "g2_ratio": best["g2"] / best["g2_cpp"],
-        "g2_ratio_of_medians": med["g2"] / med["g2_cpp"],
-        "g2_median_us_per_solve": med["g2"] / n * 1e6,
-        "g2_cpp_median_us_per_solve": med["g2_cpp"] / n * 1e6,
-        "g2_ok_fraction": float(np.mean(res2.ok)),
-        "g2_newton_iterations_max": int(res2.iterations),
+        "anchors": list(anchors),
+        "sets": sets,
         "g2_single_call_us": single_us,
+        "g2_single_call_anchor_us": single_anchor_us,
         "g2_single_call_repeats": n_single,
         "controller_batch_size": batch,
         "controller_batch_call_us": ctrl_us,
-        "controller_batch_cpp_loop_us": ctrl_cpp,
-        "controller_batch_ok_fraction": ctrl_ok,
+        "controller_batch_anchor_loop_us": ctrl_anchor_us,
+        "controller_batch_ok_fraction": float(np.mean(fit_g2(*ctrl).ok)),
     }
 
 
 def format_table(result: dict) -> str:
-    """The figures as a small text table."""
+    """The figures as a small text table: us per solve, and ours / anchor (< 1: ours is faster)."""
     r = result
-    head = (
-        f"clothoid fits: {r['problems']} random problems, batched numpy vs pyclothoids (C++) in a Python loop"
-        f" (best of {r['repeats']} interleaved repeats)"
-    )
+    anchors = r["anchors"]
+    head = (f"clothoid fits: batched numpy (one call) vs the C++ Clothoids library in a Python loop "
+            f"(best of {r['repeats']} interleaved repeats; medians in the JSON)")
     if r.get("quick"):
         head += "  [--quick: smoke run, not a measurement]"
-    lines = [
-        head,
-        f"{'':26s}{'ours us/solve':>15s}{'C++ us/solve':>15s}{'ratio':>8s}{'ours ok':>9s}",
-        f"{'G1 (fit_g1)':26s}{r['g1_us_per_solve']:15.2f}{r['g1_cpp_us_per_solve']:15.2f}{r['g1_ratio']:8.2f}"
-        f"{r['g1_ok_fraction']:9.3f}",
-        f"{'G2 (fit_g2, 3 arcs)':26s}{r['g2_us_per_solve']:15.2f}{r['g2_cpp_us_per_solve']:15.2f}{r['g2_ratio']:8.2f}"
-        f"{r['g2_ok_fraction']:9.3f}",
-        f"{'  G2, medians':26s}{r['g2_median_us_per_solve']:15.2f}{r['g2_cpp_median_us_per_solve']:15.2f}"
-        f"{r['g2_ratio_of_medians']:8.2f}",
-        f"G2 single-problem call (floats): {r['g2_single_call_us']:.1f} us (median of {r['g2_single_call_repeats']})",
-        f"G2 controller call, {r['controller_batch_size']} end points, shared start: "
-        f"{r['controller_batch_call_us']:.0f} us per call (median; C++ loop {r['controller_batch_cpp_loop_us']:.0f} us,"
-        f" ok {r['controller_batch_ok_fraction']:.2f})",
+    lines = [head, "| set | fit | ours us/solve | " + " | ".join(f"{a} us/solve | ratio" for a in anchors) + " | ours ok |",
+             "|---|---|---|" + "---|---|" * len(anchors) + "---|"]
+    for st in r["sets"]:
+        us = st["us_per_solve"]
+        for fit in ("g1", "g2"):
+            cells = " | ".join(f"{us[a][fit]:.2f} | {us['ours'][fit] / us[a][fit]:.2f}" for a in anchors)
+            lines.append(f"| {st['set']} ({st['problems']}) | {fit.upper()} | {us['ours'][fit]:.2f} | {cells} | "
+                         f"{st[fit + '_ok_fraction']:.3f} |")
+    anchor_single = ", ".join(f"{a} {v:.1f} us" for a, v in r["g2_single_call_anchor_us"].items())
+    anchor_ctrl = ", ".join(f"{a} loop {v:.0f} us" for a, v in r["controller_batch_anchor_loop_us"].items())
+    lines += [
+        f"G2 single-problem call (floats): {r['g2_single_call_us']:.1f} us (median of {r['g2_single_call_repeats']};"
+        f" goal < 50 us; {anchor_single})",
+        f"G2 controller call, {r['controller_batch_size']} end points, shared start: {r['controller_batch_call_us']:.0f} us"
+        f" (median; {anchor_ctrl}; ok {r['controller_batch_ok_fraction']:.2f})",
     ]
     return "\n".join(lines)
