@@ -51,7 +51,9 @@ class LaneFollowingEnv(gym.Env):
     Values outside [-1, 1] are clipped; a non-finite action raises ``ValueError``. It is held for
     ``simulation_frequency / policy_frequency`` simulation steps.
 
-    **Observation**: ``Box(-10, 10, (n,), float32)``, Markov given the delay (entries clipped to +-10):
+    **Observation**: ``Box(-10, 10, (n,), float32)``, Markov given the delay (entries clipped to +-10).
+    Errors and preview are taken from the measured pose, the same noisy pose as ``info["state"]``, so
+    learned and classical controllers see the same measurement:
 
     ====================  ============================================================  =========
     index                 entry                                                         scale
@@ -118,8 +120,8 @@ class LaneFollowingEnv(gym.Env):
         "steering_ratio": "k, steering-wheel angle / front-wheel angle (Eq. 6)",
         "max_front_wheel_angle_rad": "delta_max (rad)",
         "dynamics": "'kinematic' (rear-axle bicycle, Eq. 2) or 'dynamic' (linear-tyre SUV bicycle)",
-        "position_noise_std": "std of the noise on the x, y the controllers see in info['state'] (m)",
-        "heading_noise_std": "std of the noise on the heading in info['state'] (rad)",
+        "position_noise_std": "std of the noise on the x, y the controllers see (info['state'] and the observation) (m)",
+        "heading_noise_std": "std of the noise on the heading the controllers see (info['state'] and the observation) (rad)",
         "max_lateral_error_m": "|lateral error| that ends the episode (m); the drawn lane is twice as wide",
         "initial_lateral_offset_m": "start this far left of the path start (m)",
         "initial_yaw_offset_rad": "start with this heading error (rad)",
@@ -356,6 +358,7 @@ class LaneFollowingEnv(gym.Env):
         self._trace = [(self.dynamics.x, self.dynamics.y)] if self.render_mode is not None else None
         if self.render_mode == "human":
             self.render()
+        self._measure()
         return self._observation(), self._info()
 
     def step(self, action):
@@ -405,6 +408,7 @@ class LaneFollowingEnv(gym.Env):
             reward -= w_off
         terminated = self._completed or self._off_road
         truncated = (not terminated) and self.steps >= self.time_limit_steps
+        self._measure()
         obs = self._observation()
         info = self._info()
         if self.render_mode == "human":
@@ -412,9 +416,20 @@ class LaneFollowingEnv(gym.Env):
         return obs, reward, terminated, truncated, info
 
     # ------------------------------------------------------------------------------------------
+    def _measure(self) -> None:
+        """The pose every controller sees this step, learned or classical: the true one plus the
+        configured noise (``info["state"]`` and the observation both use it), and its projection."""
+        x, y, h = self._noisy_pose()
+        self._measured = (x, y, h)
+        dyn = self.dynamics
+        if (x, y, h) == (dyn.x, dyn.y, dyn.heading):
+            self._measured_proj = self._proj
+        else:
+            self._measured_proj = self.path.project(x, y, h, s_hint=self._proj.s)
+
     def _observation(self) -> np.ndarray:
-        dyn, proj, path = self.dynamics, self._proj, self.path
-        x, y, h = dyn.x, dyn.y, dyn.heading
+        dyn, proj, path = self.dynamics, self._measured_proj, self.path
+        x, y, h = self._measured
         swa = self._swa_max
         kmax = self._kmax
         obs = [self.speed / SPEED_SCALE_MPS, self.actuator.steering_wheel_angle / swa]
@@ -450,7 +465,7 @@ class LaneFollowingEnv(gym.Env):
 
     def _info(self) -> Dict[str, Any]:
         proj, act, dyn = self._proj, self.actuator, self.dynamics
-        nx, ny, nh = self._noisy_pose()
+        nx, ny, nh = self._measured
         state = VehicleState(nx, ny, nh, self.speed, act.front_wheel_angle, act.steering_wheel_angle, self.time)
         return {
             "lateral_error": proj.lateral_error,

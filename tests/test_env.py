@@ -263,6 +263,24 @@ def test_measurement_noise_std():
     assert np.std(dx) == pytest.approx(0.05, rel=0.1) and np.std(dh) == pytest.approx(0.01, rel=0.1)
 
 
+def test_observation_sees_the_measured_pose():
+    # Learned and classical controllers get the same measurement: the observation's errors are those
+    # of info["state"] (noisy), while info's errors and the reward are the truth.
+    env = make({"track": STRAIGHT, "position_noise_std": 0.05, "heading_noise_std": 0.01})
+    obs, info = env.reset(seed=3)
+    u = env.unwrapped
+    layout = u.observation_layout()
+    i_lat, i_yaw = layout.index("lateral_error"), layout.index("yaw_error")
+    emax = u.config["max_lateral_error_m"]
+    for _ in range(20):
+        obs, _, _, _, info = env.step(np.zeros(1, np.float32))
+        st = info["state"]
+        proj = u.path.project(st.x, st.y, st.heading, s_hint=info["s"])
+        assert obs[i_lat] * emax == pytest.approx(proj.lateral_error, abs=1e-6)
+        assert obs[i_yaw] * 0.5 == pytest.approx(proj.yaw_error, abs=1e-6)
+        assert abs(obs[i_lat] * emax - info["lateral_error"]) > 0.0
+
+
 def test_pending_commands_in_observation_lower_policy_rate():
     env = make({"track": STRAIGHT, "policy_frequency": 50})
     obs, _ = env.reset(seed=0)
