@@ -72,7 +72,7 @@ def max_curvature(speed, params: VehicleParams, lateral_accel: float, v_slow: fl
     at 3 m/s allows 0.33 1/m on a car that turns 0.18 1/m at full lock). With
     ``cap_at_steering_limit`` the result is also capped at ``tan(delta_max) / L``; that is not the
     paper's rule, and on the "paper" track it makes the fallback fire through every 0.168 1/m turn
-    (287 instead of 22 fallback cycles at 15 km/h, max lateral error 0.17 m instead of 0.11 m),
+    (287 instead of 21 fallback cycles at 15 km/h, max lateral error 0.17 m instead of 0.11 m),
     so it is off by default.
     """
     geometric = math.tan(params.max_front_wheel_angle_rad) / params.wheelbase_m
