@@ -7,8 +7,6 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 export SDL_VIDEODRIVER ?= offscreen
 export MPLBACKEND ?= Agg
-# The Clothoids wheel's SWIG types warn once more at interpreter exit, outside pytest's filters.
-export PYTHONWARNINGS ?= ignore:builtin type:DeprecationWarning
 
 .PHONY: compare test bench train setup clean
 
