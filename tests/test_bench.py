@@ -1,12 +1,21 @@
-"""The benchmark command runs end to end at a tiny size (a smoke test, not a measurement)."""
+"""The benchmark command runs end to end at a tiny size (a smoke test, not a measurement).
+
+It runs as the user runs it, in its own process: that also keeps the SWIG types of the
+``Clothoids`` wheel (a benchmark anchor) out of the test process.
+"""
 import json
+import subprocess
+import sys
+from pathlib import Path
 
-from eval.__main__ import main
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_bench_all_quick_writes_json(tmp_path, capsys):
+def test_bench_all_quick_writes_json(tmp_path):
     out = tmp_path / "bench.json"
-    assert main(["bench", "all", "--quick", "--json", str(out)]) == 0
+    proc = subprocess.run([sys.executable, "-m", "eval", "bench", "all", "--quick", "--json", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     assert set(report) == {"clothoid", "controllers", "env"}
     clothoid = report["clothoid"]
@@ -15,5 +24,5 @@ def test_bench_all_quick_writes_json(tmp_path, capsys):
         assert st["us_per_solve"]["ours"]["g2"] > 0
     names = [row["controller"] for row in report["controllers"]["rows"]]
     assert {"clothoid", "pure-pursuit", "stanley"} <= set(names)
-    printed = capsys.readouterr().out
-    assert "lane-keeping-v0" in printed and "Clothoids" in printed
+    assert "lane-keeping-v0" in proc.stdout and "Clothoids" in proc.stdout
+    assert not list(tmp_path.glob("*.tmp"))
