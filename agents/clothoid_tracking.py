@@ -12,7 +12,9 @@ implements. One control cycle (Algorithm 1):
 4. For candidate end points from far to near, fit the three-arc G2 clothoid from the predicted
    pose and curvature to the candidate's pose and curvature; check the first arc S[0] against the
    maximum curvature (Eq. 10), the maximum curvature rate (Eq. 11, from Eq. 7) and its length
-   (Eq. 12). The valid curve whose end is nearest is the control curve; if none is valid the
+   (Eq. 12). Scanning far to near as Algorithm 1 does, each valid curve becomes the candidate
+   until the first invalid one after it: the control curve is the nearest end of the farthest
+   run of valid candidates (invalid ones before that run are skipped). If none is valid the
    maximum curvature rate is used with the sign of S[0]'s. All candidates are solved in one
    batched :func:`clothoid.fit_g2` call.
 5. Preview the control curve's curvature t2 ahead, behind the servo lag (Eq. 13, or Eq. 14 as an
