@@ -123,8 +123,9 @@ def test_demos_write_is_atomic(tmp_path, monkeypatch):
     demos_mod.save_demos(path, data)
     before = path.read_bytes()
 
-    def broken(fh, **arrays):
-        fh.write(b"PK\x03\x04 half a file")
+    def broken(file, **arrays):
+        with open(file, "wb") as fh:
+            fh.write(b"PK\x03\x04 half a file")
         raise OSError("disk full")
 
     monkeypatch.setattr(demos_mod.np, "savez_compressed", broken)

@@ -43,7 +43,6 @@ import math
 import shlex
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
@@ -51,6 +50,8 @@ from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
 os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 
 import numpy as np
+
+from train._io import atomic_write
 
 ENV_ID = "envs:lane-following-v0"
 FORMAT = "lane-following-demos/1"
@@ -173,20 +174,9 @@ def save_demos(path: Union[str, os.PathLike], data: Mapping[str, Any]) -> Path:
     missing = [k for k in ARRAY_KEYS + ("metadata",) if k not in data]
     if missing:
         raise ValueError(f"demos data lacks {missing}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            arrays = {k: np.asarray(data[k]) for k in ARRAY_KEYS}
-            np.savez_compressed(fh, metadata=np.array(json.dumps(data["metadata"])), **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    arrays = {k: np.asarray(data[k]) for k in ARRAY_KEYS}
+    atomic_write(path, lambda tmp: np.savez_compressed(tmp, metadata=np.array(json.dumps(data["metadata"])), **arrays),
+                 ".npz")
     return path
 
 

@@ -50,10 +50,8 @@ import ast
 import dataclasses
 import json
 import shlex
-import math
 import os
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -64,6 +62,7 @@ os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
 import numpy as np
 
 from train import demos as demos_mod
+from train._io import atomic_write
 
 ENV_ID = "envs:lane-following-v0"
 DEFAULT_OUT = "models/ppo_lane_following.zip"
@@ -425,20 +424,6 @@ def quick_check(model, cfg: TrainConfig) -> List[Dict[str, Any]]:
     return out
 
 
-def _atomic(path: Path, write: Callable[[str], None], suffix: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def sidecar_path(model_path: os.PathLike) -> Path:
     """``models/ppo_lane_following.zip`` -> ``models/ppo_lane_following.json``."""
     return Path(model_path).with_suffix(".json")
@@ -520,7 +505,7 @@ def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], 
                 f"max |e| {r['max_abs_lateral_m']:.3f} m, return {r['return']:.0f}")
 
         # (4) save
-        _atomic(out, lambda tmp: model.save(tmp), ".zip")
+        atomic_write(out, lambda tmp: model.save(tmp), ".zip")
     finally:
         venv.close()
     times["total_s"] = time.perf_counter() - t_start
@@ -534,7 +519,7 @@ def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], 
         "times_s": times, "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     text = json.dumps(sidecar, indent=2, default=str) + "\n"
-    _atomic(sidecar_path(out), lambda tmp: Path(tmp).write_text(text), ".json")
+    atomic_write(sidecar_path(out), lambda tmp: Path(tmp).write_text(text), ".json")
     log(f"[4/4] saved {out} and {sidecar_path(out)} ({times['total_s']:.0f} s)")
     return sidecar
 
