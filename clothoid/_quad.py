@@ -15,19 +15,46 @@ import numpy as np
 GL_TABLE = ((6, 1.0), (8, 3.0), (10, 6.0), (12, 10.0), (16, 20.0), (24, 40.0), (32, 64.0), (48, 85.0), (64, 120.0))
 GL_NODES = np.array([n for n, _ in GL_TABLE])
 GL_SLOPES = np.array([s for _, s in GL_TABLE])
-_CACHE: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+SLOPE_MAX = GL_TABLE[-1][1]  #: beyond this phase slope no node count of the table is enough
+#: SLOPE_BOUND[n]: the largest phase slope n nodes integrate to < 1e-12 (0 for counts not in the table)
+SLOPE_BOUND = np.zeros(GL_TABLE[-1][0] + 1)
+SLOPE_BOUND[GL_NODES] = GL_SLOPES
+_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
-def gl(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """(T, W) for n nodes on [0, 1]: T = [1; t; t^2/2] (3, n), W = weights * [1, t, t^2] (n, 3).
+def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(T, W) for n nodes on [0, 1]: T = [1; t; t^2/2] (3, n), W = weights * [1, t, .., t^(nk-1)] (n, nk).
 
-    With coef = (c, b, a) the phase at the nodes is coef @ T, and e^{i phase} @ W = (M_0, M_1, M_2).
+    With coef = (c, b, a) the phase at the nodes is coef @ T, and e^{i phase} @ W = (M_0, .., M_{nk-1}).
     """
-    if n not in _CACHE:
+    key = (n, nk)
+    if key not in _CACHE:
         x, w = np.polynomial.legendre.leggauss(n)
         t, w = 0.5 * (x + 1.0), 0.5 * w
-        _CACHE[n] = (np.stack([np.ones(n), t, 0.5 * t * t]), np.stack([w, w * t, w * t * t], axis=1))
-    return _CACHE[n]
+        _CACHE[key] = (np.stack([np.ones(n), t, 0.5 * t * t]), np.stack([w * t**k for k in range(nk)], axis=1))
+    return _CACHE[key]
+
+
+def gl_three_arcs(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """(T, W) for the moments of three arcs at once, one problem (the single-problem path).
+
+    With x = (c0, b0, a0, c1, b1, a1, c2, b2, a2, 1), cos(x @ T) holds, for each arc and node,
+    cos(phase) and cos(phase - pi/2) = sin(phase) side by side: the float view of e^{i phase}.
+    Then ``(cos(x @ T) @ W).view(complex)`` = (M_0..M_{nk-1} of arc 0, of arc 1, of arc 2):
+    two small real matrix products and one cos, against numpy's per-call overhead.
+    """
+    key = (-n, nk)
+    if key not in _CACHE:
+        tt, ww = gl(n, nk)
+        t_big = np.zeros((10, 6 * n))
+        w_big = np.zeros((6 * n, 6 * nk))
+        for arc in range(3):
+            cols = slice(2 * n * arc, 2 * n * (arc + 1))
+            t_big[3 * arc : 3 * arc + 3, cols] = np.repeat(tt, 2, axis=1)  # phase, twice per node
+            w_big[cols, 2 * nk * arc : 2 * nk * (arc + 1)] = np.kron(ww, np.eye(2))  # re, im kept apart
+        t_big[9, 1 : 6 * n : 2] = -0.5 * np.pi  # the second copy: cos(phase - pi/2) = sin(phase)
+        _CACHE[key] = (t_big, w_big)
+    return _CACHE[key]
 
 
 def nodes_for(slope: float) -> int:

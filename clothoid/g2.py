@@ -76,26 +76,34 @@ from clothoid._args import all_python_scalars, check_arrays, check_scalars, flat
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _moments
 from clothoid._quad import gl as _gl
+from clothoid._quad import gl_three_arcs as _gl_three_arcs
 from clothoid._quad import nodes_each as _nodes_each
 from clothoid._quad import nodes_for as _nodes_for
+from clothoid._quad import SLOPE_BOUND as _SLOPES
+from clothoid._quad import SLOPE_MAX
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
 
 MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as no solution
 POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
-NEWTON_TOL = 1e-13  #: Newton tolerance on |F| (normalized units: the chord is 2), quadrature residual
-SWITCH_TOL = 1e-5  #: quadrature residual after which one more step precedes the closed-form check
-CHECK_TOL = 1e-10  #: the same for the closed-form residual (the check; its end error is <= CHECK_TOL * chord / 2)
-MAX_ITER = 30
+NEWTON_TOL = 1e-12  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2)
+CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <= CHECK_TOL * chord / 2)
+MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
+SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
+NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
+_CHEB = True
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
-FIRST_PASS = 8  # batch path: iterations on the whole batch before the stragglers go on alone
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 
 # --------------------------------------------------------------------------------------------
 # Gauss-Legendre moments (clothoid/_quad.py) behind a small ops namespace
 # --------------------------------------------------------------------------------------------
+
+_G1_RULE = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(8))
+_G1_NODES = tuple(zip(*(v.tolist() for v in _G1_RULE)))
+
 
 class _ArrayOps:
     """numpy versions of the few operations the shared algorithm needs (a batch of M problems)."""
@@ -117,6 +125,11 @@ class _ArrayOps:
         return np.minimum(np.maximum(x, -lim), lim)
 
     @staticmethod
+    def slope(arcs):
+        """Largest phase slope max |phi'(t)| = max(|b|, |a + b|) over the arcs, per problem."""
+        return np.maximum.reduce([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
+
+    @staticmethod
     def nodes(arcs) -> int:
         """Gauss-Legendre node count for the largest phase slope max |phi'(t)| of the batch."""
         slope = [(b, a + b) for _, b, a in arcs]
@@ -127,10 +140,10 @@ class _ArrayOps:
         return _nodes_for(float(slope.max()))
 
     @staticmethod
-    def gl_moments(arcs, n: int):
-        """arcs: [(c, b, a)] per arc, arrays (M,) -> complex moments m[arc][k] (M,), k = 0..2."""
+    def gl_moments(arcs, n: int, nk: int = 3):
+        """arcs: [(c, b, a)] per arc, arrays (M,) -> complex moments m[arc][k] (M,), k < nk."""
         coef = np.array(arcs)  # (arc, 3, M)
-        tt, ww = _gl(n)
+        tt, ww = _gl(n, nk)
         ph = np.matmul(coef.transpose(0, 2, 1), tt)  # phase at the nodes (arc, M, n)
         e = np.empty(ph.shape, complex)
         np.cos(ph, out=e.real)
@@ -138,8 +151,14 @@ class _ArrayOps:
         return np.matmul(e, ww).transpose(0, 2, 1)  # (arc, k, M)
 
     @staticmethod
-    def newton(p, sm, u, u_g1):
-        return _newton_array(p, sm, u, u_g1)
+    def newton(p, start, fallback):
+        return _newton_array(p, start, fallback)
+
+    @staticmethod
+    def x0_g1(c, b, a):
+        """X_0 of the G1 phase c + b t + a t^2 by the fixed 8-node rule (the start only)."""
+        t, w = _G1_RULE
+        return np.cos(c[..., None] + t * (b[..., None] + t * a[..., None])) @ w
 
     @staticmethod
     def closed_m0(arcs):
@@ -172,19 +191,31 @@ class _ScalarOps:
         return -lim if x < -lim else (lim if x > lim else x)
 
     @staticmethod
+    def slope(arcs) -> float:
+        return max(max(abs(b), abs(a + b)) for _, b, a in arcs)
+
+    @staticmethod
     def nodes(arcs) -> int:
         return _nodes_for(max(max(abs(b), abs(a + b)) for _, b, a in arcs))
 
     nodes_max = staticmethod(_nodes_for)
 
     @staticmethod
-    def gl_moments(arcs, n: int):
-        tt, ww = _gl(n)
-        return (np.exp(1j * (np.array(arcs) @ tt)) @ ww).tolist()  # [arc][k] complex
+    def gl_moments(arcs, n: int, nk: int = 3):
+        t_big, w_big = _gl_three_arcs(n, nk)
+        (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
+        x = np.array((c0, b0, a0, c1, b1, a1, c2, b2, a2, 1.0))
+        r = np.dot(np.cos(np.dot(x, t_big)), w_big).view(complex).tolist()
+        return r[:nk], r[nk : 2 * nk], r[2 * nk :]  # [arc][k] complex
 
     @staticmethod
-    def newton(p, sm, u, u_g1):
-        return _newton_scalar(p, sm, u, u_g1)
+    def newton(p, start, fallback):
+        return _newton_scalar(p, start, fallback)
+
+    @staticmethod
+    def x0_g1(c, b, a):
+        cos = math.cos
+        return sum(w * cos(c + t * (b + t * a)) for t, w in _G1_NODES)
 
     @staticmethod
     def closed_m0(arcs):
@@ -237,8 +268,8 @@ def _residual(p: _Problem, sm, m0):
     return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
 
 
-def _newton_step(p: _Problem, sm, u, aux, m, f):
-    """Newton correction (dsM, du) from F and the quadrature moments m[arc][k].
+def _jacobian(p: _Problem, sm, u, aux, m):
+    """dF/dsM and dF/du from the quadrature moments m[arc][k], as (js, su): dF/dsM = js, dF/du = i su.
 
     Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 over the three arcs with
     g = dv/du = -(s0 + sM)/(s1 + sM), v_s = dv/dsM = -(u + v)/(s1 + sM) and
@@ -252,73 +283,128 @@ def _newton_step(p: _Problem, sm, u, aux, m, f):
     g = -s0m / den
     v_s = -(u + v) / den
     w1 = p.q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
-    # dF/du = i su, dF/dsM = M_0(SM) + i ss
     su = p.q0 * ma[2] + sm * (p.h0 * mm[0] + sm * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
     ss = sm * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1
-    js = mm[0] + 1j * ss
-    # real (ds, du) with ds js + du (i su) = -F: cross with conj(i su) and conj(js), using
-    # Im(i z) = Re(z): D = Im(conj(js) i su) = Re(conj(js) su), ds = -Re(conj(su) F) / D
+    return mm[0] + 1j * ss, su
+
+
+def _solve_2x2(js, su, r):
+    """The real (ds, du) with ds js + du (i su) = -r (r complex: two real equations).
+
+    Cross with conj(i su) and conj(js), using Im(i z) = Re(z): with D = Re(conj(js) su),
+    ds = -Re(conj(su) r) / D and du = -Im(conj(js) r) / D.
+    """
     det = (js.conjugate() * su).real
-    return -(su.conjugate() * f).real / det, -(js.conjugate() * f).imag / det
+    return -(su.conjugate() * r).real / det, -(js.conjugate() * r).imag / det
 
 
-def _newton(ops, p: _Problem, sm, u, n: int | None, closed: bool, max_iter: int):
+def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
+    """F'' = d^2/dt^2 F(sM + t ds, u + t du) at t = 0, from the moments M_0..M_4.
+
+    For an arc of length L(t) and phase phi = c(t) + b(t) tau + a(t) tau^2/2, with
+    P1 = c' + b' tau + a' tau^2/2 and P2 = c'' + b'' tau + a'' tau^2/2 (t-derivatives),
+
+        d^2/dt^2 [L M_0] = L'' M_0 + 2 L' i int P1 e^{i phi} + L int (i P2 - P1^2) e^{i phi},
+
+    where int tau^k e^{i phi} = M_k.  Along the line, v(t) = N / (s1 + sM) with
+    N = 2D - (s0 + sM) u gives v' = (N' - v ds) / (s1 + sM), v'' = (N'' - 2 v' ds) / (s1 + sM);
+    the arcs' (c, b, a) are those of ``_arcs`` (only L = sM varies, linearly).
+    """
+    den, v, s0m = aux
+    ma, mm, mb = m
+    v1 = (-(ds * u + s0m * du) - v * ds) / den
+    v2 = (-2.0 * ds * du - 2.0 * v1 * ds) / den
+    # S0: only a = s0 (u - K0) varies, a' = s0 du, a'' = 0; P1 = a' tau^2/2
+    a1 = p.s0 * du
+    f2 = -p.s0 * (0.25 * a1 * a1) * ma[4]
+    # SM: c = thA = e0 + h0 u, b = sM u, a = sM (v - u), L = sM
+    c1 = p.h0 * du
+    b1 = ds * u + sm * du
+    a1 = ds * (v - u) + sm * (v1 - du)
+    a2 = 2.0 * ds * (v1 - du) + sm * v2
+    p1 = c1 * mm[0] + b1 * mm[1] + 0.5 * a1 * mm[2]
+    p2 = 2.0 * ds * du * mm[1] + 0.5 * a2 * mm[2]
+    p1sq = (c1 * c1 * mm[0] + 2.0 * c1 * b1 * mm[1] + (b1 * b1 + c1 * a1) * mm[2] + a1 * b1 * mm[3]
+            + 0.25 * a1 * a1 * mm[4])
+    f2 = f2 + 2j * ds * p1 + sm * (1j * p2 - p1sq)
+    # S1: (c, b, a)' = v' Q, (c, b, a)'' = v'' Q with Q = (-h1, s1, -s1): phi_t = v' Q(tau),
+    # Q(tau) = -h1 + s1 tau - s1 tau^2/2, Q^2 = h1^2 - 2 h1 s1 tau + (s1^2 + h1 s1) tau^2 - s1^2 tau^3 + s1^2/4 tau^4
+    s1, h1 = p.s1, p.h1
+    q = -h1 * mb[0] + s1 * (mb[1] - 0.5 * mb[2])
+    qq = (h1 * h1 * mb[0] - 2.0 * h1 * s1 * mb[1] + (s1 * s1 + h1 * s1) * mb[2] - s1 * s1 * mb[3]
+          + 0.25 * s1 * s1 * mb[4])
+    return f2 + s1 * (1j * v2 * q - v1 * v1 * qq)
+
+
+def _update(ops, p: _Problem, sm, u, aux, m, f):
+    """One safeguarded step of Chebyshev's method (Newton plus a second-order correction).
+
+    Newton: J d = -F.  Chebyshev: q+ = q + d + c with J c = -F''[d, d] / 2 (cubic convergence);
+    the correction is taken only where it is small against d (near the root; elsewhere plain
+    Newton).  Safeguards: sM at most halves per step; u moves the joint heading by <= ~pi/4.
+    """
+    js, su = _jacobian(p, sm, u, aux, m)
+    ds, du = _solve_2x2(js, su, f)
+    cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
+    s0m = aux[2]
+    near = _CHEB and ops.abs(cs) / sm + ops.abs(cu) * s0m <= 0.5 * (ops.abs(ds) / sm + ops.abs(du) * s0m)
+    ds = ds + ops.where(near, cs, 0.0)
+    du = du + ops.where(near, cu, 0.0)
+    du_max = (0.5 * math.pi) / s0m  # / (s0 + sM)
+    return ops.maximum(sm + ds, 0.5 * sm), u + ops.clip(du, du_max)
+
+
+def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
     """Newton on (sM, u) with n-node quadrature moments (n None: from the first iterate's arcs).
 
-    closed=False: the residual by quadrature; stops once every |F| <= SWITCH_TOL, after that
-    step (quadratic convergence takes it far below, and the closed-form pass checks it).
-    closed=True: the residual in closed form (the check), the Jacobian still by quadrature; the
-    last evaluation is then at the returned point.
-    Returns (sM, u, converged (closed=True: per problem, else: all), closed-form M_0 at the
-    returned point or None, iterations, n).
+    Each iteration evaluates F at the current point and then steps; the loop stops on an
+    evaluation (once every |F| <= NEWTON_TOL, or after max_iter evaluations), so the F and M_0
+    returned belong to the returned point.  Returns (sM, u, F, M_0 per arc, evaluations, n).
     """
-    conv, it, m0 = False, 0, None
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
         if n is None:
             n = ops.nodes(arcs)
-        if closed:
-            m0 = ops.closed_m0(arcs)
-            f = _residual(p, sm, m0)
-            conv = abs(f) <= CHECK_TOL
-            if ops.all(conv) or it == max_iter:
-                break
-            m = ops.gl_moments(arcs, n)
-        else:
-            m = ops.gl_moments(arcs, n)
-            f = _residual(p, sm, [m[0][0], m[1][0], m[2][0]])
-            res = ops.largest(abs(f))  # NaN if any is
-            conv = res <= NEWTON_TOL
-            if conv:
-                break
-        ds, du = _newton_step(p, sm, u, aux, m, f)
-        # safeguards: sM at most halves per step; u moves the joint heading by at most ~pi/4
-        du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
-        sm = ops.maximum(sm + ds, 0.5 * sm)
-        u = u + ops.clip(du, du_max)
-        if not closed and res <= SWITCH_TOL:
+        m = ops.gl_moments(arcs, n, 5)
+        m0 = (m[0][0], m[1][0], m[2][0])
+        f = _residual(p, sm, m0)
+        if it == max_iter or ops.largest(abs(f)) <= NEWTON_TOL:  # NaN: not converged
             break
-    return sm, u, conv, (m0 if closed else None), it, n
+        sm, u = _update(ops, p, sm, u, aux, m, f)
+    return sm, u, f, m0, it, n
+
+
+def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
+    """The fallback: Newton with the closed-form residual (clothoid.fresnel; the Jacobian still
+    by quadrature), for the few problems whose quadrature residual fails the check.  Stops on an
+    evaluation, once every |F| <= CHECK_TOL.  Returns (sM, u, F, M_0 per arc, evaluations)."""
+    for it in range(1, max_iter + 1):
+        arcs, aux = _arcs(p, sm, u)
+        m0 = ops.closed_m0(arcs)
+        f = _residual(p, sm, m0)
+        if it == max_iter or ops.all(abs(f) <= CHECK_TOL):
+            break
+        m = ops.gl_moments(arcs, ops.nodes(arcs), 5)
+        sm, u = _update(ops, p, sm, u, aux, m, f)
+    return sm, u, f, m0, it
 
 
 def _initial_guess(ops, th0, th1, k0, k1):
-    """G1 guess (B&F 2015 A(phi0, phi1), one Newton step by quadrature) -> s0, s1, sM, u, u_g1.
+    """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
 
-    u: the first-joint curvature that gives the three arcs the G1 curve's mean heading (it
-    saves about one Newton iteration); u_g1: the G1 curvature at the first joint, the fallback
-    start for problems on which Newton from u fails.
+    1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
+       th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by an
+       8-node Gauss-Legendre sum (a fixed rule: the start depends smoothly on the problem).
+    2. The outer lengths s0, s1 (the paper's rule, ``outer``) from the G1 end curvatures ka, kb.
+    3. The G1 curve cut at s0 and L - s1 is a three-arc curve: q0 = (L - s0 - s1, the G1
+       curvature at s0), with end curvatures (ka, kb) instead of (K0, K1), ending at F0 (small:
+       A is a guess).  One quadrature evaluation of its arcs gives F0, the Jacobian J and
+       dF/dK; the start is the first-order predictor J dq = -(F0 + dF/dK0 (K0 - ka) +
+       dF/dK1 (K1 - kb)), with Newton's safeguards.  The fallback start is q0 itself.
     """
     delta = th1 - th0
     a = guess_a(th0, th1)
-    arc = [(th0, delta - a, 2.0 * a)]
-    slope = ops.maximum(ops.abs(delta - a), ops.abs(delta + a))  # |theta'| at both ends
-    m = ops.gl_moments(arc, ops.nodes_max(slope + 1.0))[0]
-    dg = (m[2] - m[1]).real  # g'(A) = X_2 - X_1, g = Y_0
-    step = m[0].imag / ops.where(ops.abs(dg) > 1e-12, dg, 1.0)
-    step = ops.maximum(-1.0, ops.minimum(1.0, step))
-    a = a - step
-    xint = m[0].real - step * (m[1] - m[2]).imag  # X_0 at the new A, to first order
-    length = 2.0 / ops.maximum(xint, 1e-3)  # chord 2
+    length = 2.0 / ops.maximum(ops.x0_g1(th0, delta - a, a), 1e-3)  # chord 2
     ka = (delta - a) / length  # G1 curvature at the start and at the end
     kb = (delta + a) / length
     l3 = length / 3.0
@@ -330,101 +416,179 @@ def _initial_guess(ops, th0, th1, k0, k1):
 
     s0 = outer(k0, ka)
     s1 = outer(k1, kb)
-    sm = length - s0 - s1
-    u_g1 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
-    # u from the small-deflection linearization about the G1 curve: with the same length
-    # (sM = L - s0 - s1) and a heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly
-    # against the heading itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean
-    # heading, int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6), the G1
-    # curve L (th0 + delta/2 - A/6); with thA, thB and v = (2D - (s0 + sM) u) / (s1 + sM) from
-    # (1) the condition is linear in u, and solving it (th0 drops out) gives
-    #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
-    u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
-    u = u / ((s0 + sm) * length)
-    return s0, s1, sm, u, u_g1
+    sm0 = length - s0 - s1
+    u0 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
+    p0 = _Problem(th0, th1, ka, kb, s0, s1)
+    arcs, aux = _arcs(p0, sm0, u0)
+    m = ops.gl_moments(arcs, ops.nodes(arcs))
+    f0 = _residual(p0, sm0, (m[0][0], m[1][0], m[2][0]))
+    dk0, dk1 = _dF_dK(p0, sm0, aux, m)
+    js, su = _jacobian(p0, sm0, u0, aux, m)
+    ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
+    du_max = (0.5 * math.pi) / aux[2]
+    return s0, s1, (ops.maximum(sm0 + ds, 0.5 * sm0), u0 + ops.clip(du, du_max)), (sm0, u0)
 
 
-def _newton_scalar(p, sm, u, u_g1):
-    """Newton from (sM, u); where it fails, again from (sM, u_g1) (one problem)."""
-    out = _newton_scalar_from(p, sm, u)
+def _dF_dK(p: _Problem, sm, aux, m):
+    """dF/dK0 and dF/dK1 at fixed (sM, u) (s0, s1 fixed), from the moments M_0..M_2.
+
+    K0 enters S0 (b = s0 K0, a = s0 (u - K0)), thA = th0 + s0 (K0 + u)/2 and, with K1, the
+    heading balance: dv/dK0 = -s0 / (s1 + sM), dv/dK1 = -s1 / (s1 + sM); K1 also enters
+    thB = th1 - s1 (K1 + v)/2 and a = s1 (K1 - v) of S1.  Each arc adds L i (c_K M_0 + b_K M_1
+    + a_K M_2 / 2).
+    """
+    den = aux[0]
+    ma, mm, mb = m
+    vk0 = -p.s0 / den
+    vk1 = -p.s1 / den
+    q = -p.h1 * mb[0] + p.s1 * (mb[1] - 0.5 * mb[2])  # S1's moments against (c, b, a) = v' (-h1, s1, -s1)
+    dk0 = p.q0 * (2.0 * ma[1] - ma[2]) + sm * (p.h0 * mm[0] + 0.5 * sm * vk0 * mm[2]) + p.s1 * vk0 * q
+    dk1 = 0.5 * sm * sm * vk1 * mm[2] + p.s1 * (vk1 * q - p.h1 * mb[0] + 0.5 * p.s1 * mb[2])
+    return 1j * dk0, 1j * dk1
+
+
+def _newton_scalar(p, start, fallback):
+    """Newton from start (sM, u); where it fails, again from fallback (one problem)."""
+    out = _newton_scalar_from(p, *start)
     if not out[2]:
-        again = _newton_scalar_from(p, sm, u_g1)
+        again = _newton_scalar_from(p, *fallback)
         out = again[:4] + (out[4] + again[4],)
     return out
 
 
 def _newton_scalar_from(p, sm, u):
-    """Quadrature Newton, then the closed-form check (one problem)."""
+    """Quadrature Newton, the check at the returned point, the closed-form fallback (one problem)."""
     ops = _SCALAR
-    sm, u, _, _, it1, n = _newton(ops, p, sm, u, None, closed=False, max_iter=MAX_ITER)
-    sm, u, conv, m0, it2, _ = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
-    return sm, u, conv, m0, it1 + it2
+    sm, u, f, m0, it, n = _newton(ops, p, sm, u, None, MAX_ITER)
+    if not math.isfinite(abs(f)):
+        return sm, u, False, m0, it
+    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
+    slope = ops.slope(_arcs(p, sm, u)[0])
+    if slope > _SLOPES[n]:
+        m0 = _m0_valid(ops, _arcs(p, sm, u)[0], slope)
+        f = _residual(p, sm, m0)
+    if NEAR_TOL >= abs(f) > CHECK_TOL:  # nearly there: the closed-form fallback
+        sm, u, f, m0, it2 = _newton_closed(ops, p, sm, u, 6)
+        it += it2
+    return sm, u, abs(f) <= CHECK_TOL, m0, it
 
 
-def _newton_array(p, sm, u, u_g1):
-    """Newton from (sM, u); where it fails, again from (sM, u_g1) (a batch)."""
-    sm_n, u_n, conv, m0, iters = _newton_array_from(p, sm, u)
+def _m0_valid(ops, arcs, slope):
+    """M_0 of the arcs by enough quadrature nodes for the phase slope, or in closed form."""
+    if ops.largest(slope) > SLOPE_MAX:
+        return ops.closed_m0(arcs)
+    m = ops.gl_moments(arcs, _nodes_for(ops.largest(slope)))
+    return (m[0][0], m[1][0], m[2][0])
+
+
+def _newton_array(p, start, fallback):
+    """Newton from start (sM, u); where it fails, again from fallback (a batch)."""
+    sm_n, u_n, conv, m0, iters = _newton_array_from(p, *start)
     if not conv.all():
         bad = np.flatnonzero(~conv)
-        smb, ub, cb, m0b, itb = _newton_array_from(p.take(bad), sm[bad], u_g1[bad])
+        smb, ub, cb, m0b, itb = _newton_array_from(p.take(bad), fallback[0][bad], fallback[1][bad])
         sm_n, u_n, conv, m0 = sm_n.copy(), u_n.copy(), conv.copy(), np.array(m0)
         sm_n[bad], u_n[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
         iters += itb
     return sm_n, u_n, conv, m0, iters
 
 
-def _newton_array_from(p, sm, u):
-    """Newton on a batch, split by quadrature node count (so that a few wild problems do not
-    set the node count of all), and with a second pass on the problems still unconverged after
-    ``FIRST_PASS`` iterations (so that they do not keep the whole batch iterating)."""
+def _newton_active(p, sm, u, n: int | None, max_iter: int):
+    """``_newton`` on a batch, iterating only on the problems not yet converged.
+
+    A problem leaves the active set once |F| <= NEWTON_TOL (or F is not finite: it never
+    recovers); the arrays are compacted when the active set has shrunk by a quarter, so that a
+    few slow problems do not keep the whole batch iterating.  Returns (sM, u, F, M_0 (3, M),
+    largest evaluation count, n).
+    """
     ops = _ARRAY
-    if sm.size < GROUP_MIN:  # small batch: one node count, one pass
-        sm, u, _, _, it1, n = _newton(ops, p, sm, u, None, closed=False, max_iter=MAX_ITER)
-        sm, u, conv, m0, it2, _ = _newton(ops, p, sm, u, n, closed=True, max_iter=6)
-        return sm, u, conv, m0, it1 + it2
-    arcs = np.array(_arcs(p, sm, u)[0])  # (arc, 3, M)
-    slope = np.maximum(np.abs(arcs[:, 1]), np.abs(arcs[:, 1] + arcs[:, 2])).max(axis=0)
-    nodes = _nodes_each(slope)
-    groups = np.unique(nodes)
-    conv = np.zeros(sm.shape, bool)
-    m0 = np.empty((3,) + sm.shape, complex)
-    iters = 0
-    for n in groups:
-        idx = slice(None) if groups.size == 1 else np.flatnonzero(nodes == n)
-        pg = p if groups.size == 1 else p.take(idx)
-        smg, ug = sm[idx], u[idx]
-        smg, ug, _, _, it1, _ = _newton(ops, pg, smg, ug, int(n), closed=False, max_iter=FIRST_PASS)
-        arcs_g, _ = _arcs(pg, smg, ug)
-        fg = np.abs(_residual(pg, smg, ops.gl_moments(arcs_g, int(n))[:, 0])) if it1 == FIRST_PASS else None
-        if fg is not None and not np.all(fg <= SWITCH_TOL):
-            # second pass on the stragglers only
-            late = np.flatnonzero(fg > SWITCH_TOL)
-            pl = pg.take(late)
-            sml, ul, _, _, it3, _ = _newton(ops, pl, smg[late], ug[late], int(n), closed=False, max_iter=MAX_ITER)
-            smg, ug = smg.copy(), ug.copy()
-            smg[late], ug[late] = sml, ul
-            it1 += it3
-        smg, ug, cg, m0g, it2 = _check_array(pg, smg, ug, int(n))
+    out_sm, out_u = np.array(sm, dtype=float), np.array(u, dtype=float)
+    out_f = np.empty(out_sm.shape, complex)
+    out_m0 = np.empty((3,) + out_sm.shape, complex)
+    idx = np.arange(out_sm.size)  # the active problems' places in the output
+    it = it_all = 0
+    for it in range(1, max_iter + 1):
+        arcs, aux = _arcs(p, sm, u)
+        if n is None:
+            n = ops.nodes(arcs)
+        m = ops.gl_moments(arcs, n, 5)
+        f = _residual(p, sm, m[:, 0])
+        done = ~(np.abs(f) > NEWTON_TOL)  # converged, or not finite
+        if it == max_iter or done.all():
+            out_sm[idx], out_u[idx], out_f[idx], out_m0[:, idx] = sm, u, f, m[:, 0]
+            break
+        if idx.size - done.sum() <= SCALAR_MAX:  # a few stragglers: one by one, on floats
+            out_sm[idx], out_u[idx], out_f[idx], out_m0[:, idx] = sm, u, f, m[:, 0]
+            steps = _update(ops, p, sm, u, aux, m, f)
+            for j in np.flatnonzero(~done).tolist():
+                pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
+                smj, uj, fj, m0j, itj, _ = _newton(_SCALAR, pj, float(steps[0][j]), float(steps[1][j]), n,
+                                                   max_iter - it)
+                k = idx[j]
+                out_sm[k], out_u[k], out_f[k], out_m0[:, k] = smj, uj, fj, m0j
+                it_all = max(it_all, it + itj)
+            return out_sm, out_u, out_f, out_m0, it_all, n
+        if done.sum() * 4 >= idx.size:  # compact: drop the finished problems
+            fin = np.flatnonzero(done)
+            out_sm[idx[fin]], out_u[idx[fin]], out_f[idx[fin]], out_m0[:, idx[fin]] = sm[fin], u[fin], f[fin], m[:, 0, fin]
+            keep = np.flatnonzero(~done)
+            idx, p, sm, u, f, m = idx[keep], p.take(keep), sm[keep], u[keep], f[keep], m[:, :, keep]
+            aux = tuple(x[keep] for x in aux)
+        elif done.any():  # keep the finished ones where they are (no step)
+            step_sm, step_u = _update(ops, p, sm, u, aux, m, f)
+            sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
+            continue
+        sm, u = _update(ops, p, sm, u, aux, m, f)
+    return out_sm, out_u, out_f, out_m0, it, n
+
+
+def _newton_array_from(p, sm, u):
+    """Quadrature Newton on a batch, then the check and the closed-form fallback.
+
+    From ``GROUP_MIN`` problems on, the batch is split by quadrature node count (so that a few
+    wild problems do not set the node count of all).
+    """
+    ops = _ARRAY
+    if sm.size < GROUP_MIN:  # small batch: one node count
+        sm, u, f, m0, iters, n = _newton_active(p, sm, u, None, MAX_ITER)
+        used = np.full(sm.shape, n)
+    else:
+        slope = ops.slope(_arcs(p, sm, u)[0])
+        nodes = _nodes_each(slope)
+        groups = np.unique(nodes)
         if groups.size == 1:
-            sm, u, conv, m0 = smg, ug, cg, np.asarray(m0g)
+            sm, u, f, m0, iters, _ = _newton_active(p, sm, u, int(groups[0]), MAX_ITER)
         else:
+            f = np.empty(sm.shape, complex)
+            m0 = np.empty((3,) + sm.shape, complex)
             sm, u = sm.copy(), u.copy()
-            sm[idx], u[idx], conv[idx], m0[:, idx] = smg, ug, cg, m0g
-        iters = max(iters, it1 + it2)
+            iters = 0
+            for n in groups.tolist():
+                idx = np.flatnonzero(nodes == n)
+                sm[idx], u[idx], f[idx], m0[:, idx], it, _ = _newton_active(p.take(idx), sm[idx], u[idx], n, MAX_ITER)
+                iters = max(iters, it)
+        used = nodes
+    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
+    slope = ops.slope(_arcs(p, sm, u)[0])
+    redo = np.flatnonzero(np.isfinite(f) & (slope > _SLOPES[used]))
+    if redo.size:
+        pr = p.take(redo)
+        m0r = np.empty((3, redo.size), complex)
+        for n in np.unique(_nodes_each(slope[redo])).tolist():
+            sub = np.flatnonzero(_nodes_each(slope[redo]) == n)
+            arcs_s = _arcs(pr.take(sub), sm[redo][sub], u[redo][sub])[0]
+            m0r[:, sub] = np.array(_m0_valid(ops, arcs_s, slope[redo][sub]))
+        f = f.copy()
+        f[redo] = _residual(pr, sm[redo], m0r)
+        m0[:, redo] = m0r
+    conv = np.abs(f) <= CHECK_TOL
+    bad = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
+    if bad.size:  # the closed-form fallback, on those problems only
+        smb, ub, fb, m0b, itb = _newton_closed(ops, p.take(bad), sm[bad], u[bad], 6)
+        sm, u = sm.copy(), u.copy()
+        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, np.abs(fb) <= CHECK_TOL, np.array(m0b)
+        iters += itb
     return sm, u, conv, m0, iters
-
-
-def _check_array(p, sm, u, n: int):
-    """The closed-form check on a batch; Newton with the closed-form residual then goes on
-    for the problems that fail it only (not the whole batch)."""
-    sm, u, conv, m0, it, _ = _newton(_ARRAY, p, sm, u, n, closed=True, max_iter=1)
-    if not conv.all():
-        bad = np.flatnonzero(~conv)
-        smb, ub, cb, m0b, itb, _ = _newton(_ARRAY, p.take(bad), sm[bad], u[bad], n, closed=True, max_iter=6)
-        sm, u, conv, m0 = sm.copy(), u.copy(), conv.copy(), np.array(m0)
-        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
-        it += itb - 1  # its first evaluation repeats the check
-    return sm, u, conv, m0, it
 
 
 def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
@@ -452,10 +616,10 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
         kk0 = ops.where(valid, kk0, 0.0)
         kk1 = ops.where(valid, kk1, 0.0)
 
-    s0, s1, sm, u, u_g1 = _initial_guess(ops, th0, th1, kk0, kk1)
+    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
-    # Newton by quadrature, then the closed-form check (continuing Newton where needed)
-    sm, u, conv, m0, iters = ops.newton(p, sm, u, u_g1)
+    # Newton by quadrature, then the check (the closed-form fallback where needed)
+    sm, u, conv, m0, iters = ops.newton(p, start, fallback)
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     arcs, _ = _arcs(p, sm, u)
