@@ -72,7 +72,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clothoid._args import all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
+from clothoid._args import TWO_PI, all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _moments
 from clothoid._quad import gl as _gl
@@ -81,6 +81,8 @@ from clothoid._quad import nodes_each as _nodes_each
 from clothoid._quad import nodes_for as _nodes_for
 from clothoid._quad import SLOPE_BOUND as _SLOPES
 from clothoid._quad import SLOPE_MAX
+
+_SLOPE_LIST = _SLOPES.tolist()
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
@@ -92,7 +94,7 @@ CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
-_CHEB = True
+CHEB_MIN = 1e-7  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
@@ -123,6 +125,17 @@ class _ArrayOps:
     @staticmethod
     def clip(x, lim):
         return np.minimum(np.maximum(x, -lim), lim)
+
+    @staticmethod
+    def max_abs(*xs):
+        out = np.abs(xs[0])
+        for x in xs[1:]:
+            out = np.maximum(out, np.abs(x))
+        return out
+
+    @staticmethod
+    def any(x) -> bool:
+        return bool(np.any(x))
 
     @staticmethod
     def slope(arcs):
@@ -191,6 +204,14 @@ class _ScalarOps:
         return -lim if x < -lim else (lim if x > lim else x)
 
     @staticmethod
+    def max_abs(*xs) -> float:
+        return max(map(abs, xs))
+
+    @staticmethod
+    def any(x) -> bool:
+        return bool(x)
+
+    @staticmethod
     def slope(arcs) -> float:
         return max(max(abs(b), abs(a + b)) for _, b, a in arcs)
 
@@ -208,9 +229,6 @@ class _ScalarOps:
         r = np.dot(np.cos(np.dot(x, t_big)), w_big).view(complex).tolist()
         return r[:nk], r[nk : 2 * nk], r[2 * nk :]  # [arc][k] complex
 
-    @staticmethod
-    def newton(p, start, fallback):
-        return _newton_scalar(p, start, fallback)
 
     @staticmethod
     def x0_g1(c, b, a):
@@ -345,11 +363,13 @@ def _update(ops, p: _Problem, sm, u, aux, m, f):
     """
     js, su = _jacobian(p, sm, u, aux, m)
     ds, du = _solve_2x2(js, su, f)
-    cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
     s0m = aux[2]
-    near = _CHEB and ops.abs(cs) / sm + ops.abs(cu) * s0m <= 0.5 * (ops.abs(ds) / sm + ops.abs(du) * s0m)
-    ds = ds + ops.where(near, cs, 0.0)
-    du = du + ops.where(near, cu, 0.0)
+    far = abs(f) > CHEB_MIN  # nearer, Newton's step alone reaches NEWTON_TOL
+    if ops.any(far):
+        cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
+        near = far & (ops.abs(cs) / sm + ops.abs(cu) * s0m <= 0.5 * (ops.abs(ds) / sm + ops.abs(du) * s0m))
+        ds = ds + ops.where(near, cs, 0.0)
+        du = du + ops.where(near, cu, 0.0)
     du_max = (0.5 * math.pi) / s0m  # / (s0 + sM)
     return ops.maximum(sm + ds, 0.5 * sm), u + ops.clip(du, du_max)
 
@@ -359,7 +379,8 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
 
     Each iteration evaluates F at the current point and then steps; the loop stops on an
     evaluation (once every |F| <= NEWTON_TOL, or after max_iter evaluations), so the F and M_0
-    returned belong to the returned point.  Returns (sM, u, F, M_0 per arc, evaluations, n).
+    returned belong to the returned point.  Returns (sM, u, F, M_0 per arc, evaluations, n,
+    the arcs' (c, b, a) there).
     """
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
@@ -371,7 +392,7 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
         if it == max_iter or ops.largest(abs(f)) <= NEWTON_TOL:  # NaN: not converged
             break
         sm, u = _update(ops, p, sm, u, aux, m, f)
-    return sm, u, f, m0, it, n
+    return sm, u, f, m0, it, n, arcs
 
 
 def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
@@ -448,29 +469,32 @@ def _dF_dK(p: _Problem, sm, aux, m):
 
 
 def _newton_scalar(p, start, fallback):
-    """Newton from start (sM, u); where it fails, again from fallback (one problem)."""
+    """Newton from start (sM, u); where it fails, again from fallback (one problem).
+    Returns (sM, u, converged, M_0 per arc, evaluations, the arcs' (c, b, a))."""
     out = _newton_scalar_from(p, *start)
     if not out[2]:
         again = _newton_scalar_from(p, *fallback)
-        out = again[:4] + (out[4] + again[4],)
+        out = again[:4] + (out[4] + again[4], again[5])
     return out
 
 
 def _newton_scalar_from(p, sm, u):
     """Quadrature Newton, the check at the returned point, the closed-form fallback (one problem)."""
     ops = _SCALAR
-    sm, u, f, m0, it, n = _newton(ops, p, sm, u, None, MAX_ITER)
+    sm, u, f, m0, it, n, arcs = _newton(ops, p, sm, u, None, MAX_ITER)
     if not math.isfinite(abs(f)):
-        return sm, u, False, m0, it
+        return sm, u, False, m0, it, arcs
     # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
-    slope = ops.slope(_arcs(p, sm, u)[0])
-    if slope > _SLOPES[n]:
-        m0 = _m0_valid(ops, _arcs(p, sm, u)[0], slope)
+    (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
+    slope = max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2))
+    if slope > _SLOPE_LIST[n]:
+        m0 = _m0_valid(ops, arcs, slope)
         f = _residual(p, sm, m0)
     if NEAR_TOL >= abs(f) > CHECK_TOL:  # nearly there: the closed-form fallback
         sm, u, f, m0, it2 = _newton_closed(ops, p, sm, u, 6)
         it += it2
-    return sm, u, abs(f) <= CHECK_TOL, m0, it
+        arcs = _arcs(p, sm, u)[0]
+    return sm, u, abs(f) <= CHECK_TOL, m0, it, arcs
 
 
 def _m0_valid(ops, arcs, slope):
@@ -522,7 +546,7 @@ def _newton_active(p, sm, u, n: int | None, max_iter: int):
             steps = _update(ops, p, sm, u, aux, m, f)
             for j in np.flatnonzero(~done).tolist():
                 pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
-                smj, uj, fj, m0j, itj, _ = _newton(_SCALAR, pj, float(steps[0][j]), float(steps[1][j]), n,
+                smj, uj, fj, m0j, itj, _, _ = _newton(_SCALAR, pj, float(steps[0][j]), float(steps[1][j]), n,
                                                    max_iter - it)
                 k = idx[j]
                 out_sm[k], out_u[k], out_f[k], out_m0[:, k] = smj, uj, fj, m0j
@@ -601,8 +625,7 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
     phi = ops.atan2(dy, dx)
     th0 = wrap_angle(t0 - phi)
     th1 = wrap_angle(t1 - phi)
-    scale = ops.maximum(ops.maximum(ops.abs(x0), ops.abs(y0)), ops.maximum(ops.abs(x1), ops.abs(y1)))
-    scale = ops.maximum(scale, 1.0)
+    scale = ops.max_abs(x0, y0, x1, y1, 1.0)
     valid = d > 64.0 * 2.2e-16 * scale
     # both headings straight back along the chord: ill-posed (the solutions on either side of
     # this configuration differ: an S-curve, or ever larger loops), reported as no solution
@@ -663,6 +686,13 @@ class G2Result:
     length: float | np.ndarray
     iterations: int = 0
 
+    @classmethod
+    def _unchecked(cls, segments, ok, length, iterations) -> "G2Result":
+        """Build without the dataclass's frozen __init__ (internal; the single-problem path)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(segments=segments, ok=ok, length=length, iterations=iterations)
+        return obj
+
     @property
     def shape(self) -> tuple[int, ...]:
         return np.shape(self.ok)
@@ -714,7 +744,8 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
     """
     args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
     if all_python_scalars(args):
-        return _fit_g2_scalar(*check_scalars(_NAMES, args))
+        s = x0 + y0 + theta0 + kappa0 + x1 + y1 + theta1 + kappa1
+        return _fit_g2_scalar(*(args if s - s == 0.0 else check_scalars(_NAMES, args)))  # NaN, inf: named
     arrs, shape = check_arrays(_NAMES, args, broadcast=False)
     flat = flat_args(arrs, shape)
     if math.prod(shape) == 0:
@@ -735,15 +766,56 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
 
 
 def _fit_g2_scalar(x0, y0, t0, k0, x1, y1, t1, k1) -> G2Result:
-    """One problem on Python floats: the same algorithm with ``_SCALAR`` operations."""
+    """One problem on Python floats (the guess, Newton and check of the batch path on
+    ``_SCALAR`` operations)."""
     try:
-        ok, segs, total, iters = _solve(_SCALAR, x0, y0, t0, k0, x1, y1, t1, k1)
-        ok = ok and all(map(math.isfinite, [f for sg in segs for f in sg]))
+        ok, segs, total, iters = _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1)
+        ok = ok and math.isfinite(sum(segs[0]) + sum(segs[1]) + sum(segs[2]))  # NaN or inf: not ok
     except (ZeroDivisionError, OverflowError, ValueError):
         ok, iters = False, 0
     if not ok:
         nan = math.nan
         seg = Clothoid._unchecked(nan, nan, nan, nan, nan, nan)
         return G2Result((seg, seg, seg), False, nan, iters)
-    out = tuple(Clothoid._unchecked(*map(float, fields)) for fields in segs)
-    return G2Result(out, True, float(total), iters)
+    make = Clothoid._unchecked
+    return G2Result._unchecked((make(*segs[0], readonly=True), make(*segs[1], readonly=True),
+                                make(*segs[2], readonly=True)), True, total, iters)
+
+
+def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
+    """``_solve`` for one problem, its normalization and world-frame steps written out for
+    floats (through ``ops`` they would cost as much as a Newton iteration)."""
+    dx, dy = x1 - x0, y1 - y0
+    d = math.hypot(dx, dy)
+    scale = max(abs(x0), abs(y0), abs(x1), abs(y1), 1.0)
+    phi = math.atan2(dy, dx)
+    th0 = t0 - phi
+    th0 -= TWO_PI * math.ceil((th0 - math.pi) / TWO_PI)  # (-pi, pi]
+    th1 = t1 - phi
+    th1 -= TWO_PI * math.ceil((th1 - math.pi) / TWO_PI)
+    if not d > 64.0 * 2.2e-16 * scale or (abs(th0) >= math.pi - 1e-12 and abs(th1) >= math.pi - 1e-12):
+        return False, None, math.nan, 0  # coincident points, or both headings straight back
+    lam = 0.5 * d
+    kk0, kk1 = k0 * lam, k1 * lam
+    s0, s1, start, fallback = _initial_guess(_SCALAR, th0, th1, kk0, kk1)
+    p = _Problem(th0, th1, kk0, kk1, s0, s1)
+    sm, u, conv, m0, iters, arcs = _newton_scalar(p, start, fallback)
+    if not conv:
+        return False, None, math.nan, iters
+    # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
+    rot = complex(lam * math.cos(phi), lam * math.sin(phi))  # normalized -> world displacement
+    pos = complex(x0, y0)
+    segs = []
+    for (c, b, a), ln, mi in zip(arcs, (s0, sm, s1), m0):
+        big = lam * ln
+        segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
+        pos += rot * (ln * mi)
+    # end conditions, re-checked in the world frame
+    _, _, c2, kap2, dk2, l2 = segs[2]
+    th_err = c2 + l2 * (kap2 + 0.5 * dk2 * l2) - t1
+    th_err -= TWO_PI * math.ceil((th_err - math.pi) / TWO_PI)
+    total = s0 + sm + s1
+    ok = (abs(pos - complex(x1, y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale and abs(th_err) <= 1e-9
+          and abs(kap2 + dk2 * l2 - k1) * d <= 1e-9 * (1.0 + abs(k1) * d)
+          and s0 > 0.0 and sm > 0.0 and s1 > 0.0 and total <= 2.0 * MAX_LENGTH_RATIO)
+    return ok, segs, lam * total, iters
