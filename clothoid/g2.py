@@ -96,6 +96,10 @@ SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on 
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CHEB_MIN = 1e-7  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
+#: batch path: below this size, plain Newton from the mean-heading start; from it on (and for one
+#: problem on floats) the predictor start and Chebyshev's steps.  On small arrays each numpy
+#: operation costs more than the evaluation it saves; on large ones and on floats the reverse.
+SMALL_BATCH = 256
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 
@@ -354,7 +358,7 @@ def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
     return f2 + s1 * (1j * v2 * q - v1 * v1 * qq)
 
 
-def _update(ops, p: _Problem, sm, u, aux, m, f):
+def _update(ops, p: _Problem, sm, u, aux, m, f, cheb: bool = True):
     """One safeguarded step of Chebyshev's method (Newton plus a second-order correction).
 
     Newton: J d = -F.  Chebyshev: q+ = q + d + c with J c = -F''[d, d] / 2 (cubic convergence);
@@ -365,7 +369,7 @@ def _update(ops, p: _Problem, sm, u, aux, m, f):
     ds, du = _solve_2x2(js, su, f)
     s0m = aux[2]
     far = abs(f) > CHEB_MIN  # nearer, Newton's step alone reaches NEWTON_TOL
-    if ops.any(far):
+    if cheb and ops.any(far):
         cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
         near = far & (ops.abs(cs) / sm + ops.abs(cu) * s0m <= 0.5 * (ops.abs(ds) / sm + ops.abs(du) * s0m))
         ds = ds + ops.where(near, cs, 0.0)
@@ -395,6 +399,69 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
     return sm, u, f, m0, it, n, arcs
 
 
+def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: int):
+    """``_newton`` for one problem on floats, with ``_arcs``, ``_residual``, ``_jacobian``,
+    ``_solve_2x2``, ``_second_derivative`` and ``_update`` written out in one loop (the same
+    arithmetic in the same order: the batch path gives the same iterates; tested)."""
+    th0, s0, s1, h0, h1, dd2, e0, f1 = p.th0, p.s0, p.s1, p.h0, p.h1, p.dd2, p.e0, p.f1
+    s0k0, s1k1, q0, q1 = p.s0k0, p.s1k1, p.q0, p.q1
+    dot, cos, array = np.dot, np.cos, np.array
+    for it in range(1, max_iter + 1):
+        # _arcs
+        den = s1 + sm
+        s0m = s0 + sm
+        v = (dd2 - s0m * u) / den
+        smu = sm * u
+        s1v = s1 * v
+        arcs = ((th0, s0k0, s0 * u - s0k0), (e0 + h0 * u, smu, sm * v - smu), (f1 - h1 * v, s1v, s1k1 - s1v))
+        if n is None:
+            n = _SCALAR.nodes(arcs)
+        # _ScalarOps.gl_moments
+        t_big, w_big = _gl_three_arcs(n, 5)
+        (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
+        r = dot(cos(dot(array((c0, b0, a0, c1, b1, a1, c2, b2, a2, 1.0)), t_big)), w_big).view(complex).tolist()
+        ma, mm, mb = r[:5], r[5:10], r[10:]
+        f = s0 * ma[0] + sm * mm[0] + s1 * mb[0] - 2.0
+        af = abs(f)
+        if it == max_iter or af <= NEWTON_TOL:  # NaN: not converged
+            break
+        # _jacobian, _solve_2x2
+        g = -s0m / den
+        v_s = -(u + v) / den
+        w1 = q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
+        su = q0 * ma[2] + sm * (h0 * mm[0] + sm * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
+        js = mm[0] + 1j * (sm * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1)
+        jc, sc = js.conjugate(), su.conjugate()
+        det = (jc * su).real
+        ds, du = -(sc * f).real / det, -(jc * f).imag / det
+        if af > CHEB_MIN:  # _second_derivative, the Chebyshev correction
+            v1 = (-(ds * u + s0m * du) - v * ds) / den
+            v2 = (-2.0 * ds * du - 2.0 * v1 * ds) / den
+            a1 = p.s0 * du
+            f2 = -s0 * (0.25 * a1 * a1) * ma[4]
+            c1 = h0 * du
+            b1 = ds * u + sm * du
+            a1 = ds * (v - u) + sm * (v1 - du)
+            a2 = 2.0 * ds * (v1 - du) + sm * v2
+            p1 = c1 * mm[0] + b1 * mm[1] + 0.5 * a1 * mm[2]
+            p2 = 2.0 * ds * du * mm[1] + 0.5 * a2 * mm[2]
+            p1sq = (c1 * c1 * mm[0] + 2.0 * c1 * b1 * mm[1] + (b1 * b1 + c1 * a1) * mm[2] + a1 * b1 * mm[3]
+                    + 0.25 * a1 * a1 * mm[4])
+            f2 = f2 + 2j * ds * p1 + sm * (1j * p2 - p1sq)
+            q = -h1 * mb[0] + s1 * (mb[1] - 0.5 * mb[2])
+            qq = (h1 * h1 * mb[0] - 2.0 * h1 * s1 * mb[1] + (s1 * s1 + h1 * s1) * mb[2] - s1 * s1 * mb[3]
+                  + 0.25 * s1 * s1 * mb[4])
+            f2 = 0.5 * (f2 + s1 * (1j * v2 * q - v1 * v1 * qq))
+            cs, cu = -(sc * f2).real / det, -(jc * f2).imag / det
+            if abs(cs) / sm + abs(cu) * s0m <= 0.5 * (abs(ds) / sm + abs(du) * s0m):
+                ds = ds + cs
+                du = du + cu
+        du_max = (0.5 * math.pi) / s0m
+        sm = max(sm + ds, 0.5 * sm)
+        u = u + (-du_max if du < -du_max else (du_max if du > du_max else du))
+    return sm, u, f, (ma[0], mm[0], mb[0]), it, n, arcs
+
+
 def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
     """The fallback: Newton with the closed-form residual (clothoid.fresnel; the Jacobian still
     by quadrature), for the few problems whose quadrature residual fails the check.  Stops on an
@@ -410,7 +477,7 @@ def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
     return sm, u, f, m0, it
 
 
-def _initial_guess(ops, th0, th1, k0, k1):
+def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
     """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
@@ -422,6 +489,8 @@ def _initial_guess(ops, th0, th1, k0, k1):
        A is a guess).  One quadrature evaluation of its arcs gives F0, the Jacobian J and
        dF/dK; the start is the first-order predictor J dq = -(F0 + dF/dK0 (K0 - ka) +
        dF/dK1 (K1 - kb)), with Newton's safeguards.  The fallback start is q0 itself.
+       Without the predictor (small batches, where each numpy operation costs more than the
+       iteration it saves), the start is (L - s0 - s1, the mean-heading u): see below.
     """
     delta = th1 - th0
     a = guess_a(th0, th1)
@@ -439,6 +508,16 @@ def _initial_guess(ops, th0, th1, k0, k1):
     s1 = outer(k1, kb)
     sm0 = length - s0 - s1
     u0 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
+    if not predictor:
+        # u from the small-deflection linearization about the G1 curve: with the same length
+        # and a heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly against the
+        # heading itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean heading,
+        # int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6), the G1 curve
+        # L (th0 + delta/2 - A/6); with thA, thB and v from the heading balance (1) the
+        # condition is linear in u, and solving it (th0 drops out) gives
+        #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
+        u = delta * (3.0 * s0 + sm0 - s1) - length * a - s0 * k0 * (length + s0 + sm0) + s1 * k1 * (s1 + sm0)
+        return s0, s1, (sm0, u / ((s0 + sm0) * length)), (sm0, u0)
     p0 = _Problem(th0, th1, ka, kb, s0, s1)
     arcs, aux = _arcs(p0, sm0, u0)
     m = ops.gl_moments(arcs, ops.nodes(arcs))
@@ -448,6 +527,35 @@ def _initial_guess(ops, th0, th1, k0, k1):
     ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
     du_max = (0.5 * math.pi) / aux[2]
     return s0, s1, (ops.maximum(sm0 + ds, 0.5 * sm0), u0 + ops.clip(du, du_max)), (sm0, u0)
+
+
+def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
+    """``_initial_guess`` for one problem on floats, written out (same arithmetic, same order)."""
+    delta = th1 - th0
+    a = guess_a(th0, th1)
+    b = delta - a
+    cos = math.cos
+    x0 = 0.0
+    for t, w in _G1_NODES:  # _ScalarOps.x0_g1
+        x0 += w * cos(th0 + t * (b + t * a))
+    length = 2.0 / max(x0, 1e-3)
+    ka = b / length
+    kb = (delta + a) / length
+    l3 = length / 3.0
+    s0 = min(min(l3, 2.0 * D_MIN / max(abs(k0 - ka), 1e-300)), 2.0 * D_MAX / max(abs(k0) + abs(ka), 1e-300))
+    s1 = min(min(l3, 2.0 * D_MIN / max(abs(k1 - kb), 1e-300)), 2.0 * D_MAX / max(abs(k1) + abs(kb), 1e-300))
+    sm = length - s0 - s1
+    u = ka + (kb - ka) * (s0 / length)
+    p0 = _Problem(th0, th1, ka, kb, s0, s1)
+    arcs, aux = _arcs(p0, sm, u)
+    m = _SCALAR.gl_moments(arcs, _SCALAR.nodes(arcs))
+    f0 = _residual(p0, sm, (m[0][0], m[1][0], m[2][0]))
+    dk0, dk1 = _dF_dK(p0, sm, aux, m)
+    js, su = _jacobian(p0, sm, u, aux, m)
+    ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
+    du_max = (0.5 * math.pi) / aux[2]
+    du = -du_max if du < -du_max else (du_max if du > du_max else du)
+    return s0, s1, (max(sm + ds, 0.5 * sm), u + du), (sm, u)
 
 
 def _dF_dK(p: _Problem, sm, aux, m):
@@ -481,7 +589,7 @@ def _newton_scalar(p, start, fallback):
 def _newton_scalar_from(p, sm, u):
     """Quadrature Newton, the check at the returned point, the closed-form fallback (one problem)."""
     ops = _SCALAR
-    sm, u, f, m0, it, n, arcs = _newton(ops, p, sm, u, None, MAX_ITER)
+    sm, u, f, m0, it, n, arcs = _newton_floats(p, sm, u, None, MAX_ITER)
     if not math.isfinite(abs(f)):
         return sm, u, False, m0, it, arcs
     # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
@@ -526,6 +634,8 @@ def _newton_active(p, sm, u, n: int | None, max_iter: int):
     largest evaluation count, n).
     """
     ops = _ARRAY
+    cheb = sm.size >= SMALL_BATCH  # Chebyshev's correction: see SMALL_BATCH
+    nk = 5 if cheb else 3
     out_sm, out_u = np.array(sm, dtype=float), np.array(u, dtype=float)
     out_f = np.empty(out_sm.shape, complex)
     out_m0 = np.empty((3,) + out_sm.shape, complex)
@@ -535,7 +645,7 @@ def _newton_active(p, sm, u, n: int | None, max_iter: int):
         arcs, aux = _arcs(p, sm, u)
         if n is None:
             n = ops.nodes(arcs)
-        m = ops.gl_moments(arcs, n, 5)
+        m = ops.gl_moments(arcs, n, nk)
         f = _residual(p, sm, m[:, 0])
         done = ~(np.abs(f) > NEWTON_TOL)  # converged, or not finite
         if it == max_iter or done.all():
@@ -543,10 +653,10 @@ def _newton_active(p, sm, u, n: int | None, max_iter: int):
             break
         if idx.size - done.sum() <= SCALAR_MAX:  # a few stragglers: one by one, on floats
             out_sm[idx], out_u[idx], out_f[idx], out_m0[:, idx] = sm, u, f, m[:, 0]
-            steps = _update(ops, p, sm, u, aux, m, f)
+            steps = _update(ops, p, sm, u, aux, m, f, cheb)
             for j in np.flatnonzero(~done).tolist():
                 pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
-                smj, uj, fj, m0j, itj, _, _ = _newton(_SCALAR, pj, float(steps[0][j]), float(steps[1][j]), n,
+                smj, uj, fj, m0j, itj, _, _ = _newton_floats(pj, float(steps[0][j]), float(steps[1][j]), n,
                                                    max_iter - it)
                 k = idx[j]
                 out_sm[k], out_u[k], out_f[k], out_m0[:, k] = smj, uj, fj, m0j
@@ -559,10 +669,10 @@ def _newton_active(p, sm, u, n: int | None, max_iter: int):
             idx, p, sm, u, f, m = idx[keep], p.take(keep), sm[keep], u[keep], f[keep], m[:, :, keep]
             aux = tuple(x[keep] for x in aux)
         elif done.any():  # keep the finished ones where they are (no step)
-            step_sm, step_u = _update(ops, p, sm, u, aux, m, f)
+            step_sm, step_u = _update(ops, p, sm, u, aux, m, f, cheb)
             sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
             continue
-        sm, u = _update(ops, p, sm, u, aux, m, f)
+        sm, u = _update(ops, p, sm, u, aux, m, f, cheb)
     return out_sm, out_u, out_f, out_m0, it, n
 
 
@@ -639,7 +749,7 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
         kk0 = ops.where(valid, kk0, 0.0)
         kk1 = ops.where(valid, kk1, 0.0)
 
-    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1)
+    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1, predictor=np.size(th0) >= SMALL_BATCH)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
     # Newton by quadrature, then the check (the closed-form fallback where needed)
     sm, u, conv, m0, iters = ops.newton(p, start, fallback)
@@ -797,7 +907,7 @@ def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
         return False, None, math.nan, 0  # coincident points, or both headings straight back
     lam = 0.5 * d
     kk0, kk1 = k0 * lam, k1 * lam
-    s0, s1, start, fallback = _initial_guess(_SCALAR, th0, th1, kk0, kk1)
+    s0, s1, start, fallback = _initial_guess_floats(th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
     sm, u, conv, m0, iters, arcs = _newton_scalar(p, start, fallback)
     if not conv:

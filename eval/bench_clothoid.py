@@ -111,6 +111,27 @@ def _time_set(name: str, problems: tuple, rep: int, anchors: dict) -> dict:
     return out
 
 
+def _single_call_us(problems: tuple, n: int, rounds: int, anchors: dict) -> dict:
+    """Median over the first n problems of one fit_g2 call on floats, each problem's time the
+    fastest of ``rounds`` rounds (ours and the anchors interleaved, problem by problem)."""
+    from clothoid import fit_g2
+
+    rows = list(zip(*(v[:n].tolist() for v in problems)))
+    calls = {"ours": lambda r: fit_g2(*r)}
+    for name, (_, g2) in anchors.items():
+        calls[name] = lambda r, g2=g2: g2([r])
+    best = {k: np.full(len(rows), np.inf) for k in calls}
+    for fn in calls.values():
+        fn(rows[0])  # warm-up
+    for _ in range(rounds):
+        for i, row in enumerate(rows):
+            for key, fn in calls.items():
+                t = time.perf_counter()
+                fn(row)
+                best[key][i] = min(best[key][i], time.perf_counter() - t)
+    return {k: float(np.median(v)) * 1e6 for k, v in best.items()}
+
+
 def _well_posed(n: int, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     """Path-following problems: headings within +-pi/2 of the chord, |kappa| <= 0.2 1/m."""
     x0, y0, t0, k0, x1, y1, t1, k1 = _problems(n, rng)
@@ -129,20 +150,13 @@ def run(quick: bool = False) -> dict:
     rng = np.random.default_rng(SEED)
     anchors = _anchors()
     general = _problems(n, rng)
-    sets = [_time_set("general", general, rep, anchors), _time_set("well-posed", _well_posed(n, rng), rep, anchors)]
+    well_posed = _well_posed(n, rng)
+    sets = [_time_set("general", general, rep, anchors), _time_set("well-posed", well_posed, rep, anchors)]
 
-    # one problem per call, Python floats (the single-problem path)
-    single = tuple(float(v[0]) for v in general)
-    n_single = 200 if quick else 2000
-    ts = []
-    fit_g2(*single)
-    for _ in range(n_single):
-        t = time.perf_counter()
-        fit_g2(*single)
-        ts.append(time.perf_counter() - t)
-    single_us = float(np.median(ts)) * 1e6
-    single_anchor_us = {name: _median_time(lambda g2=g2: g2([single]), n_single) * 1e6
-                        for name, (_, g2) in anchors.items()}
+    # one problem per call, Python floats (the single-problem path), on many different problems
+    single = {"general": general, "well-posed": well_posed}
+    n_single = 50 if quick else 500
+    single_us = {name: _single_call_us(probs, n_single, 2 if quick else 7, anchors) for name, probs in single.items()}
 
     # the controller's call: ~50 candidate end points, start state shared (broadcast)
     batch = 50
@@ -157,9 +171,8 @@ def run(quick: bool = False) -> dict:
         "repeats": rep,
         "anchors": list(anchors),
         "sets": sets,
-        "g2_single_call_us": single_us,
-        "g2_single_call_anchor_us": single_anchor_us,
-        "g2_single_call_repeats": n_single,
+        "g2_single_call_us": single_us,  # {set: {who: median over problems of the fastest round}}
+        "g2_single_call_problems": n_single,
         "controller_batch_size": batch,
         "controller_batch_call_us": ctrl_us,
         "controller_batch_anchor_loop_us": ctrl_anchor_us,
@@ -183,11 +196,13 @@ def format_table(result: dict) -> str:
             cells = " | ".join(f"{us[a][fit]:.2f} | {us['ours'][fit] / us[a][fit]:.2f}" for a in anchors)
             lines.append(f"| {st['set']} ({st['problems']}) | {fit.upper()} | {us['ours'][fit]:.2f} | {cells} | "
                          f"{st[fit + '_ok_fraction']:.3f} |")
-    anchor_single = ", ".join(f"{a} {v:.1f} us" for a, v in r["g2_single_call_anchor_us"].items())
+    lines.append(f"G2 single-problem call (floats), us: median over {r['g2_single_call_problems']} different problems "
+                 "(each the fastest of its interleaved rounds); goal < 50 us")
+    for name, us in r["g2_single_call_us"].items():
+        cells = ", ".join(f"{a} {us[a]:.1f}" for a in anchors)
+        lines.append(f"  {name}: ours {us['ours']:.1f} ({cells})")
     anchor_ctrl = ", ".join(f"{a} loop {v:.0f} us" for a, v in r["controller_batch_anchor_loop_us"].items())
     lines += [
-        f"G2 single-problem call (floats): {r['g2_single_call_us']:.1f} us (median of {r['g2_single_call_repeats']};"
-        f" goal < 50 us; {anchor_single})",
         f"G2 controller call, {r['controller_batch_size']} end points, shared start: {r['controller_batch_call_us']:.0f} us"
         f" (median; {anchor_ctrl}; ok {r['controller_batch_ok_fraction']:.2f})",
     ]
