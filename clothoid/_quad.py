@@ -1,22 +1,26 @@
-"""Fixed-node Gauss-Legendre quadrature of the moments int_0^1 t^k e^{i phi(t)} dt, k = 0, 1, 2.
+"""Fixed-node Gauss-Legendre quadrature of the moments int_0^1 t^k e^{i phi(t)} dt, k = 0..4.
 
-Used inside the Newton iterations of the G1 and G2 fits, where only ~1e-12 accuracy is needed
-and a batch of moments costs one cos, one sin and one matrix product; the results are then
-checked with the closed-form evaluation (clothoid.fresnel).  For phi(t) = c + b t + a t^2/2 the
-integrand is entire, and n nodes integrate it to ~1e-12 while the phase slope
-max |phi'(t)| = max(|b|, |a + b|) stays below the bound in ``GL_TABLE`` (measured against
-mpmath; beyond the last row the closed-form check takes over).
+Used inside the Newton iterations of the G1 and G2 fits, where a batch of moments costs one cos,
+one sin and one matrix product.  For phi(t) = c + b t + a t^2/2 the integrand is entire, and n
+nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope max |phi'(t)| = max(|b|, |a + b|)
+stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
+twice the bound: the worst case is a phase slope running from +bound to -bound).  The bounds
+were found by bisection against the closed form (clothoid.fresnel, itself checked against
+mpmath); tests/test_clothoid_fit.py checks each row.  The G1 fit checks its result in closed
+form; the G2 fit relies on the table for its check, and uses the closed form beyond its last row.
 """
 from __future__ import annotations
 
 import numpy as np
 
-# (node count, largest phase slope |phi'(t)| for which the quadrature error of M_0 is < 1e-12)
-GL_TABLE = ((6, 1.0), (8, 3.0), (10, 6.0), (12, 10.0), (16, 20.0), (24, 40.0), (32, 64.0), (48, 85.0), (64, 120.0))
+#: (node count, largest phase slope max |phi'(t)| for which the error of M_0..M_2 is < 5e-13)
+GL_TABLE = ((6, 0.23), (8, 1.3), (10, 3.6), (12, 7.3), (16, 18.0), (20, 31.0), (24, 43.0), (32, 67.0),
+            (48, 119.0), (64, 174.0))
+QUAD_ERR = 5e-13  #: the bound on each moment's error within the table
 GL_NODES = np.array([n for n, _ in GL_TABLE])
 GL_SLOPES = np.array([s for _, s in GL_TABLE])
 SLOPE_MAX = GL_TABLE[-1][1]  #: beyond this phase slope no node count of the table is enough
-#: SLOPE_BOUND[n]: the largest phase slope n nodes integrate to < 1e-12 (0 for counts not in the table)
+#: SLOPE_BOUND[n]: the largest phase slope n nodes integrate to < QUAD_ERR (0 for counts not in the table)
 SLOPE_BOUND = np.zeros(GL_TABLE[-1][0] + 1)
 SLOPE_BOUND[GL_NODES] = GL_SLOPES
 _CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}

@@ -43,27 +43,39 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
     F(sM, u) = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 = 0         (complex: x and y)
 
-solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
-the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``);
-where Newton fails from there it is restarted from u = the G1 curvature at the joint.
+solved by Newton's method from a start that ``_initial_guess`` builds from the G1 guess:
+the G1 curve cut at s0 and L - s1 is itself a three-arc curve (with the G1 end curvatures in
+place of K0, K1), and one evaluation of it gives a first-order predictor in (sM, u, K0, K1).
+Small batches start instead from the u that gives the three arcs the G1 curve's mean heading
+(cheaper in numpy operations; see ``SMALL_BATCH``).  Where Newton fails from the start, it is
+restarted from the cut G1 curve itself.
 
 With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
 b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
-(see ``_newton_step``).
+(see ``_jacobian``).  Each step is Chebyshev's (Newton's plus the second-order correction
+-J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which converges cubically; small
+batches take plain Newton steps.  Typically three evaluations after the start's one.
 
-Evaluation.  The Newton iterations use fixed-node Gauss-Legendre quadrature of M_0, M_1, M_2
-(clothoid/_quad.py: one cos, one sin and one matrix product for all arcs of the batch; the node
-count follows the largest phase slope max(|b|, |a + b|) so that the quadrature error is < 1e-12;
-batches of >= GROUP_MIN problems are split by node count, and problems still unconverged after
-FIRST_PASS iterations go on alone).  Once |F| <= SWITCH_TOL, one more step is taken (quadratic
-convergence puts |F| near 1e-12) and the residual is re-evaluated with the closed-form Fresnel
-evaluation (clothoid.fresnel); where it exceeds CHECK_TOL, Newton continues with the closed-form
-residual (on those problems only).  A solution is reported ok only when the closed-form end
-point is within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths
-are positive and at most ``MAX_LENGTH_RATIO`` chords in total.
+Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
+(clothoid/_quad.py: for a batch, one cos, one sin and one matrix product for all arcs; for one
+problem, one cos and two small real products).  The node count follows the largest phase slope
+max(|b|, |a + b|) so that each moment's error is below 5e-13 (``GL_TABLE``, checked against
+the closed form in the tests); batches of >= GROUP_MIN problems are split by node count, only the
+problems not yet converged go on iterating, and the last few go on one by one on floats.
+Newton stops on an evaluation with |F| <= NEWTON_TOL.
 
-The same algorithm runs on numpy arrays (a batch) or on Python floats (one problem): the
-arithmetic below is written once against a small ``ops`` namespace (``_ARRAY`` / ``_SCALAR``).
+The check.  At the returned point F is taken from that last evaluation where its node count is
+valid for the final arcs, and re-evaluated with enough nodes where it is not (in closed form,
+clothoid.fresnel, beyond the table or for a curve longer than ``QUAD_LENGTH_MAX``); |F| <=
+CHECK_TOL must hold.  Where it fails although Newton nearly converged (|F| <= NEAR_TOL), Newton
+goes on with the closed-form residual.  A solution is reported ok only when the end point is
+within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are
+positive and at most ``MAX_LENGTH_RATIO`` chords in total.
+
+The batch path runs on numpy arrays, through a small ``ops`` namespace (``_ARRAY``) that also
+has float versions (``_SCALAR``) for the few shared steps; for one problem on Python floats the
+hot steps are written out (``_solve_floats``, ``_initial_guess_floats``, ``_newton_floats``):
+the same arithmetic in the same order, tested to give the same iterates.
 """
 from __future__ import annotations
 
@@ -81,6 +93,7 @@ from clothoid._quad import nodes_each as _nodes_each
 from clothoid._quad import nodes_for as _nodes_for
 from clothoid._quad import SLOPE_BOUND as _SLOPES
 from clothoid._quad import SLOPE_MAX
+from clothoid._quad import QUAD_ERR as _QUAD_ERR
 
 _SLOPE_LIST = _SLOPES.tolist()
 from clothoid.g1 import guess_a
@@ -91,6 +104,9 @@ MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as
 POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
 NEWTON_TOL = 1e-12  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2)
 CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <= CHECK_TOL * chord / 2)
+#: the quadrature's error in F is at most QUAD_ERR per unit length (normalized: the chord is 2);
+#: beyond this total length it could reach CHECK_TOL / 10, and the check uses the closed form
+QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / _QUAD_ERR
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
@@ -401,8 +417,8 @@ def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
 
 def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: int):
     """``_newton`` for one problem on floats, with ``_arcs``, ``_residual``, ``_jacobian``,
-    ``_solve_2x2``, ``_second_derivative`` and ``_update`` written out in one loop (the same
-    arithmetic in the same order: the batch path gives the same iterates; tested)."""
+    ``_solve_2x2`` and ``_update`` written out in one loop (the same arithmetic in the same
+    order: ``_newton`` on ``_SCALAR`` gives the same iterates; tested)."""
     th0, s0, s1, h0, h1, dd2, e0, f1 = p.th0, p.s0, p.s1, p.h0, p.h1, p.dd2, p.e0, p.f1
     s0k0, s1k1, q0, q1 = p.s0k0, p.s1k1, p.q0, p.q1
     dot, cos, array = np.dot, np.cos, np.array
@@ -434,24 +450,8 @@ def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: in
         jc, sc = js.conjugate(), su.conjugate()
         det = (jc * su).real
         ds, du = -(sc * f).real / det, -(jc * f).imag / det
-        if af > CHEB_MIN:  # _second_derivative, the Chebyshev correction
-            v1 = (-(ds * u + s0m * du) - v * ds) / den
-            v2 = (-2.0 * ds * du - 2.0 * v1 * ds) / den
-            a1 = p.s0 * du
-            f2 = -s0 * (0.25 * a1 * a1) * ma[4]
-            c1 = h0 * du
-            b1 = ds * u + sm * du
-            a1 = ds * (v - u) + sm * (v1 - du)
-            a2 = 2.0 * ds * (v1 - du) + sm * v2
-            p1 = c1 * mm[0] + b1 * mm[1] + 0.5 * a1 * mm[2]
-            p2 = 2.0 * ds * du * mm[1] + 0.5 * a2 * mm[2]
-            p1sq = (c1 * c1 * mm[0] + 2.0 * c1 * b1 * mm[1] + (b1 * b1 + c1 * a1) * mm[2] + a1 * b1 * mm[3]
-                    + 0.25 * a1 * a1 * mm[4])
-            f2 = f2 + 2j * ds * p1 + sm * (1j * p2 - p1sq)
-            q = -h1 * mb[0] + s1 * (mb[1] - 0.5 * mb[2])
-            qq = (h1 * h1 * mb[0] - 2.0 * h1 * s1 * mb[1] + (s1 * s1 + h1 * s1) * mb[2] - s1 * s1 * mb[3]
-                  + 0.25 * s1 * s1 * mb[4])
-            f2 = 0.5 * (f2 + s1 * (1j * v2 * q - v1 * v1 * qq))
+        if af > CHEB_MIN:  # the Chebyshev correction
+            f2 = 0.5 * _second_derivative(p, sm, u, (den, v, s0m), (ma, mm, mb), ds, du)
             cs, cu = -(sc * f2).real / det, -(jc * f2).imag / det
             if abs(cs) / sm + abs(cu) * s0m <= 0.5 * (abs(ds) / sm + abs(du) * s0m):
                 ds = ds + cs
@@ -518,6 +518,12 @@ def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
         #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
         u = delta * (3.0 * s0 + sm0 - s1) - length * a - s0 * k0 * (length + s0 + sm0) + s1 * k1 * (s1 + sm0)
         return s0, s1, (sm0, u / ((s0 + sm0) * length)), (sm0, u0)
+    ds, du, du_max = _predict(ops, th0, th1, k0, k1, ka, kb, s0, s1, sm0, u0)
+    return s0, s1, (ops.maximum(sm0 + ds, 0.5 * sm0), u0 + ops.clip(du, du_max)), (sm0, u0)
+
+
+def _predict(ops, th0, th1, k0, k1, ka, kb, s0, s1, sm0, u0):
+    """The first-order predictor (``_initial_guess``, 3.) -> (dsM, du, the largest |du| allowed)."""
     p0 = _Problem(th0, th1, ka, kb, s0, s1)
     arcs, aux = _arcs(p0, sm0, u0)
     m = ops.gl_moments(arcs, ops.nodes(arcs))
@@ -525,8 +531,7 @@ def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
     dk0, dk1 = _dF_dK(p0, sm0, aux, m)
     js, su = _jacobian(p0, sm0, u0, aux, m)
     ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
-    du_max = (0.5 * math.pi) / aux[2]
-    return s0, s1, (ops.maximum(sm0 + ds, 0.5 * sm0), u0 + ops.clip(du, du_max)), (sm0, u0)
+    return ds, du, (0.5 * math.pi) / aux[2]
 
 
 def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
@@ -546,14 +551,7 @@ def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
     s1 = min(min(l3, 2.0 * D_MIN / max(abs(k1 - kb), 1e-300)), 2.0 * D_MAX / max(abs(k1) + abs(kb), 1e-300))
     sm = length - s0 - s1
     u = ka + (kb - ka) * (s0 / length)
-    p0 = _Problem(th0, th1, ka, kb, s0, s1)
-    arcs, aux = _arcs(p0, sm, u)
-    m = _SCALAR.gl_moments(arcs, _SCALAR.nodes(arcs))
-    f0 = _residual(p0, sm, (m[0][0], m[1][0], m[2][0]))
-    dk0, dk1 = _dF_dK(p0, sm, aux, m)
-    js, su = _jacobian(p0, sm, u, aux, m)
-    ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
-    du_max = (0.5 * math.pi) / aux[2]
+    ds, du, du_max = _predict(_SCALAR, th0, th1, k0, k1, ka, kb, s0, s1, sm, u)
     du = -du_max if du < -du_max else (du_max if du > du_max else du)
     return s0, s1, (max(sm + ds, 0.5 * sm), u + du), (sm, u)
 
@@ -595,6 +593,8 @@ def _newton_scalar_from(p, sm, u):
     # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
     (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
     slope = max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2))
+    if p.s0 + sm + p.s1 > QUAD_LENGTH_MAX:
+        slope = math.inf  # too long for the quadrature's error bound: the closed form
     if slope > _SLOPE_LIST[n]:
         m0 = _m0_valid(ops, arcs, slope)
         f = _residual(p, sm, m0)
@@ -606,7 +606,8 @@ def _newton_scalar_from(p, sm, u):
 
 
 def _m0_valid(ops, arcs, slope):
-    """M_0 of the arcs by enough quadrature nodes for the phase slope, or in closed form."""
+    """M_0 of the arcs by enough quadrature nodes for the phase slope, or in closed form (a
+    slope beyond the table, or inf: a curve too long for the quadrature's error bound)."""
     if ops.largest(slope) > SLOPE_MAX:
         return ops.closed_m0(arcs)
     m = ops.gl_moments(arcs, _nodes_for(ops.largest(slope)))
@@ -704,6 +705,7 @@ def _newton_array_from(p, sm, u):
         used = nodes
     # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
     slope = ops.slope(_arcs(p, sm, u)[0])
+    slope = np.where(p.s0 + sm + p.s1 > QUAD_LENGTH_MAX, np.inf, slope)  # too long: the closed form
     redo = np.flatnonzero(np.isfinite(f) & (slope > _SLOPES[used]))
     if redo.size:
         pr = p.take(redo)

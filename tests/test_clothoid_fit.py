@@ -299,3 +299,70 @@ def test_bad_input_names_the_argument(fit):
             call(*args)
     with pytest.raises(ValueError, match="x0"):
         call("a", *good[1:])
+
+
+# ------------------------------------------------------------------------------------------------
+# the machinery behind G2's speed: the quadrature table, the float path, the fallback
+# ------------------------------------------------------------------------------------------------
+def test_quadrature_table_meets_its_error_bound():
+    """Each GL_TABLE row integrates M_0..M_2 to < 1e-12 up to its phase slope (the check relies on it)."""
+    from clothoid._quad import GL_TABLE, gl
+    from clothoid.fresnel import moments
+
+    rng = np.random.default_rng(11)
+    for n, slope in GL_TABLE:
+        # phases c + b t + a t^2/2 with max(|b|, |a + b|) <= slope, the bound itself included
+        b = rng.uniform(-slope, slope, 4000)
+        e = rng.uniform(-slope, slope, 4000)  # the slope at t = 1
+        b[:4], e[:4] = [slope, -slope, slope, 0.0], [slope, slope, -slope, slope]
+        a, c = e - b, rng.uniform(-math.pi, math.pi, 4000)
+        tt, ww = gl(n)
+        quad_m = np.exp(1j * (np.stack([c, b, a], axis=1) @ tt)) @ ww  # (4000, 3)
+        exact = moments(3, np.array([c, b, a])).T
+        assert np.abs(quad_m - exact).max() < 1e-12, (n, slope)
+
+
+def test_g2_float_path_gives_the_batch_paths_iterates():
+    """The written-out float steps repeat the shared ones exactly, and all paths find one solution."""
+    from clothoid import g2
+    from clothoid._args import wrap_angle
+
+    p = random_problems(200, seed=7)
+    for row in zip(*(v.tolist() for v in p)):
+        x0, y0, t0, k0, x1, y1, t1, k1 = row
+        lam = 0.5 * math.hypot(x1 - x0, y1 - y0)
+        phi = math.atan2(y1 - y0, x1 - x0)
+        th0, th1 = wrap_angle(t0 - phi), wrap_angle(t1 - phi)
+        guess = g2._initial_guess(g2._SCALAR, th0, th1, k0 * lam, k1 * lam)
+        assert g2._initial_guess_floats(th0, th1, k0 * lam, k1 * lam) == guess
+        prob = g2._Problem(th0, th1, k0 * lam, k1 * lam, guess[0], guess[1])
+        a = g2._newton(g2._SCALAR, prob, *guess[2], None, g2.MAX_ITER)
+        b = g2._newton_floats(prob, *guess[2], None, g2.MAX_ITER)
+        assert a[:2] == b[:2] and a[4] == b[4]  # the same iterate after the same count
+    # one by one on floats, a large batch (predictor, Chebyshev) and a small one (plain Newton)
+    p = random_problems(400, seed=8)
+    big = fit_g2(*p)
+    small = fit_g2(*(v[:60] for v in p))
+    assert big.ok.all() and small.ok.all()
+    for i in range(0, 400, 7):
+        one = fit_g2(*(float(v[i]) for v in p))
+        assert one.ok and abs(one.length - big.length[i]) <= 1e-9 * one.length
+        if i < 60:
+            assert abs(one.length - small.length[i]) <= 1e-9 * one.length
+
+
+def test_g2_closed_form_fallback_still_meets_the_conditions(monkeypatch):
+    """Where Newton stops short of CHECK_TOL, the closed-form fallback finishes the job."""
+    from clothoid import g2
+
+    p = random_problems(300, seed=9)
+    monkeypatch.setattr(g2, "NEWTON_TOL", 1e-4)  # stop early: the check fails, the fallback runs
+    calls = []
+    real = g2._newton_closed
+    monkeypatch.setattr(g2, "_newton_closed", lambda *a: calls.append(1) or real(*a))
+    r = fit_g2(*p)
+    assert calls and r.ok.all()
+    check_g2(r, *p)
+    one = fit_g2(*(float(v[0]) for v in p))
+    assert one.ok
+    check_g2(one, *(float(v[0]) for v in p))

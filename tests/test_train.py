@@ -5,7 +5,6 @@ Everything is tiny: short demo episodes on the double-lane-change track, one BC 
 PPO steps with a small n_steps.
 """
 import json
-import os
 from pathlib import Path
 
 import numpy as np
