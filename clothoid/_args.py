@@ -20,7 +20,10 @@ def check_scalars(names, values) -> list[float]:
     """Float-convert scalars and reject non-finite ones, naming the argument."""
     out = []
     for name, v in zip(names, values):
-        f = float(v)
+        try:
+            f = float(v)
+        except OverflowError:
+            raise ValueError(f"{name} must be finite, got an integer too large for a float") from None
         if not math.isfinite(f):
             raise ValueError(f"{name} must be finite, got {f!r}")
         out.append(f)
@@ -45,7 +48,7 @@ def check_arrays(
             continue
         try:
             arrs.append(np.asarray(v, dtype=float))
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, OverflowError) as exc:
             raise ValueError(f"{name} must be a real number or array of them ({exc})") from None
     shapes = [a.shape for a in arrs]
     try:
@@ -100,8 +103,28 @@ def _shape_culprit(names, shapes) -> str:
     return "arguments of shapes that do not broadcast"  # pragma: no cover
 
 
+#: headings beyond this (rad) are refused: 2 pi's three-part split below reduces exactly up to ~1.7e9
+MAX_ANGLE = 1e9
+# 2 pi = _C1 + _C2 + _C3 (Cody-Waite): _C1 and _C2 carry 25 bits each, so k * _C1 and k * _C2
+# are exact for integers |k| < 2^28, and x - k 2 pi is then exact to a few ulps of the result
+_C1, _C2, _C3 = 6.283185243606567, 6.357301884918343e-08, 2.4492935982947064e-16
+
+
 def wrap_angle(x):
-    """Angle(s) reduced to (-pi, pi]  (radians); works on floats and arrays."""
+    """Angle(s) reduced to (-pi, pi] (radians); floats or arrays.
+
+    Exact to a few ulps for |x| <= MAX_ANGLE (a plain x - 2 pi k would be off by |x| * 1e-16,
+    1e-8 rad at |x| = 1e8).
+    """
     if isinstance(x, float):
-        return x - TWO_PI * math.ceil((x - math.pi) / TWO_PI)
-    return x - TWO_PI * np.ceil((x - math.pi) / TWO_PI)
+        k = math.ceil((x - math.pi) / TWO_PI)
+    else:
+        k = np.ceil((x - math.pi) / TWO_PI)
+    return ((x - k * _C1) - k * _C2) - k * _C3
+
+
+def check_angles(names, values) -> None:
+    """Refuse headings beyond +-MAX_ANGLE (finite ones: the finiteness check comes first)."""
+    for name, v in zip(names, values):
+        if np.any(np.abs(v) > MAX_ANGLE):
+            raise ValueError(f"{name} must be within +-{MAX_ANGLE:g} rad (reduce it modulo 2 pi); got {np.max(np.abs(v)):g}")

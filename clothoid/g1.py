@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from clothoid._args import check_arrays, wrap_angle
+from clothoid._args import check_angles, check_arrays, wrap_angle
 from clothoid._quad import gl, nodes_each
 from clothoid.curve import Clothoid
 from clothoid.fresnel import generalized_fresnel
@@ -136,6 +136,7 @@ def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-12, max_iter: int 
     """
     names = ("x0", "y0", "theta0", "x1", "y1", "theta1")
     (x0, y0, theta0, x1, y1, theta1), shape = check_arrays(names, (x0, y0, theta0, x1, y1, theta1))
+    check_angles(("theta0", "theta1"), (theta0, theta1))
     x0, y0, theta0, x1, y1, theta1 = (np.ravel(v) for v in (x0, y0, theta0, x1, y1, theta1))
     if x0.size == 0:
         e = np.zeros(shape)
@@ -143,9 +144,11 @@ def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-12, max_iter: int 
     dx, dy = x1 - x0, y1 - y0
     r = np.hypot(dx, dy)
     phi = np.arctan2(dy, dx)
+    if np.abs(theta0).max() > 64.0 or np.abs(theta1).max() > 64.0:
+        theta0, theta1 = wrap_angle(theta0), wrap_angle(theta1)  # first: theta - phi loses nothing
     phi0 = wrap_angle(theta0 - phi)
     phi1 = wrap_angle(theta1 - phi)
-    scale = np.maximum.reduce([np.abs(x0), np.abs(y0), np.abs(x1), np.abs(y1), np.ones_like(r)])
+    scale = np.maximum.reduce([np.abs(x0), np.abs(y0), np.abs(x1), np.abs(y1)])
     valid = r > 64.0 * np.finfo(float).eps * scale
     # both headings straight back along the chord: no clothoid joins them
     valid &= ~((np.abs(phi0) >= math.pi - 1e-12) & (np.abs(phi1) >= math.pi - 1e-12))

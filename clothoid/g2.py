@@ -84,7 +84,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clothoid._args import TWO_PI, all_python_scalars, check_arrays, check_scalars, flat_args, wrap_angle
+from clothoid._args import (MAX_ANGLE, TWO_PI, all_python_scalars, check_angles, check_arrays, check_scalars,
+                            flat_args, wrap_angle)
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _moments
 from clothoid._quad import gl as _gl
@@ -109,6 +110,7 @@ CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <
 QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / _QUAD_ERR
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
+FLOAT_RETRY = 64  # batch path: at most this many failures get a last try on floats (as one problem would)
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CHEB_MIN = 1e-7  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
@@ -623,6 +625,17 @@ def _newton_array(p, start, fallback):
         sm_n, u_n, conv, m0 = sm_n.copy(), u_n.copy(), conv.copy(), np.array(m0)
         sm_n[bad], u_n[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
         iters += itb
+    still = np.flatnonzero(~conv) if not conv.all() else ()
+    if 0 < len(still) <= FLOAT_RETRY:  # a last try on floats: the predictor start, Chebyshev's steps
+        for j in still.tolist():
+            pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
+            if not math.isfinite(pj.th0 + pj.th1 + pj.k0 + pj.k1 + pj.s0 + pj.s1):
+                continue
+            start_j, fallback_j = _initial_guess_floats(pj.th0, pj.th1, pj.k0, pj.k1)[2:]
+            smj, uj, cj, m0j, itj, _ = _newton_scalar(pj, start_j, fallback_j)
+            if cj:
+                sm_n[j], u_n[j], conv[j], m0[:, j] = smj, uj, True, m0j
+            iters = max(iters, itj)
     return sm_n, u_n, conv, m0, iters
 
 
@@ -727,17 +740,23 @@ def _newton_array_from(p, sm, u):
     return sm, u, conv, m0, iters
 
 
-def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1):
-    """The shared algorithm: normalize, guess, Newton, closed-form check, world-frame segments.
+def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1, reduce_first: bool = False):
+    """The batch algorithm: normalize, start, Newton, check, world-frame segments (1-D arrays;
+    ``reduce_first``: some heading is large, reduce the headings before subtracting the chord's).
 
     Returns (ok, segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length, iters).
     """
     dx, dy = x1 - x0, y1 - y0
     d = ops.hypot(dx, dy)
     phi = ops.atan2(dy, dx)
+    if reduce_first:
+        t0, t1 = wrap_angle(t0), wrap_angle(t1)  # first, so that t - phi loses nothing
     th0 = wrap_angle(t0 - phi)
     th1 = wrap_angle(t1 - phi)
-    scale = ops.max_abs(x0, y0, x1, y1, 1.0)
+    size = max(th0.size, th1.size, k0.size, k1.size, d.size)
+    if th0.size != size or th1.size != size or k0.size != size or k1.size != size:  # one per problem
+        th0, th1, k0, k1 = (np.broadcast_to(v, (size,)) for v in (th0, th1, k0, k1))
+    scale = ops.max_abs(x0, y0, x1, y1)
     valid = d > 64.0 * 2.2e-16 * scale
     # both headings straight back along the chord: ill-posed (the solutions on either side of
     # this configuration differ: an S-curve, or ever larger loops), reported as no solution
@@ -855,17 +874,28 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
         ValueError: a non-finite argument or shapes that do not broadcast (the message names it).
     """
     args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
-    if all_python_scalars(args):
-        s = x0 + y0 + theta0 + kappa0 + x1 + y1 + theta1 + kappa1
-        return _fit_g2_scalar(*(args if s - s == 0.0 else check_scalars(_NAMES, args)))  # NaN, inf: named
+    if all_python_scalars(args) or all(np.ndim(v) == 0 and not isinstance(v, (str, bytes)) for v in args):
+        try:
+            fl = [float(v) for v in args]
+            s = math.fsum(fl) if fl else 0.0
+        except (TypeError, ValueError, OverflowError):
+            fl, s = None, math.nan
+        if not s - s == 0.0:  # NaN, inf, overflow, not a number: named
+            fl = check_scalars(_NAMES, args)
+        if abs(fl[2]) > MAX_ANGLE or abs(fl[6]) > MAX_ANGLE:
+            check_angles(("theta0", "theta1"), (fl[2], fl[6]))
+        return _fit_g2_scalar(*fl)
     arrs, shape = check_arrays(_NAMES, args, broadcast=False)
+    big_angle = max(np.abs(arrs[2]).max(initial=0.0), np.abs(arrs[6]).max(initial=0.0))
+    if big_angle > MAX_ANGLE:
+        check_angles(("theta0", "theta1"), (arrs[2], arrs[6]))
     flat = flat_args(arrs, shape)
     if math.prod(shape) == 0:
         nan = np.full(shape, np.nan)
         seg = Clothoid._unchecked(*(nan.copy() for _ in range(6)))
         return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ok, segs, total, iters = _solve(_ARRAY, *flat)
+        ok, segs, total, iters = _solve(_ARRAY, *flat, reduce_first=big_angle > 64.0)
         fields = np.empty((19, ok.size))  # 3 x 6 segment fields, total length
         for i, f in enumerate([f for sg in segs for f in sg] + [total]):
             fields[i] = f  # (a shared start state broadcasts)
@@ -899,8 +929,10 @@ def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
     floats (through ``ops`` they would cost as much as a Newton iteration)."""
     dx, dy = x1 - x0, y1 - y0
     d = math.hypot(dx, dy)
-    scale = max(abs(x0), abs(y0), abs(x1), abs(y1), 1.0)
+    scale = max(abs(x0), abs(y0), abs(x1), abs(y1))
     phi = math.atan2(dy, dx)
+    if abs(t0) > 64.0 or abs(t1) > 64.0:  # reduced first, so that t - phi loses nothing
+        t0, t1 = wrap_angle(t0), wrap_angle(t1)
     th0 = t0 - phi
     th0 -= TWO_PI * math.ceil((th0 - math.pi) / TWO_PI)  # (-pi, pi]
     th1 = t1 - phi

@@ -366,3 +366,61 @@ def test_g2_closed_form_fallback_still_meets_the_conditions(monkeypatch):
     one = fit_g2(*(float(v[0]) for v in p))
     assert one.ok
     check_g2(one, *(float(v[0]) for v in p))
+
+
+def test_g2_shared_positions_with_varying_headings_or_curvatures():
+    """Scalar end points against arrays of headings or curvatures (this used to crash)."""
+    rng = np.random.default_rng(12)
+    cases = [(0.0, 0.0, 0.0, 0.0, 10.0, 0.0, np.array([0.1, 0.2]), 0.0),
+             (0.0, 0.0, 0.0, np.array([0.0, 0.1]), 10.0, 0.0, 0.0, 0.0),
+             (0.0, 0.0, np.array([0.1, 0.2]), 0.0, 10.0, 0.0, 0.0, 0.0),
+             (0.0, 0.0, rng.uniform(-3, 3, 400), 0.0, 10.0, 0.0, 0.5, 0.0)]
+    for args in cases:
+        r = fit_g2(*args)
+        assert r.ok.all()
+        check_g2(r, *args)
+        for i in (0, r.ok.size - 1):
+            one = fit_g2(*(float(np.broadcast_to(v, r.ok.shape)[i]) for v in args))
+            assert abs(one.length - r.length[i]) <= 1e-9 * one.length
+
+
+def test_large_headings_are_reduced_exactly_and_absurd_ones_refused():
+    mpmath = pytest.importorskip("mpmath")
+    mpmath.mp.prec = 200
+
+    def err(a, b):  # |a - b| modulo 2 pi, exactly
+        x = mpmath.mpf(a) - mpmath.mpf(b)
+        return float(abs(x - 2 * mpmath.pi * mpmath.floor((x + mpmath.pi) / (2 * mpmath.pi))))
+
+    for big in (1e4, 1e8, 9.9e8):
+        t0, t1 = big + 0.3, big - 0.2
+        for r in (fit_g2(0.0, 0.0, t0, 0.0, 1.0, 0.0, t1, 0.0), fit_g2(np.zeros(1), 0.0, t0, 0.0, 1.0, 0.0, t1, 0.0)):
+            start = float(np.ravel(r.segments[0].theta0)[0])
+            end = float(np.ravel(r.segments[2].end_point()[2])[0])
+            assert err(start, t0) < 1e-14 and err(end, t1) < 1e-12
+        g = fit_g1(0.0, 0.0, t0, 1.0, 0.0, t1)
+        assert g.ok and err(g.theta0, t0) < 1e-14
+    with pytest.raises(ValueError, match="theta0"):
+        fit_g2(0.0, 0.0, 2e9, 0.0, 1.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="theta1"):
+        fit_g2(np.zeros(2), 0.0, 0.0, 0.0, 1.0, 0.0, 3e9, 0.0)
+    with pytest.raises(ValueError, match="theta1"):
+        fit_g1(0.0, 0.0, 0.0, 1.0, 0.0, -5e9)
+
+
+def test_g2_odd_scalars_and_scales():
+    with pytest.raises(ValueError, match="x1"):
+        fit_g2(0.0, 0.0, 0.0, 0.0, 10**400, 0.0, 0.0, 0.0)  # a Python int too large for a float
+    with pytest.raises(ValueError, match="x1"):
+        fit_g2(np.zeros(2), 0, 0, 0, 10**400, 0, 0, 0)
+    p = (0.0, 0.0, 0.1, 0.02, 5.0, 1.0, 0.2, -0.01)
+    ref = fit_g2(*p)
+    for conv in (np.float64, np.array, int):  # numpy scalars and 0-d arrays take the float path
+        vals = [conv(v) if conv is not int else (int(v) if v == int(v) else v) for v in p]
+        r = fit_g2(*vals)
+        assert isinstance(r.ok, bool) and isinstance(r.length, float) and isinstance(r.segments[0].x0, float)
+        assert r.ok and abs(r.length - ref.length) <= 1e-12 * ref.length
+    # the same shape at any scale: no absolute floor on what counts as coincident
+    for scale in (1e-15, 1e-6, 1e6):
+        r = fit_g2(*(v * scale if i in (0, 1, 4, 5) else (v / scale if i in (3, 7) else v) for i, v in enumerate(p)))
+        assert r.ok and abs(r.length / scale - ref.length) <= 1e-9 * ref.length
