@@ -132,7 +132,8 @@ def fit_g1(x0, y0, theta0, x1, y1, theta1, *, tol: float = 1e-12, max_iter: int 
         chord (phi0 = phi1 = pi: no solution, B&F 2015 Sec. 3), Newton not converged, a length over
         ``MAX_LENGTH_RATIO`` chords, or end conditions not met on re-evaluation.
     Raises:
-        ValueError: non-finite argument or shapes that do not broadcast (the message names it).
+        ValueError: non-finite argument, a heading beyond +-1e9 rad, or shapes that do not
+            broadcast (the message names it).
     """
     names = ("x0", "y0", "theta0", "x1", "y1", "theta1")
     (x0, y0, theta0, x1, y1, theta1), shape = check_arrays(names, (x0, y0, theta0, x1, y1, theta1))

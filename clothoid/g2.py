@@ -869,9 +869,14 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
         :class:`G2Result` of shape B.  ``ok`` is False, with NaN fields, where there is no valid
         solution: coincident end points, both headings pointing straight back along the chord,
         Newton not converged, a length over ``MAX_LENGTH_RATIO`` chords, or end conditions not
-        met on closed-form re-evaluation.
+        met at the check (see the module docstring).
+        Where several G2 curves fit (near-reversed headings, curvatures that make the curve loop),
+        which one is found can depend on the path taken: one problem on floats, a batch of fewer
+        than ``SMALL_BATCH`` problems, or a larger one.  Every one reported ok meets the end
+        conditions.  Headings in the result are reduced to one turn.
     Raises:
-        ValueError: a non-finite argument or shapes that do not broadcast (the message names it).
+        ValueError: a non-finite argument, a heading beyond +-``MAX_ANGLE`` rad (1e9), or shapes
+            that do not broadcast (the message names the argument).
     """
     args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
     if all_python_scalars(args) or all(np.ndim(v) == 0 and not isinstance(v, (str, bytes)) for v in args):
