@@ -5,12 +5,14 @@
 (one problem per call, as a user would) through both of its Python bindings when installed:
 ``pyclothoids`` (``Clothoid.G1Hermite``, ``SolveG2``) and the ``Clothoids`` wheel
 (``ClothoidCurve.build_G1``, ``G2solve3arc.build``), and reports microseconds per solve and the
-ratio ours / C++.  It also times a single-problem
-``fit_g2`` call and the controller's call: one batch of candidate end points sharing the start
-state.  Timings use ``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2,
-C++ G2) are interleaved and repeated; the table shows the fastest repeat of each (the machine's
-cores are shared, so slow repeats are load, not code), the JSON also the medians.  The single
-and controller calls report the median of many calls.
+ratio ours / C++.  It also times the single-problem ``fit_g2`` call on Python floats (ours and
+each binding, interleaved problem by problem; each problem's time is the fastest of several
+rounds, and the figure is the median over 500 different problems of each set) and the
+controller's call: one batch of candidate end points sharing the start state.  Timings use
+``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2, C++ G2) are
+interleaved and repeated; the table shows the fastest repeat of each (the machine's cores are
+shared, so slow repeats are load, not code), the JSON also the medians.  The controller call
+reports the median of many calls.
 
 Problems: "general": chord 1-20 m in a random direction, headings relative to the chord uniform
 in (-pi, pi), curvatures uniform in [-0.3, 0.3] 1/m; "well-posed" (what a path follower asks):
