@@ -76,6 +76,14 @@ class Clothoid:
         obj.__dict__.update(zip(_FIELDS, values))
         return obj
 
+    @classmethod
+    def _floats(cls, x0: float, y0: float, theta0: float, kappa0: float, dkappa: float, length: float) -> "Clothoid":
+        """Build one clothoid from floats without checks (internal; the single-problem fit path)."""
+        obj = object.__new__(cls)
+        d = obj.__dict__
+        d["x0"], d["y0"], d["theta0"], d["kappa0"], d["dkappa"], d["length"] = x0, y0, theta0, kappa0, dkappa, length
+        return obj
+
     # -- batch helpers ---------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, ...]:

@@ -273,6 +273,7 @@ class _Problem:
     """Normalized data and the constants of the Newton iteration (s0, s1 fixed); 1-D or floats."""
 
     _FIELDS = ("th0", "th1", "k0", "k1", "s0", "s1")
+    __slots__ = _FIELDS + ("h0", "h1", "dd2", "e0", "f1", "s0k0", "s1k1", "q0", "q1")
 
     def __init__(self, th0, th1, k0, k1, s0, s1):
         self.th0, self.th1, self.k0, self.k1, self.s0, self.s1 = th0, th1, k0, k1, s0, s1
@@ -354,9 +355,8 @@ def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
     ma, mm, mb = m
     v1 = (-(ds * u + s0m * du) - v * ds) / den
     v2 = (-2.0 * ds * du - 2.0 * v1 * ds) / den
-    # S0: only a = s0 (u - K0) varies, a' = s0 du, a'' = 0; P1 = a' tau^2/2
-    a1 = p.s0 * du
-    f2 = -p.s0 * (0.25 * a1 * a1) * ma[4]
+    # S0: only a = s0 (u - K0) varies, a' = s0 du, a'' = 0; P1 = a' tau^2/2: -s0 (a'^2 / 4) M_4
+    f2 = (-0.5 * p.q0 * du * du * p.s0) * ma[4]
     # SM: c = thA = e0 + h0 u, b = sM u, a = sM (v - u), L = sM
     c1 = p.h0 * du
     b1 = ds * u + sm * du
@@ -367,13 +367,11 @@ def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
     p1sq = (c1 * c1 * mm[0] + 2.0 * c1 * b1 * mm[1] + (b1 * b1 + c1 * a1) * mm[2] + a1 * b1 * mm[3]
             + 0.25 * a1 * a1 * mm[4])
     f2 = f2 + 2j * ds * p1 + sm * (1j * p2 - p1sq)
-    # S1: (c, b, a)' = v' Q, (c, b, a)'' = v'' Q with Q = (-h1, s1, -s1): phi_t = v' Q(tau),
-    # Q(tau) = -h1 + s1 tau - s1 tau^2/2, Q^2 = h1^2 - 2 h1 s1 tau + (s1^2 + h1 s1) tau^2 - s1^2 tau^3 + s1^2/4 tau^4
-    s1, h1 = p.s1, p.h1
-    q = -h1 * mb[0] + s1 * (mb[1] - 0.5 * mb[2])
-    qq = (h1 * h1 * mb[0] - 2.0 * h1 * s1 * mb[1] + (s1 * s1 + h1 * s1) * mb[2] - s1 * s1 * mb[3]
-          + 0.25 * s1 * s1 * mb[4])
-    return f2 + s1 * (1j * v2 * q - v1 * v1 * qq)
+    # S1: (c, b, a)' = v' Q, (c, b, a)'' = v'' Q with Q = (-s1/2, s1, -s1): phi_t = v' Q(tau),
+    # Q(tau) = s1 (tau - (1 + tau^2)/2), Q^2 = s1^2 (1/4 - tau + 3/2 tau^2 - tau^3 + tau^4/4)
+    q = mb[1] - 0.5 * (mb[0] + mb[2])  # int Q e^{i phi} / s1
+    qq = 0.25 * (mb[0] + mb[4]) - mb[1] - mb[3] + 1.5 * mb[2]  # int Q^2 e^{i phi} / s1^2
+    return f2 + p.q1 * (1j * v2 * q - (v1 * v1 * p.s1) * qq)
 
 
 def _update(ops, p: _Problem, sm, u, aux, m, f, cheb: bool = True):
@@ -424,20 +422,21 @@ def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: in
     th0, s0, s1, h0, h1, dd2, e0, f1 = p.th0, p.s0, p.s1, p.h0, p.h1, p.dd2, p.e0, p.f1
     s0k0, s1k1, q0, q1 = p.s0k0, p.s1k1, p.q0, p.q1
     dot, cos, array = np.dot, np.cos, np.array
+    t_big = w_big = None
     for it in range(1, max_iter + 1):
-        # _arcs
+        # _arcs: (c, b, a) of S0 (th0, s0k0, A0), SM (C1, smu, A1), S1 (C2, s1v, A2)
         den = s1 + sm
         s0m = s0 + sm
         v = (dd2 - s0m * u) / den
         smu = sm * u
         s1v = s1 * v
-        arcs = ((th0, s0k0, s0 * u - s0k0), (e0 + h0 * u, smu, sm * v - smu), (f1 - h1 * v, s1v, s1k1 - s1v))
-        if n is None:
-            n = _SCALAR.nodes(arcs)
+        A0, C1, A1, C2, A2 = s0 * u - s0k0, e0 + h0 * u, sm * v - smu, f1 - h1 * v, s1k1 - s1v
+        if t_big is None:
+            if n is None:  # _SCALAR.nodes
+                n = _nodes_for(max(abs(s0k0), abs(A0 + s0k0), abs(smu), abs(A1 + smu), abs(s1v), abs(A2 + s1v)))
+            t_big, w_big = _gl_three_arcs(n, 5)
         # _ScalarOps.gl_moments
-        t_big, w_big = _gl_three_arcs(n, 5)
-        (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
-        r = dot(cos(dot(array((c0, b0, a0, c1, b1, a1, c2, b2, a2, 1.0)), t_big)), w_big).view(complex).tolist()
+        r = dot(cos(dot(array((th0, s0k0, A0, C1, smu, A1, C2, s1v, A2, 1.0)), t_big)), w_big).view(complex).tolist()
         ma, mm, mb = r[:5], r[5:10], r[10:]
         f = s0 * ma[0] + sm * mm[0] + s1 * mb[0] - 2.0
         af = abs(f)
@@ -461,7 +460,7 @@ def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: in
         du_max = (0.5 * math.pi) / s0m
         sm = max(sm + ds, 0.5 * sm)
         u = u + (-du_max if du < -du_max else (du_max if du > du_max else du))
-    return sm, u, f, (ma[0], mm[0], mb[0]), it, n, arcs
+    return sm, u, f, (ma[0], mm[0], mb[0]), it, n, ((th0, s0k0, A0), (C1, smu, A1), (C2, s1v, A2))
 
 
 def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
@@ -882,7 +881,7 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
     if all_python_scalars(args) or all(np.ndim(v) == 0 and not isinstance(v, (str, bytes)) for v in args):
         try:
             fl = [float(v) for v in args]
-            s = math.fsum(fl) if fl else 0.0
+            s = sum(fl)  # inf or NaN if any is (or on overflow: then check_scalars passes them)
         except (TypeError, ValueError, OverflowError):
             fl, s = None, math.nan
         if not s - s == 0.0:  # NaN, inf, overflow, not a number: named
@@ -924,9 +923,8 @@ def _fit_g2_scalar(x0, y0, t0, k0, x1, y1, t1, k1) -> G2Result:
         nan = math.nan
         seg = Clothoid._unchecked(nan, nan, nan, nan, nan, nan)
         return G2Result((seg, seg, seg), False, nan, iters)
-    make = Clothoid._unchecked
-    return G2Result._unchecked((make(*segs[0], readonly=True), make(*segs[1], readonly=True),
-                                make(*segs[2], readonly=True)), True, total, iters)
+    make = Clothoid._floats
+    return G2Result._unchecked((make(*segs[0]), make(*segs[1]), make(*segs[2])), True, total, iters)
 
 
 def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
