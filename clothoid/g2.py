@@ -103,7 +103,8 @@ __all__ = ["fit_g2", "G2Result"]
 
 MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as no solution
 POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
-NEWTON_TOL = 1e-12  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2)
+NEWTON_TOL = 1e-10  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2; typically
+#: the last step lands far below: from |F| ~ 1e-6, Newton's quadratic step gives ~1e-12)
 CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <= CHECK_TOL * chord / 2)
 #: the quadrature's error in F is at most QUAD_ERR per unit length (normalized: the chord is 2);
 #: beyond this total length it could reach CHECK_TOL / 10, and the check uses the closed form
@@ -112,7 +113,7 @@ MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
 FLOAT_RETRY = 64  # batch path: at most this many failures get a last try on floats (as one problem would)
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
-CHEB_MIN = 1e-7  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
+CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
 #: batch path: below this size, plain Newton from the mean-heading start; from it on (and for one
 #: problem on floats) the predictor start and Chebyshev's steps.  On small arrays each numpy
@@ -239,7 +240,8 @@ class _ScalarOps:
 
     @staticmethod
     def nodes(arcs) -> int:
-        return _nodes_for(max(max(abs(b), abs(a + b)) for _, b, a in arcs))
+        (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
+        return _nodes_for(max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2)))
 
     nodes_max = staticmethod(_nodes_for)
 
@@ -951,15 +953,16 @@ def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
         return False, None, math.nan, iters
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     rot = complex(lam * math.cos(phi), lam * math.sin(phi))  # normalized -> world displacement
-    pos = complex(x0, y0)
-    segs = []
-    for (c, b, a), ln, mi in zip(arcs, (s0, sm, s1), m0):
-        big = lam * ln
-        segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
-        pos += rot * (ln * mi)
+    (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
+    l0, lm, l2 = lam * s0, lam * sm, lam * s1
+    pos1 = complex(x0, y0) + rot * (s0 * m0[0])
+    pos2 = pos1 + rot * (sm * m0[1])
+    pos = pos2 + rot * (s1 * m0[2])
+    kap2, dk2 = b2 / l2, a2 / (l2 * l2)
+    segs = ((x0, y0, c0 + phi, b0 / l0, a0 / (l0 * l0), l0), (pos1.real, pos1.imag, c1 + phi, b1 / lm, a1 / (lm * lm), lm),
+            (pos2.real, pos2.imag, c2 + phi, kap2, dk2, l2))
     # end conditions, re-checked in the world frame
-    _, _, c2, kap2, dk2, l2 = segs[2]
-    th_err = c2 + l2 * (kap2 + 0.5 * dk2 * l2) - t1
+    th_err = c2 + phi + l2 * (kap2 + 0.5 * dk2 * l2) - t1
     th_err -= TWO_PI * math.ceil((th_err - math.pi) / TWO_PI)
     total = s0 + sm + s1
     ok = (abs(pos - complex(x1, y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale and abs(th_err) <= 1e-9
