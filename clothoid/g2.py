@@ -880,8 +880,15 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
             that do not broadcast (the message names the argument).
     """
     args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
+    if (type(x0) is float and type(y0) is float and type(theta0) is float and type(kappa0) is float
+            and type(x1) is float and type(y1) is float and type(theta1) is float and type(kappa1) is float):
+        s = x0 + y0 + theta0 + kappa0 + x1 + y1 + theta1 + kappa1
+        fl = args if s - s == 0.0 else check_scalars(_NAMES, args)  # NaN, inf: named (overflow: passes)
+        if abs(theta0) > MAX_ANGLE or abs(theta1) > MAX_ANGLE:
+            check_angles(("theta0", "theta1"), (theta0, theta1))
+        return _fit_g2_scalar(*fl)
     if all_python_scalars(args) or all(np.ndim(v) == 0 and not isinstance(v, (str, bytes)) for v in args):
-        try:
+        try:  # ints, numpy scalars, 0-d arrays: as floats
             fl = [float(v) for v in args]
             s = sum(fl)  # inf or NaN if any is (or on overflow: then check_scalars passes them)
         except (TypeError, ValueError, OverflowError):
