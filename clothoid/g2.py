@@ -126,7 +126,7 @@ D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 
 # Gauss-Legendre moments (clothoid/_quad.py) behind a small ops namespace
 # --------------------------------------------------------------------------------------------
 
-_G1_RULE = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(8))
+_G1_RULE = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(6))
 _G1_NODES = tuple(zip(*(v.tolist() for v in _G1_RULE)))
 
 
@@ -192,7 +192,7 @@ class _ArrayOps:
 
     @staticmethod
     def x0_g1(c, b, a):
-        """X_0 of the G1 phase c + b t + a t^2 by the fixed 8-node rule (the start only)."""
+        """X_0 of the G1 phase c + b t + a t^2 by the fixed 6-node rule (the start only)."""
         t, w = _G1_RULE
         return np.cos(c[..., None] + t * (b[..., None] + t * a[..., None])) @ w
 
@@ -485,7 +485,7 @@ def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
        th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by an
-       8-node Gauss-Legendre sum (a fixed rule: the start depends smoothly on the problem).
+       6-node Gauss-Legendre sum (a fixed rule: the start depends smoothly on the problem).
     2. The outer lengths s0, s1 (the paper's rule, ``outer``) from the G1 end curvatures ka, kb.
     3. The G1 curve cut at s0 and L - s1 is a three-arc curve: q0 = (L - s0 - s1, the G1
        curvature at s0), with end curvatures (ka, kb) instead of (K0, K1), ending at F0 (small:
