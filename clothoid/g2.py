@@ -48,13 +48,14 @@ the G1 curve cut at s0 and L - s1 is itself a three-arc curve (with the G1 end c
 place of K0, K1), and one evaluation of it gives a first-order predictor in (sM, u, K0, K1).
 Small batches start instead from the u that gives the three arcs the G1 curve's mean heading
 (cheaper in numpy operations; see ``SMALL_BATCH``).  Where Newton fails from the start, it is
-restarted from the cut G1 curve itself.
+restarted from the cut G1 curve itself; in a batch, the few problems that still fail get one
+more try as a single problem would (``FLOAT_RETRY``).
 
 With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
 b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
 (see ``_jacobian``).  Each step is Chebyshev's (Newton's plus the second-order correction
--J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which converges cubically; small
-batches take plain Newton steps.  Typically three evaluations after the start's one.
+-J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which converges cubically, while
+|F| > CHEB_MIN; nearer the root, and in small batches, the steps are Newton's.  Typically three evaluations after the start's one.
 
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
 (clothoid/_quad.py: for a batch, one cos, one sin and one matrix product for all arcs; for one
@@ -95,11 +96,11 @@ from clothoid._quad import nodes_for as _nodes_for
 from clothoid._quad import SLOPE_BOUND as _SLOPES
 from clothoid._quad import SLOPE_MAX
 from clothoid._quad import QUAD_ERR as _QUAD_ERR
-
-_SLOPE_LIST = _SLOPES.tolist()
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
+
+_SLOPE_LIST = _SLOPES.tolist()
 
 MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as no solution
 POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
