@@ -440,11 +440,11 @@ def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: in
             t_big, w_big = _gl_three_arcs(n, 5)
         # _ScalarOps.gl_moments
         r = dot(cos(dot(array((th0, s0k0, A0, C1, smu, A1, C2, s1v, A2, 1.0)), t_big)), w_big).view(complex).tolist()
-        ma, mm, mb = r[:5], r[5:10], r[10:]
-        f = s0 * ma[0] + sm * mm[0] + s1 * mb[0] - 2.0
+        f = s0 * r[0] + sm * r[5] + s1 * r[10] - 2.0  # M_0 of the arcs: r[0], r[5], r[10]
         af = abs(f)
         if it == max_iter or af <= NEWTON_TOL:  # NaN: not converged
             break
+        ma, mm, mb = r[:5], r[5:10], r[10:]
         # _jacobian, _solve_2x2
         g = -s0m / den
         v_s = -(u + v) / den
@@ -463,7 +463,7 @@ def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: in
         du_max = (0.5 * math.pi) / s0m
         sm = max(sm + ds, 0.5 * sm)
         u = u + (-du_max if du < -du_max else (du_max if du > du_max else du))
-    return sm, u, f, (ma[0], mm[0], mb[0]), it, n, ((th0, s0k0, A0), (C1, smu, A1), (C2, s1v, A2))
+    return sm, u, f, (r[0], r[5], r[10]), it, n, ((th0, s0k0, A0), (C1, smu, A1), (C2, s1v, A2))
 
 
 def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
