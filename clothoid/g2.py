@@ -43,13 +43,10 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
     F(sM, u) = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 = 0         (complex: x and y)
 
-solved by Newton's method from a start that ``_initial_guess`` builds from the G1 guess:
-the G1 curve cut at s0 and L - s1 is itself a three-arc curve (with the G1 end curvatures in
-place of K0, K1), and one evaluation of it gives a first-order predictor in (sM, u, K0, K1).
-Small batches start instead from the u that gives the three arcs the G1 curve's mean heading
-(cheaper in numpy operations; see ``SMALL_BATCH``).  Where Newton fails from the start, it is
-restarted from the cut G1 curve itself; in a batch, the few problems that still fail get one
-more try as a single problem would (``FLOAT_RETRY``).
+solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
+the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``).  Where
+Newton fails from there it is restarted from the G1 curve cut at s0 and L - s1; in a batch, the
+few problems that still fail get one more try as a single problem would (``FLOAT_RETRY``).
 
 With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
 b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
@@ -116,9 +113,9 @@ FLOAT_RETRY = 64  # batch path: at most this many failures get a last try on flo
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
-#: batch path: below this size, plain Newton from the mean-heading start; from it on (and for one
-#: problem on floats) the predictor start and Chebyshev's steps.  On small arrays each numpy
-#: operation costs more than the evaluation it saves; on large ones and on floats the reverse.
+#: batch path: below this size, plain Newton steps; from it on (and for one problem on floats)
+#: Chebyshev's.  On small arrays each numpy operation costs more than the evaluation it saves;
+#: on large ones and on floats the reverse.
 SMALL_BATCH = 256
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
@@ -481,20 +478,16 @@ def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
     return sm, u, f, m0, it
 
 
-def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
+def _initial_guess(ops, th0, th1, k0, k1):
     """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
-       th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by an
+       th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by a
        6-node Gauss-Legendre sum (a fixed rule: the start depends smoothly on the problem).
     2. The outer lengths s0, s1 (the paper's rule, ``outer``) from the G1 end curvatures ka, kb.
-    3. The G1 curve cut at s0 and L - s1 is a three-arc curve: q0 = (L - s0 - s1, the G1
-       curvature at s0), with end curvatures (ka, kb) instead of (K0, K1), ending at F0 (small:
-       A is a guess).  One quadrature evaluation of its arcs gives F0, the Jacobian J and
-       dF/dK; the start is the first-order predictor J dq = -(F0 + dF/dK0 (K0 - ka) +
-       dF/dK1 (K1 - kb)), with Newton's safeguards.  The fallback start is q0 itself.
-       Without the predictor (small batches, where each numpy operation costs more than the
-       iteration it saves), the start is (L - s0 - s1, the mean-heading u): see below.
+    3. The start: sM = L - s0 - s1 and the u that gives the three arcs the G1 curve's mean
+       heading (below).  The fallback start: the G1 curve cut at s0 and L - s1 (u = the G1
+       curvature at s0).
     """
     delta = th1 - th0
     a = guess_a(th0, th1)
@@ -510,32 +503,17 @@ def _initial_guess(ops, th0, th1, k0, k1, predictor: bool = True):
 
     s0 = outer(k0, ka)
     s1 = outer(k1, kb)
-    sm0 = length - s0 - s1
+    sm = length - s0 - s1
     u0 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
-    if not predictor:
-        # u from the small-deflection linearization about the G1 curve: with the same length
-        # and a heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly against the
-        # heading itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean heading,
-        # int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6), the G1 curve
-        # L (th0 + delta/2 - A/6); with thA, thB and v from the heading balance (1) the
-        # condition is linear in u, and solving it (th0 drops out) gives
-        #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
-        u = delta * (3.0 * s0 + sm0 - s1) - length * a - s0 * k0 * (length + s0 + sm0) + s1 * k1 * (s1 + sm0)
-        return s0, s1, (sm0, u / ((s0 + sm0) * length)), (sm0, u0)
-    ds, du, du_max = _predict(ops, th0, th1, k0, k1, ka, kb, s0, s1, sm0, u0)
-    return s0, s1, (ops.maximum(sm0 + ds, 0.5 * sm0), u0 + ops.clip(du, du_max)), (sm0, u0)
-
-
-def _predict(ops, th0, th1, k0, k1, ka, kb, s0, s1, sm0, u0):
-    """The first-order predictor (``_initial_guess``, 3.) -> (dsM, du, the largest |du| allowed)."""
-    p0 = _Problem(th0, th1, ka, kb, s0, s1)
-    arcs, aux = _arcs(p0, sm0, u0)
-    m = ops.gl_moments(arcs, ops.nodes(arcs))
-    f0 = _residual(p0, sm0, (m[0][0], m[1][0], m[2][0]))
-    dk0, dk1 = _dF_dK(p0, sm0, aux, m)
-    js, su = _jacobian(p0, sm0, u0, aux, m)
-    ds, du = _solve_2x2(js, su, f0 + dk0 * (k0 - ka) + dk1 * (k1 - kb))
-    return ds, du, (0.5 * math.pi) / aux[2]
+    # u from the small-deflection linearization about the G1 curve: with the same length and a
+    # heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly against the heading
+    # itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean heading,
+    # int th_3arc ds = int th_G1 ds.  Each arc contributes L_i (c + b/2 + a/6), the G1 curve
+    # L (th0 + delta/2 - A/6); with thA, thB and v from the heading balance (1) the condition is
+    # linear in u, and solving it (th0 drops out) gives
+    #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
+    u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
+    return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
 
 
 def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
@@ -554,28 +532,9 @@ def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
     s0 = min(min(l3, 2.0 * D_MIN / max(abs(k0 - ka), 1e-300)), 2.0 * D_MAX / max(abs(k0) + abs(ka), 1e-300))
     s1 = min(min(l3, 2.0 * D_MIN / max(abs(k1 - kb), 1e-300)), 2.0 * D_MAX / max(abs(k1) + abs(kb), 1e-300))
     sm = length - s0 - s1
-    u = ka + (kb - ka) * (s0 / length)
-    ds, du, du_max = _predict(_SCALAR, th0, th1, k0, k1, ka, kb, s0, s1, sm, u)
-    du = -du_max if du < -du_max else (du_max if du > du_max else du)
-    return s0, s1, (max(sm + ds, 0.5 * sm), u + du), (sm, u)
-
-
-def _dF_dK(p: _Problem, sm, aux, m):
-    """dF/dK0 and dF/dK1 at fixed (sM, u) (s0, s1 fixed), from the moments M_0..M_2.
-
-    K0 enters S0 (b = s0 K0, a = s0 (u - K0)), thA = th0 + s0 (K0 + u)/2 and, with K1, the
-    heading balance: dv/dK0 = -s0 / (s1 + sM), dv/dK1 = -s1 / (s1 + sM); K1 also enters
-    thB = th1 - s1 (K1 + v)/2 and a = s1 (K1 - v) of S1.  Each arc adds L i (c_K M_0 + b_K M_1
-    + a_K M_2 / 2).
-    """
-    den = aux[0]
-    ma, mm, mb = m
-    vk0 = -p.s0 / den
-    vk1 = -p.s1 / den
-    q = -p.h1 * mb[0] + p.s1 * (mb[1] - 0.5 * mb[2])  # S1's moments against (c, b, a) = v' (-h1, s1, -s1)
-    dk0 = p.q0 * (2.0 * ma[1] - ma[2]) + sm * (p.h0 * mm[0] + 0.5 * sm * vk0 * mm[2]) + p.s1 * vk0 * q
-    dk1 = 0.5 * sm * sm * vk1 * mm[2] + p.s1 * (vk1 * q - p.h1 * mb[0] + 0.5 * p.s1 * mb[2])
-    return 1j * dk0, 1j * dk1
+    u0 = ka + (kb - ka) * (s0 / length)
+    u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
+    return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
 
 
 def _newton_scalar(p, start, fallback):
@@ -628,7 +587,7 @@ def _newton_array(p, start, fallback):
         sm_n[bad], u_n[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
         iters += itb
     still = np.flatnonzero(~conv) if not conv.all() else ()
-    if 0 < len(still) <= FLOAT_RETRY:  # a last try on floats: the predictor start, Chebyshev's steps
+    if 0 < len(still) <= FLOAT_RETRY:  # a last try on floats, as one problem: its own node count, Chebyshev
         for j in still.tolist():
             pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
             if not math.isfinite(pj.th0 + pj.th1 + pj.k0 + pj.k1 + pj.s0 + pj.s1):
@@ -772,7 +731,7 @@ def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1, reduce_first: bool = False):
         kk0 = ops.where(valid, kk0, 0.0)
         kk1 = ops.where(valid, kk1, 0.0)
 
-    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1, predictor=np.size(th0) >= SMALL_BATCH)
+    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
     # Newton by quadrature, then the check (the closed-form fallback where needed)
     sm, u, conv, m0, iters = ops.newton(p, start, fallback)

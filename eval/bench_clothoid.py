@@ -158,7 +158,7 @@ def run(quick: bool = False) -> dict:
     # one problem per call, Python floats (the single-problem path), on many different problems
     single = {"general": general, "well-posed": well_posed}
     n_single = 50 if quick else 500
-    single_us = {name: _single_call_us(probs, n_single, 2 if quick else 7, anchors) for name, probs in single.items()}
+    single_us = {name: _single_call_us(probs, n_single, 2 if quick else 25, anchors) for name, probs in single.items()}
 
     # the controller's call: ~50 candidate end points, start state shared (broadcast)
     batch = 50

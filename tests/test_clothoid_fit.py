@@ -339,7 +339,7 @@ def test_g2_float_path_gives_the_batch_paths_iterates():
         a = g2._newton(g2._SCALAR, prob, *guess[2], None, g2.MAX_ITER)
         b = g2._newton_floats(prob, *guess[2], None, g2.MAX_ITER)
         assert a[:2] == b[:2] and a[4] == b[4]  # the same iterate after the same count
-    # one by one on floats, a large batch (predictor, Chebyshev) and a small one (plain Newton)
+    # one by one on floats, a large batch (Chebyshev's steps) and a small one (Newton's)
     p = random_problems(400, seed=8)
     big = fit_g2(*p)
     small = fit_g2(*(v[:60] for v in p))
