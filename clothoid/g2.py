@@ -52,7 +52,8 @@ With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, E
 b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
 (see ``_jacobian``).  Each step is Chebyshev's (Newton's plus the second-order correction
 -J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which converges cubically, while
-|F| > CHEB_MIN; nearer the root, and in small batches, the steps are Newton's.  Typically three evaluations after the start's one.
+|F| > CHEB_MIN; nearer the root, and in small batches, the steps are Newton's.  Typically three
+or four evaluations.
 
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
 (clothoid/_quad.py: for a batch, one cos, one sin and one matrix product for all arcs; for one
