@@ -19,7 +19,8 @@ Outputs under ``--out`` (default ``results/``), each written atomically (temp na
   in that (deterministic) order; the fields are :data:`ROW_FIELDS`.
 - ``table.md``: the paper's Table 1 layout per track, the paper's field-test numbers beside ours on
   the ``"paper"`` track, mean +- sample std over seeds when there are several.
-- ``traces/<track>_<speed>kph_<controller>_seed<k>.csv``: one row per control cycle with
+- ``traces/<track>_<speed>kph_<controller>_seed<k>.csv.gz``: gzip-compressed CSV (``pandas.read_csv``
+  and ``numpy.loadtxt`` read it as it is, as does :func:`read_trace`), one row per control cycle with
   :data:`TRACE_COLUMNS`; :func:`eval.metrics.tracking_metrics` of a trace gives the row's figures.
   ``traces/<track>_reference.csv``: the reference path (s, x, y, heading, curvature) of the first seed.
 - ``figures/<track>_<speed>kph.png`` (the layout of the paper's Figs. 8-10) and
@@ -35,6 +36,8 @@ from __future__ import annotations
 import argparse
 import ast
 import functools
+import gzip
+import io
 import json
 import math
 import multiprocessing as mp
@@ -369,7 +372,7 @@ def _speed_tag(speed_kph: float) -> str:
 
 def trace_filename(track_label: str, speed_kph: float, controller: str, seed: int) -> str:
     """``traces/``-relative file name of one run's trace."""
-    return f"{_slug(track_label)}_{_speed_tag(speed_kph)}kph_{_slug(controller)}_seed{int(seed)}.csv"
+    return f"{_slug(track_label)}_{_speed_tag(speed_kph)}kph_{_slug(controller)}_seed{int(seed)}.csv.gz"
 
 
 @functools.lru_cache(maxsize=None)
@@ -397,7 +400,8 @@ def atomic_write(path: Path, write: Callable[[Any], None], mode: str = "w") -> N
 
 def write_csv(path: Path, columns: Mapping[str, np.ndarray], comment: str = "") -> None:
     """Atomically write equal-length columns as CSV: an optional ``# comment`` line, a header line,
-    then the rows (12 significant digits, ``nan`` where a value does not exist)."""
+    then the rows (12 significant digits, ``nan`` where a value does not exist).  A ``.gz`` path
+    is gzip-compressed, with no time stamp in its header (the same data gives the same bytes)."""
     names = list(columns)
     data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
 
@@ -407,12 +411,21 @@ def write_csv(path: Path, columns: Mapping[str, np.ndarray], comment: str = "") 
         fh.write(",".join(names) + "\n")
         np.savetxt(fh, data, delimiter=",", fmt="%.12g")
 
-    atomic_write(path, write)
+    if path.suffix != ".gz":
+        atomic_write(path, write)
+        return
+
+    def write_gz(raw) -> None:
+        with gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=5, mtime=0, filename="") as gz:
+            with io.TextIOWrapper(gz, encoding="ascii", newline="\n") as text:
+                write(text)
+
+    atomic_write(path, write_gz, mode="wb")
 
 
 def read_trace(path: Union[str, Path]) -> Dict[str, np.ndarray]:
-    """Columns of a trace CSV written by :func:`write_csv` (``#`` comment lines skipped)."""
-    with open(path) as fh:
+    """Columns of a trace CSV written by :func:`write_csv`, plain or ``.gz`` (``#`` lines skipped)."""
+    with (gzip.open(path, "rt") if str(path).endswith(".gz") else open(path)) as fh:
         lines = [ln for ln in fh if not ln.startswith("#")]
     names = lines[0].strip().split(",")
     data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)

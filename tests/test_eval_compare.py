@@ -98,6 +98,21 @@ def test_results_recomputed_from_trace_csvs(one_comparison):
         assert row["control_rate_hz"] == pytest.approx(1.0 / np.mean(np.diff(trace["time"])))
     reference = compare.read_trace(out / "traces" / "arc_reference.csv")
     assert rows[0]["path_length_m"] == pytest.approx(reference["s"][-1], rel=1e-9)
+    # the traces are gzip-compressed CSV that numpy reads as it is
+    path = out / rows[0]["trace"]
+    assert path.suffix == ".gz" and path.read_bytes()[:2] == b"\x1f\x8b"
+    plain = np.loadtxt(path, delimiter=",", skiprows=2)  # the comment line, the header
+    col = list(compare.TRACE_COLUMNS).index("lateral_error")
+    np.testing.assert_array_equal(plain[:, col], compare.read_trace(path)["lateral_error"])
+
+
+def test_compressed_csv_is_byte_for_byte_reproducible(tmp_path):
+    cols = {"a": np.arange(5.0), "b": np.linspace(0, 1, 5)}
+    compare.write_csv(tmp_path / "one.csv.gz", cols, comment="x")
+    compare.write_csv(tmp_path / "two.csv.gz", cols, comment="x")
+    assert (tmp_path / "one.csv.gz").read_bytes() == (tmp_path / "two.csv.gz").read_bytes()
+    back = compare.read_trace(tmp_path / "one.csv.gz")
+    assert list(back) == ["a", "b"] and np.array_equal(back["b"], cols["b"])
 
 
 def test_figures_are_valid_pngs(one_comparison):
@@ -144,7 +159,7 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "## Track `double-lane-change`" in printed
     assert (tmp_path / "table.md").read_text().strip() == printed.strip()
-    assert (tmp_path / "traces" / "double-lane-change_20kph_test-proportional_seed0.csv").is_file()
+    assert (tmp_path / "traces" / "double-lane-change_20kph_test-proportional_seed0.csv.gz").is_file()
     assert (tmp_path / "figures" / "double-lane-change_20kph.png").is_file()
 
 
