@@ -254,15 +254,26 @@ class ReferencePath:
         """``(x, y, heading, curvature)`` at arc length(s) ``s`` (float -> floats, array -> arrays of its shape).
 
         Between samples: cubic Hermite in position (with the sample tangents), linear in heading
-        and curvature. Outside [0, length] the path continues as the tangent line, curvature 0.
+        and curvature. Outside [0, length] an open path continues as the tangent line, curvature
+        0; a closed lap (``loop``) goes round again, its heading carried on continuously (plus
+        one lap's turning, +-2 pi, per lap).
         """
         if np.ndim(s) == 0 and not isinstance(s, np.ndarray):
-            return self._interp_scalar(float(s))
+            s = float(s)
+            if self.loop and not 0.0 <= s <= self.length and math.isfinite(s):
+                laps = math.floor(s / self.length)
+                x, y, h, k = self._interp_scalar(s - laps * self.length)
+                return x, y, h + laps * (self._hl[-1] - self._hl[0]), k
+            return self._interp_scalar(s)
         sa = np.asarray(s, dtype=float)
         if not np.all(np.isfinite(sa)):
             raise ValueError("interpolate: s contains NaN or inf")
         shape = sa.shape
         sv = sa.reshape(-1)
+        laps = None
+        if self.loop and (np.any(sv < 0.0) or np.any(sv > self.length)):
+            laps = np.floor(sv / self.length)
+            sv = np.clip(sv - laps * self.length, 0.0, self.length)
         n = self._n
         if self._uniform:
             i = np.clip(np.floor(sv / self._ds).astype(np.int64), 0, n - 2)
@@ -278,7 +289,9 @@ class ReferencePath:
         y = h00 * self.y[i] + h10 * h * np.sin(th0) + h01 * self.y[i + 1] + h11 * h * np.sin(th1)
         th = th0 + u * (th1 - th0)
         k = self.curvature[i] + u * (self.curvature[i + 1] - self.curvature[i])
-        # tangent extensions
+        if laps is not None:  # a closed lap, gone round: the heading goes on
+            th = th + laps * (self.heading[-1] - self.heading[0])
+        # tangent extensions (an open path)
         before, after = sv < 0.0, sv > self.length
         if np.any(before):
             d = sv[before]

@@ -168,3 +168,33 @@ def test_bad_arrays():
     p = paper_track()
     with pytest.raises(ValueError, match="finite"):
         p.project(float("nan"), 0.0)
+
+
+def test_a_closed_lap_goes_round_again_with_continuous_heading():
+    """Beyond its length a loop path continues from its start (an open one: its tangent line)."""
+    import math
+
+    import numpy as np
+
+    from envs.path import ReferencePath
+
+    t = np.linspace(0.0, 2 * math.pi, 401)
+    r = 20.0
+    ring = ReferencePath.from_arrays(r * t, r * np.sin(t), r * (1 - np.cos(t)), t, np.full(t.size, 1 / r), loop=True)
+    L = ring.length
+    for s in (L + 3.0, 2 * L + 0.5, -4.0):
+        x, y, h, k = ring.interpolate(s)
+        x0, y0, h0, k0 = ring.interpolate(s % L)
+        assert math.hypot(x - x0, y - y0) < 1e-9 and abs(k - k0) < 1e-12
+        assert abs(h - h0 - math.floor(s / L) * 2 * math.pi) < 1e-12  # one turn more per lap
+    sv = np.array([L - 1.0, L + 1.0, L + 10.0, -2.0])
+    xa, ya, ha, ka = ring.interpolate(sv)
+    for i, s in enumerate(sv):
+        assert np.allclose([xa[i], ya[i], ha[i], ka[i]], ring.interpolate(float(s)), atol=1e-12)
+    # the heading runs on smoothly across the seam
+    hs = ring.interpolate(np.linspace(L - 2.0, L + 2.0, 41))[2]
+    assert np.all(np.diff(hs) > 0) and np.max(np.diff(hs)) < 0.02
+    # an open path still continues as its tangent line
+    line = ReferencePath.from_arrays(r * t, r * np.sin(t), r * (1 - np.cos(t)), t, np.full(t.size, 1 / r))
+    x, y, h, k = line.interpolate(L + 3.0)
+    assert k == 0.0 and abs(h - 2 * math.pi) < 1e-12 and abs(y - 0.0) < 1e-9 and abs(x - 3.0) < 1e-6
