@@ -171,10 +171,6 @@ class _ArrayOps:
         return _nodes_for(float(np.abs(np.array(slope)).max()))
 
     @staticmethod
-    def nodes_max(slope) -> int:
-        return _nodes_for(float(slope.max()))
-
-    @staticmethod
     def gl_moments(arcs, n: int, nk: int = 3):
         """arcs: [(c, b, a)] per arc, arrays (M,) -> complex moments m[arc][k] (M,), k < nk."""
         coef = np.array(arcs)  # (arc, 3, M)
@@ -226,23 +222,13 @@ class _ScalarOps:
         return -lim if x < -lim else (lim if x > lim else x)
 
     @staticmethod
-    def max_abs(*xs) -> float:
-        return max(map(abs, xs))
-
-    @staticmethod
     def any(x) -> bool:
         return bool(x)
-
-    @staticmethod
-    def slope(arcs) -> float:
-        return max(max(abs(b), abs(a + b)) for _, b, a in arcs)
 
     @staticmethod
     def nodes(arcs) -> int:
         (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
         return _nodes_for(max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2)))
-
-    nodes_max = staticmethod(_nodes_for)
 
     @staticmethod
     def gl_moments(arcs, n: int, nk: int = 3):
@@ -251,7 +237,6 @@ class _ScalarOps:
         x = np.array((c0, b0, a0, c1, b1, a1, c2, b2, a2, 1.0))
         r = np.dot(np.cos(np.dot(x, t_big)), w_big).view(complex).tolist()
         return r[:nk], r[nk : 2 * nk], r[2 * nk :]  # [arc][k] complex
-
 
     @staticmethod
     def x0_g1(c, b, a):
