@@ -4,14 +4,12 @@ A controller is reset with the reference path and the vehicle parameters, then m
 state to a steering-wheel angle command (rad) once per control cycle::
 
     ctrl = make_controller("clothoid")
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1 / policy_frequency)
-    obs, info = env.reset(seed=0)
-    while True:
-        action = ctrl.action(info["state"], obs)        # = params.steering_wheel_to_action(act(...))
-        obs, reward, terminated, truncated, info = env.step(action)
+    episode = rollout(env, ctrl, seed=0)    # agents.rollout: the one episode loop
 
-The learned controller obeys the same interface (it reads ``observation``; the classical ones read
-``state``), so one evaluation loop scores all of them.
+which resets the env, then ``ctrl.reset(path, vehicle_params, dt, speed_profile=...)``, and each
+cycle calls ``ctrl.action(info["state"], obs)`` (= ``params.steering_wheel_to_action(act(...))``).
+The learned controllers obey the same interface (they read ``observation``; the classical ones
+read ``state``), so one loop scores all of them.
 """
 from __future__ import annotations
 
@@ -25,6 +23,7 @@ from envs.vehicle import VehicleParams, VehicleState
 
 if TYPE_CHECKING:  # only for annotations: keeps ``import agents`` free of the path module
     from envs.path import ReferencePath
+    from envs.speed_profile import SpeedProfile
 
 
 class Controller(ABC):
@@ -37,13 +36,18 @@ class Controller(ABC):
         self.path: Optional[ReferencePath] = None
         self.params: VehicleParams = VehicleParams()
         self.dt: float = 0.01
+        #: The env's planned speed along the path, when the caller passes it to :meth:`reset`.
+        self.speed_profile: Optional[SpeedProfile] = None
         #: The command returned by the last :meth:`act` (rad at the steering wheel).
         self.last_command: float = 0.0
         self._s_hint: Optional[float] = None
 
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01, *,
+              speed_profile: Optional[SpeedProfile] = None) -> None:
         """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s).
 
+        ``speed_profile`` is the env's planned speed along the path (``env.unwrapped.speed_profile``,
+        an :class:`envs.speed_profile.SpeedProfile`); a controller may use it and must work without.
         A ``path`` of ``None`` (or one with fewer than two points) makes every controller hold its
         previous command (the paper's Algorithm 1, first step).
         """
@@ -52,6 +56,7 @@ class Controller(ABC):
         self.path = path
         self.params = params
         self.dt = float(dt)
+        self.speed_profile = speed_profile
         self.last_command = 0.0
         self._s_hint = None
 

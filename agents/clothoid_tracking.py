@@ -77,7 +77,7 @@ def max_curvature(speed, params: VehicleParams, lateral_accel: float, v_slow: fl
     (287 instead of 21 fallback cycles at 15 km/h, max lateral error 0.17 m instead of 0.11 m),
     so it is off by default.
     """
-    geometric = math.tan(params.max_front_wheel_angle_rad) / params.wheelbase_m
+    geometric = params.max_curvature
     if speed < v_slow:
         return geometric
     kappa = lateral_accel / (speed * speed)
@@ -197,8 +197,8 @@ class ClothoidTrackingController(Controller):
         self.fallback_count = 0
         self.cycle_count = 0
 
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
-        super().reset(path, params, dt)
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01, **kwargs) -> None:
+        super().reset(path, params, dt, **kwargs)
         self.t1 = params.comm_delay_s if self.t1_param is None else self.t1_param
         self.filter.reset()
         self.cycle = ClothoidCycle()
@@ -239,7 +239,7 @@ class ClothoidTrackingController(Controller):
         self.cycle_count += 1
         v = max(float(state.speed), 0.0)
         delta_v = float(state.front_wheel_angle)
-        kappa_v = math.tan(delta_v) / params.wheelbase_m  # Eq. 2
+        kappa_v = params.front_wheel_angle_to_curvature(delta_v)  # Eq. 2
 
         # Step 2: the pose after the communication delay t1 (Eqs. 8, 9).
         xg, yg, thg, kg = predict_after_delay(state.x, state.y, state.heading, v, kappa_v, self.t1)
@@ -290,12 +290,12 @@ class ClothoidTrackingController(Controller):
         # Step 5: preview the curvature t2 ahead behind the servo lag.
         if self.preview == "curvature":
             kappa_preview = kappa_v + dkappa * v * self.t2             # Eq. 13
-            delta = math.atan(params.wheelbase_m * kappa_preview)       # Eq. 2 inverted
-            target = delta * params.steering_ratio                      # Eq. 6: angle = k delta
+            delta = params.curvature_to_front_wheel_angle(kappa_preview)  # Eq. 2 inverted
+            target = params.front_wheel_to_steering_wheel(delta)          # Eq. 6: angle = k delta
         else:
             omega = dkappa * params.steering_ratio * params.wheelbase_m * v * math.cos(delta_v) ** 2  # Eq. 14
-            target = params.steering_ratio * delta_v + omega * self.t2
-            kappa_preview = math.tan(target / params.steering_ratio) / params.wheelbase_m
+            target = params.front_wheel_to_steering_wheel(delta_v) + omega * self.t2
+            kappa_preview = params.front_wheel_angle_to_curvature(target / params.steering_ratio)
         # Step 6: moving average of the steering-wheel targets.
         command = self.filter(target)
         self.last_command = command

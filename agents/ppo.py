@@ -78,6 +78,17 @@ class PPOController(Controller):
         self.observation_shape = tuple(self.model.observation_space.shape)
 
     @classmethod
+    def from_model(cls, model, deterministic: bool = True) -> "PPOController":
+        """A controller driven by an SB3 model in memory (e.g. during training), not loaded from a file."""
+        self = cls.__new__(cls)
+        Controller.__init__(self)
+        self.model_path = None
+        self.deterministic = bool(deterministic)
+        self.model = model
+        self.observation_shape = tuple(model.observation_space.shape)
+        return self
+
+    @classmethod
     def ready(cls) -> bool:
         """Whether ``PPOController()`` can be built now: the default model file exists."""
         return resolve_model_path(DEFAULT_MODEL_PATH).is_file()

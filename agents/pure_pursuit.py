@@ -84,6 +84,6 @@ class PurePursuitController(Controller):
         self.last_lookahead = (tx, ty)
         alpha = math.atan2(ty - state.y, tx - state.x) - state.heading
         delta = math.atan(2.0 * self.params.wheelbase_m * math.sin(alpha) / l_d)  # Eq. 16
-        self.last_command = self.params.steering_ratio * delta                   # Eq. 6
+        self.last_command = self.params.front_wheel_to_steering_wheel(delta)     # Eq. 6
         return self.last_command
 

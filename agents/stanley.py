@@ -51,6 +51,6 @@ class StanleyController(Controller):
         delta = psi_e + math.atan(-self.gain * e / (self.softening + max(float(state.speed), 0.0)))
         dmax = self.params.max_front_wheel_angle_rad
         delta = min(dmax, max(-dmax, delta))
-        self.last_command = self.params.steering_ratio * delta
+        self.last_command = self.params.front_wheel_to_steering_wheel(delta)  # Eq. 6
         return self.last_command
 

@@ -8,13 +8,15 @@ Public API:
 * :func:`fit_g1` - G1 Hermite interpolation by one clothoid (Bertolazzi & Frego 2015).
 * :func:`fit_g2` / :class:`G2Result` - G2 Hermite interpolation by three clothoids
   (Bertolazzi & Frego 2018).
+* :func:`wrap_angle` - an angle reduced exactly to (-pi, pi] (the project's one angle wrap).
 
 All functions take floats or numpy arrays (broadcast together) and loop over problems only
 inside numpy.
 """
+from clothoid._args import wrap_angle
 from clothoid.curve import Clothoid
 from clothoid.fresnel import fresnel_aux, fresnel_cs, generalized_fresnel
 from clothoid.g1 import fit_g1
 from clothoid.g2 import G2Result, fit_g2
 
-__all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel", "Clothoid", "fit_g1", "fit_g2", "G2Result"]
+__all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel", "Clothoid", "fit_g1", "fit_g2", "G2Result", "wrap_angle"]

@@ -9,23 +9,22 @@ from __future__ import annotations
 import copy
 import math
 from collections import deque
-from numbers import Integral, Real
 from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from clothoid import wrap_angle
 from envs.actuator import SteeringActuator, delay_steps
+from envs.config import ENV_CONFIG
 from envs.dynamics import make_dynamics
 from envs.path import ReferencePath
 from envs.speed_profile import SpeedProfile
-from envs.tracks import RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M, make_track, random_track
+from envs.tracks import available_tracks, make_track, track_entry
 from envs.vehicle import VehicleParams, VehicleState
 
 KPH = 1.0 / 3.6  # m/s per km/h
-_PI = math.pi
-_TWO_PI = 2.0 * math.pi
 
 #: Scales that bring the observation entries to about [-1, 1].
 SPEED_SCALE_MPS = 10.0
@@ -75,14 +74,17 @@ class LaneFollowingEnv(gym.Env):
     ``max_lateral_error_m``, kmax = tan(dmax) / L and d the preview offset. :meth:`observation_layout`
     returns the names in order.
 
-    **Reward** per policy step (true, noise-free errors)::
+    **Reward** per policy step: the weighted sum of named terms (:meth:`_rewards`, from the true,
+    noise-free errors), each term given in ``info["reward_terms"]``::
 
         r = 1 - w_lat * (e / e_max)^2 - w_yaw * (yaw_error / 0.5 rad)^2
               - w_rate * (delta_command / (omega_max * dt_policy))^2
               - offroad_penalty   (only on the step that leaves the road)
 
-    where delta_command is the change of the steering-wheel command since the last policy step,
-    so a command changing faster than the servo can follow costs ``w_rate`` or more.
+    (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``, ``offroad``; weights
+    :attr:`reward_weights`), where delta_command is the change of the steering-wheel command since
+    the last policy step, so a command changing faster than the servo can follow costs ``w_rate``
+    or more.
 
     **Termination**: ``completed`` when the projection reaches the end of the path; off-road when
     |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
@@ -91,8 +93,15 @@ class LaneFollowingEnv(gym.Env):
     **info** (each step and at reset): ``lateral_error``, ``yaw_error``, ``s``, ``speed``,
     ``steering_wheel_angle`` (actual), ``steering_wheel_command`` (as applied, after clipping),
     ``front_wheel_angle``, ``curvature``, ``completed``, ``off_road``, true ``x``, ``y``,
-    ``heading`` (rear axle), ``time``, and ``state``: a :class:`VehicleState` as the controllers
-    see it (pose with ``position_noise_std`` / ``heading_noise_std`` noise, seeded by ``reset``).
+    ``heading`` (rear axle), ``time``, ``state``: a :class:`VehicleState` as the controllers
+    see it (pose with ``position_noise_std`` / ``heading_noise_std`` noise, seeded by ``reset``),
+    and after each step ``reward_terms``.
+
+    **Config**: ``gym.make(ENV_ID, config={...})`` or keyword arguments
+    (``gym.make(ENV_ID, speed_limit_kph=20)``). Every key is declared once in
+    :data:`envs.config.ENV_CONFIG`; an unknown key or a value outside its bounds gets a
+    ``ValueError`` naming it. The keys (generated from that declaration):
+
 
     ``env.unwrapped.path`` (this episode's :class:`ReferencePath`), ``.vehicle_params``,
     ``.config``, ``.speed_profile`` (:class:`envs.speed_profile.SpeedProfile`),
@@ -101,57 +110,31 @@ class LaneFollowingEnv(gym.Env):
     car, synchronised when read). ``configure(config)`` changes the config (apply with ``reset``).
     """
 
+    if __doc__:  # (None under python -OO)
+        __doc__ += "\n".join("    " + line for line in ENV_CONFIG.markdown().splitlines()) + "\n"
+
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
 
-    #: Config keys (besides the vehicle's) and what they mean; see :meth:`default_config`.
-    CONFIG_DOC: Dict[str, str] = {
-        "track": "track name (envs.tracks.TRACK_NAMES), (N, 2) waypoint array or CSV path; 'random' is redrawn each reset",
-        "speed_limit_kph": "speed limit of the speed profile (km/h)",
-        "initial_speed_kph": "speed at reset (km/h); None: the profile's speed at the start (the limit)",
-        "max_lateral_accel_mps2": "comfort limit v^2 |kappa| of the speed profile (m/s^2)",
-        "max_accel_mps2": "acceleration limit of the speed profile (m/s^2)",
-        "max_decel_mps2": "braking limit of the speed profile (m/s^2)",
-        "simulation_frequency": "physics steps per second (Hz)",
-        "policy_frequency": "actions per second (Hz); divides simulation_frequency",
-        "comm_delay_s": "communication delay t1 (s), a whole number of simulation steps (paper 3.3)",
-        "max_steering_wheel_rate": "servo rate limit at the steering wheel (rad/s)",
-        "steer_time_constant_s": "servo first-order lag (s) (paper 3.6)",
-        "wheelbase_m": "L (m)",
-        "steering_ratio": "k, steering-wheel angle / front-wheel angle (Eq. 6)",
-        "max_front_wheel_angle_rad": "delta_max (rad)",
-        "dynamics": "'kinematic' (rear-axle bicycle, Eq. 2) or 'dynamic' (linear-tyre SUV bicycle)",
-        "position_noise_std": "std of the noise on the x, y the controllers see (info['state'] and the observation) (m)",
-        "heading_noise_std": "std of the noise on the heading the controllers see (info['state'] and the observation) (rad)",
-        "max_lateral_error_m": "|lateral error| that ends the episode (m); the drawn lane is twice as wide",
-        "initial_lateral_offset_m": "start this far left of the path start (m)",
-        "initial_yaw_offset_rad": "start with this heading error (rad)",
-        "reward_lateral_weight": "w_lat",
-        "reward_yaw_weight": "w_yaw",
-        "reward_steering_rate_weight": "w_rate",
-        "reward_offroad_penalty": "subtracted on the step that leaves the road",
-        "preview_offsets_m": "arc-length offsets (m, increasing, > 0) of the path preview in the observation",
-        "time_limit_factor": "truncate after this factor times the profile's time for the whole path",
-        "random_min_radius_m": "smallest arc radius of the 'random' track (m); the car's limit is "
-                               "wheelbase_m / tan(max_front_wheel_angle_rad), about 5.6 m",
-        "random_max_radius_m": "largest arc radius of the 'random' track (m)",
-        "screen_width": "render width (px)",
-        "screen_height": "render height (px)",
-        "scaling": "render scale (px/m)",
-        "centering_position": "where the vehicle sits in the frame, fractions of width and height",
-        "show_trajectory": "draw the driven rear-axle trace",
-    }
+    #: Every config key and what it means, with its accepted values (from :data:`envs.config.ENV_CONFIG`).
+    CONFIG_DOC: Dict[str, str] = ENV_CONFIG.docs()
 
-    def __init__(self, config: Optional[Dict[str, Any]] = None, render_mode: Optional[str] = None) -> None:
+    def __init__(self, config: Optional[Dict[str, Any]] = None, render_mode: Optional[str] = None,
+                 **kwargs: Any) -> None:
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        if config is not None and not isinstance(config, dict):
+            raise ValueError(f"config must be a dict, got {type(config).__name__}")
+        both = sorted(set(config or {}) & set(kwargs))
+        if both:
+            raise ValueError(f"config key(s) {both} given both in config and as keyword arguments")
         self.render_mode = render_mode
         self.config: Dict[str, Any] = self.default_config()
         self.viewer = None
         self.road = None
         self._hw_vehicle = None
         self.path: Optional[ReferencePath] = None
-        self.configure(config or {})
+        self.configure({**(config or {}), **kwargs})
         self.reset()
 
     # ------------------------------------------------------------------------------------------
@@ -160,38 +143,7 @@ class LaneFollowingEnv(gym.Env):
     @classmethod
     def default_config(cls) -> Dict[str, Any]:
         """The documented defaults (see :attr:`CONFIG_DOC` for each key's meaning)."""
-        vp = VehicleParams()
-        return {
-            "track": "paper",
-            "speed_limit_kph": 15.0,
-            "initial_speed_kph": None,
-            "max_lateral_accel_mps2": 1.5,
-            "max_accel_mps2": 1.0,
-            "max_decel_mps2": 1.5,
-            "simulation_frequency": 100,
-            "policy_frequency": 100,
-            **vp.to_dict(),  # wheelbase_m, steering_ratio, max_front_wheel_angle_rad,
-            # max_steering_wheel_rate, steer_time_constant_s, comm_delay_s: envs.vehicle is the one source
-            "dynamics": "kinematic",
-            "position_noise_std": 0.0,
-            "heading_noise_std": 0.0,
-            "max_lateral_error_m": 2.0,
-            "initial_lateral_offset_m": 0.0,
-            "initial_yaw_offset_rad": 0.0,
-            "reward_lateral_weight": 1.0,
-            "reward_yaw_weight": 0.5,
-            "reward_steering_rate_weight": 0.1,
-            "reward_offroad_penalty": 10.0,
-            "preview_offsets_m": (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0),
-            "time_limit_factor": 1.5,
-            "random_min_radius_m": RANDOM_MIN_RADIUS_M,
-            "random_max_radius_m": RANDOM_MAX_RADIUS_M,
-            "screen_width": 600,
-            "screen_height": 600,
-            "scaling": 8.0,
-            "centering_position": (0.5, 0.5),
-            "show_trajectory": True,
-        }
+        return ENV_CONFIG.defaults()
 
     def configure(self, config: Dict[str, Any]) -> None:
         """Merge ``config`` into the current config, validate it and rebuild the env (call before reset).
@@ -201,76 +153,13 @@ class LaneFollowingEnv(gym.Env):
         """
         if not isinstance(config, dict):
             raise ValueError(f"config must be a dict, got {type(config).__name__}")
-        valid = self.default_config()
-        unknown = sorted(set(config) - set(valid))
-        if unknown:
-            raise ValueError(f"unknown config key(s) {unknown}; valid keys: {', '.join(valid)}")
+        ENV_CONFIG.check_names(config)
         merged = dict(self.config)
         merged.update(copy.deepcopy({k: v for k, v in config.items() if k != "track"}))
         if "track" in config:
             merged["track"] = config["track"]
-        self._validate(merged)
-        self.config = merged
+        self.config = ENV_CONFIG.validate(merged)
         self._build()
-
-    @staticmethod
-    def _validate(c: Dict[str, Any]) -> None:
-        def number(key, lo=None, lo_open=False, allow_none=False):
-            v = c[key]
-            if v is None and allow_none:
-                return
-            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(float(v)):
-                raise ValueError(f"config[{key!r}] must be a finite number, got {v!r}")
-            if lo is not None and (float(v) <= lo if lo_open else float(v) < lo):
-                raise ValueError(f"config[{key!r}] must be {'>' if lo_open else '>='} {lo}, got {v!r}")
-
-        for key in ("speed_limit_kph", "max_lateral_accel_mps2", "max_accel_mps2", "max_decel_mps2",
-                    "max_lateral_error_m", "time_limit_factor", "scaling", "wheelbase_m", "steering_ratio",
-                    "max_front_wheel_angle_rad", "max_steering_wheel_rate", "random_min_radius_m", "random_max_radius_m"):
-            number(key, 0.0, lo_open=True)
-        for key in ("position_noise_std", "heading_noise_std", "comm_delay_s", "steer_time_constant_s",
-                    "reward_lateral_weight", "reward_yaw_weight", "reward_steering_rate_weight",
-                    "reward_offroad_penalty"):
-            number(key, 0.0)
-        number("initial_speed_kph", 0.0, allow_none=True)
-        number("initial_lateral_offset_m")
-        number("initial_yaw_offset_rad")
-        if not float(c["random_min_radius_m"]) <= float(c["random_max_radius_m"]):
-            raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
-                             f"random_max_radius_m ({c['random_max_radius_m']!r})")
-        if not c["max_front_wheel_angle_rad"] < math.pi / 2:
-            raise ValueError("config['max_front_wheel_angle_rad'] must be below pi/2")
-        if abs(float(c["initial_lateral_offset_m"])) >= float(c["max_lateral_error_m"]):
-            raise ValueError("config['initial_lateral_offset_m'] must be smaller than max_lateral_error_m")
-        for key in ("simulation_frequency", "policy_frequency", "screen_width", "screen_height"):
-            v = c[key]
-            if isinstance(v, bool) or not isinstance(v, Integral) or v <= 0:
-                raise ValueError(f"config[{key!r}] must be a positive integer, got {v!r}")
-        if c["simulation_frequency"] % c["policy_frequency"]:
-            raise ValueError(f"config['policy_frequency'] ({c['policy_frequency']}) must divide "
-                             f"simulation_frequency ({c['simulation_frequency']})")
-        try:
-            delay_steps(float(c["comm_delay_s"]), 1.0 / c["simulation_frequency"])
-        except ValueError as exc:
-            raise ValueError(f"config['comm_delay_s']: {exc}") from None
-        if c["dynamics"] not in ("kinematic", "dynamic"):
-            raise ValueError(f"config['dynamics'] must be 'kinematic' or 'dynamic', got {c['dynamics']!r}")
-        offs = c["preview_offsets_m"]
-        try:
-            arr = np.asarray(offs, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            raise ValueError(f"config['preview_offsets_m'] must be a sequence of lengths, got {offs!r}") from None
-        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0) or np.any(np.diff(arr) <= 0):
-            raise ValueError(f"config['preview_offsets_m'] must be non-empty, finite, > 0 and increasing, got {offs!r}")
-        cp = c["centering_position"]
-        try:
-            cp_ok = len(cp) == 2 and all(isinstance(v, Real) and 0.0 <= float(v) <= 1.0 for v in cp)
-        except TypeError:
-            cp_ok = False
-        if not cp_ok:
-            raise ValueError(f"config['centering_position'] must be two fractions in [0, 1], got {cp!r}")
-        if not isinstance(c["show_trajectory"], bool):
-            raise ValueError(f"config['show_trajectory'] must be a bool, got {c['show_trajectory']!r}")
 
     def _build(self) -> None:
         c = self.config
@@ -283,9 +172,11 @@ class LaneFollowingEnv(gym.Env):
         self._frames = c["simulation_frequency"] // c["policy_frequency"]
         self._dt_policy = self._dt * self._frames
         self.metadata = dict(self.metadata, render_fps=c["policy_frequency"])
-        self._random_track = isinstance(c["track"], str) and c["track"] == "random"
+        track = c["track"]
+        entry = track_entry(track) if isinstance(track, str) and track in available_tracks() else None
+        self._redrawn = entry if entry is not None and entry.redrawn else None  # e.g. "random"
         try:
-            self._fixed_path = None if self._random_track else make_track(c["track"])
+            self._fixed_path = None if self._redrawn is not None else make_track(track)
         except ValueError as exc:
             raise ValueError(f"config['track']: {exc}") from None
         self._fixed_profile = None
@@ -301,8 +192,10 @@ class LaneFollowingEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.actuator = SteeringActuator(p, self._dt)
         self.dynamics = make_dynamics(c["dynamics"], p)
-        self._w = (float(c["reward_lateral_weight"]), float(c["reward_yaw_weight"]),
-                   float(c["reward_steering_rate_weight"]), float(c["reward_offroad_penalty"]))
+        #: weight of each named reward term (see :meth:`_rewards`)
+        self.reward_weights: Dict[str, float] = {
+            "alive": 1.0, "lateral": -c["reward_lateral_weight"], "yaw": -c["reward_yaw_weight"],
+            "steering_rate": -c["reward_steering_rate_weight"], "offroad": -c["reward_offroad_penalty"]}
         self._rate_ref = p.max_steering_wheel_rate * self._dt_policy
         self._pos_noise = float(c["position_noise_std"])
         self._head_noise = float(c["heading_noise_std"])
@@ -323,10 +216,10 @@ class LaneFollowingEnv(gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         c = self.config
-        if self._random_track:
-            self.path = random_track(int(self.np_random.integers(2 ** 31 - 1)),
-                                     min_radius_m=float(c["random_min_radius_m"]),
-                                     max_radius_m=float(c["random_max_radius_m"]))
+        if self._redrawn is not None:
+            self.path = self._redrawn.build(int(self.np_random.integers(2 ** 31 - 1)),
+                                            min_radius_m=c["random_min_radius_m"],
+                                            max_radius_m=c["random_max_radius_m"])
             profile = None
         else:
             self.path = self._fixed_path
@@ -335,7 +228,7 @@ class LaneFollowingEnv(gym.Env):
         if profile is None:
             profile = SpeedProfile(self.path, self._v_limit, float(c["max_lateral_accel_mps2"]),
                                    float(c["max_accel_mps2"]), float(c["max_decel_mps2"]), v_initial=v0)
-            if not self._random_track:
+            if self._redrawn is None:
                 self._fixed_profile = profile
         self.speed_profile = profile
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
@@ -399,21 +292,46 @@ class LaneFollowingEnv(gym.Env):
         if self._trace is not None:
             self._trace.append((dyn.x, dyn.y))
 
-        w_lat, w_yaw, w_rate, w_off = self._w
-        en = proj.lateral_error / emax
-        yn = proj.yaw_error / YAW_SCALE_RAD
-        rn = (cmd - prev_cmd) / self._rate_ref
-        reward = 1.0 - w_lat * en * en - w_yaw * yn * yn - w_rate * rn * rn
-        if self._off_road:
-            reward -= w_off
-        terminated = self._completed or self._off_road
-        truncated = (not terminated) and self.steps >= self.time_limit_steps
+        terms = self._rewards(cmd - prev_cmd)
+        reward = self._reward(terms)
+        terminated = self._is_terminated()
+        truncated = self._is_truncated()
         self._measure()
         obs = self._observation()
         info = self._info()
+        info["reward_terms"] = terms
         if self.render_mode == "human":
             self.render()
         return obs, reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------------------------------
+    # reward and episode end
+    # ------------------------------------------------------------------------------------------
+    def _rewards(self, command_change: float) -> Dict[str, float]:
+        """The reward's named terms, unweighted, from the true (noise-free) errors of this step.
+
+        ``alive`` 1; ``lateral`` (e / e_max)^2; ``yaw`` (yaw_error / 0.5 rad)^2; ``steering_rate``
+        (command change / (omega_max dt_policy))^2; ``offroad`` 1 on the step that leaves the road.
+        """
+        proj = self._proj
+        en = proj.lateral_error / self._emax
+        yn = proj.yaw_error / YAW_SCALE_RAD
+        rn = command_change / self._rate_ref
+        return {"alive": 1.0, "lateral": en * en, "yaw": yn * yn, "steering_rate": rn * rn,
+                "offroad": 1.0 if self._off_road else 0.0}
+
+    def _reward(self, terms: Dict[str, float]) -> float:
+        """The weighted sum of the terms (:attr:`reward_weights`)."""
+        w = self.reward_weights
+        return sum(w[name] * value for name, value in terms.items())
+
+    def _is_terminated(self) -> bool:
+        """The end of the path was reached, or the car left the road."""
+        return self._completed or self._off_road
+
+    def _is_truncated(self) -> bool:
+        """The time limit was hit before the episode ended otherwise."""
+        return (not self._is_terminated()) and self.steps >= self.time_limit_steps
 
     # ------------------------------------------------------------------------------------------
     def _measure(self) -> None:
@@ -439,12 +357,11 @@ class LaneFollowingEnv(gym.Env):
                 dyn.yaw_rate / YAW_RATE_SCALE, dyn.lateral_velocity / LATERAL_VELOCITY_SCALE]
         c, sn = math.cos(h), math.sin(h)
         s = proj.s
-        interp = path._interp_scalar
+        interp = path.interpolate
         for d in self._offsets:
             px, py, ph, pk = interp(s + d)
             dx, dy = px - x, py - y
-            obs += [(dx * c + dy * sn) / d, (dy * c - dx * sn) / d,
-                    (_PI - ((_PI - (ph - h)) % _TWO_PI)) / _PI, pk / kmax]
+            obs += [(dx * c + dy * sn) / d, (dy * c - dx * sn) / d, wrap_angle(ph - h) / math.pi, pk / kmax]
         out = np.array(obs, dtype=np.float32)
         np.clip(out, -OBS_BOUND, OBS_BOUND, out=out)
         return out

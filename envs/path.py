@@ -23,16 +23,9 @@ from typing import NamedTuple, Optional, Union
 
 import numpy as np
 
+from clothoid import wrap_angle
+
 ArrayLike = Union[float, np.ndarray]
-
-TWO_PI = 2.0 * math.pi
-
-
-def wrap_angle(angle: ArrayLike) -> ArrayLike:
-    """Wrap an angle (rad, float or array) to (-pi, pi]."""
-    if np.ndim(angle) == 0 and not isinstance(angle, np.ndarray):
-        return math.pi - ((math.pi - float(angle)) % TWO_PI)
-    return math.pi - np.mod(math.pi - np.asarray(angle, dtype=float), TWO_PI)
 
 
 class Projection(NamedTuple):
@@ -406,7 +399,7 @@ class ReferencePath:
             heading = float(heading)
             if not math.isfinite(heading):
                 raise ValueError(f"project: heading must be finite, got {heading!r}")
-            yaw = math.pi - ((math.pi - (heading - ph)) % TWO_PI)
+            yaw = wrap_angle(heading - ph)
         idx = self._index_below(min(max(s, 0.0), self.length))
         if idx + 1 < n and s - self._sl[idx] > 0.5 * (self._sl[idx + 1] - self._sl[idx]):
             idx += 1

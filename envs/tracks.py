@@ -2,7 +2,7 @@
 
 ``make_track(spec, seed=None)`` accepts
 
-* a name from :data:`TRACK_NAMES`:
+* a registered name (:func:`available_tracks`; :func:`register_track` adds one):
 
   - ``"paper"`` (default): a park test road like the paper's Fig. 7 (Section 4): 40 m straight;
     right-angle right turn of peak curvature 0.168 1/m (R = 1/0.168 = 5.95 m, the value the paper
@@ -16,9 +16,11 @@
     200-300 m, different for each ``seed`` (the env draws a new seed at each reset). Its arcs have
     radii drawn uniformly from [``min_radius_m``, ``max_radius_m``] (default 8-60 m; the env's
     ``random_min_radius_m`` / ``random_max_radius_m``).
+  - ``"Norisring"``, ``"BrandsHatch"``, ``"Zandvoort"``: real circuits, one closed lap each, shipped
+    as package data in ``envs/data/tracks`` (TUMFTM racetrack database, LGPL-3.0; see its README).
 
 * an (N, 2) array of waypoints in metres (an open path, smoothed and resampled);
-* a CSV file path in the format of ``shared/tracks/``: first two columns ``x_m, y_m``, ``#``
+* a CSV file path in the format of ``envs/data/tracks/``: first two columns ``x_m, y_m``, ``#``
   comment lines (and one non-numeric header line) and further columns ignored. A file of 10 or more points whose last
   point lies within two (median) point spacings of its first is a closed lap and becomes one full lap.
 * a :class:`ReferencePath` (returned as is).
@@ -30,13 +32,13 @@ from __future__ import annotations
 import functools
 import math
 import os
-from typing import List, Optional, Sequence, Tuple, Union
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
 from envs.path import ReferencePath
-
-TRACK_NAMES: Tuple[str, ...] = ("paper", "double-lane-change", "random")
 
 #: Peak curvature of the paper's right-angle turns (1/m), as reported in its Section 4.
 PAPER_TURN_CURVATURE = 0.168
@@ -224,15 +226,76 @@ def _csv_track(path: str, mtime: float) -> ReferencePath:
 
 
 # ----------------------------------------------------------------------------------------------
+# the registry
+# ----------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class TrackEntry:
+    """A named track: how to build it, one line of doc, and whether the env redraws it each reset.
+
+    ``build(seed, **options)`` returns the :class:`ReferencePath`; a ``redrawn`` track's builder is
+    called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m``
+    (from ``random_min_radius_m`` / ``random_max_radius_m``); the others are built once, ``seed=None``.
+    """
+
+    name: str
+    build: Callable[..., ReferencePath]
+    doc: str
+    redrawn: bool = False
+
+
+_TRACKS: Dict[str, TrackEntry] = {}
+
+#: The real circuits shipped with the package (``envs/data/tracks``, LGPL-3.0, see its README).
+CIRCUITS_DIR = Path(__file__).resolve().parent / "data" / "tracks"
+
+
+def register_track(name: str, build: Callable[..., ReferencePath], doc: str, redrawn: bool = False) -> None:
+    """Make ``build`` available as ``make_track(name)`` and as the env's ``config["track"] = name``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"a track name must be a non-empty string, got {name!r}")
+    _TRACKS[name] = TrackEntry(name, build, doc, redrawn)
+
+
+def available_tracks() -> List[str]:
+    """The registered track names, in registration order."""
+    return list(_TRACKS)
+
+
+def track_entry(name: str) -> TrackEntry:
+    """The registry entry of ``name``; ``ValueError`` listing the names if it is unknown."""
+    try:
+        return _TRACKS[name]
+    except KeyError:
+        raise ValueError(f"unknown track {name!r}; valid names: {', '.join(_TRACKS)} "
+                         "(or an (N, 2) waypoint array or a CSV file path)") from None
+
+
+def tracks_help() -> str:
+    """One line per registered track: ``name: doc`` (for command-line help)."""
+    return "; ".join(f"{e.name} ({e.doc})" for e in _TRACKS.values())
+
+
+register_track("paper", lambda seed=None: paper_track(),
+               "a park road like the paper's Fig. 7, 264 m, two R = 5.95 m right-angle turns")
+register_track("double-lane-change", lambda seed=None: double_lane_change_track(),
+               "ISO 3888-1 double lane change, 3.5 m offset")
+register_track("random", lambda seed=None, **radii: random_track(seed, **radii),
+               "a seeded procedural road, redrawn at each reset", redrawn=True)
+for _csv in sorted(CIRCUITS_DIR.glob("*.csv")):
+    register_track(_csv.stem, lambda seed=None, _p=str(_csv): _csv_track(_p, os.path.getmtime(_p)),
+                   f"real circuit, one closed lap ({_csv.name}, TUMFTM racetrack database)")
+
+
+# ----------------------------------------------------------------------------------------------
 def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None) -> ReferencePath:
     """A :class:`ReferencePath` from a track name, waypoint array, CSV path or path.
 
     Args:
         spec: see the module docstring; ``None`` means ``"paper"``.
-        seed: seeds the ``"random"`` track (ignored by the others).
+        seed: seeds a redrawn track such as ``"random"`` (ignored by the others).
 
     Raises:
-        ValueError: unknown name (lists :data:`TRACK_NAMES`), unreadable/unparsable file, NaN,
+        ValueError: unknown name (lists :func:`available_tracks`), unreadable/unparsable file, NaN,
             fewer than 2 distinct points.
     """
     if spec is None:
@@ -241,25 +304,21 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None) -> Referen
         return spec
     if isinstance(spec, (str, os.PathLike)):
         text = os.fspath(spec)
-        if isinstance(spec, str) and text in TRACK_NAMES:
-            if text == "paper":
-                return paper_track()
-            if text == "double-lane-change":
-                return double_lane_change_track()
-            return random_track(seed)
+        if isinstance(spec, str) and text in _TRACKS:
+            return _TRACKS[text].build(seed)
         if os.path.isfile(text):
             return _csv_track(os.path.abspath(text), os.path.getmtime(text))
         if text.lower().endswith(".csv") or os.sep in text:
             raise ValueError(f"track file {text!r} does not exist")
-        raise ValueError(f"unknown track {text!r}; valid names: {', '.join(TRACK_NAMES)} "
-                         "(or an (N, 2) waypoint array or a CSV file path)")
+        track_entry(text)  # raises, listing the names
     try:
         pts = np.asarray(spec, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"track must be a name ({', '.join(TRACK_NAMES)}), an (N, 2) array or a CSV path; "
+        raise ValueError(f"track must be a name ({', '.join(_TRACKS)}), an (N, 2) array or a CSV path; "
                          f"got {type(spec).__name__}") from None
     return ReferencePath.from_waypoints(pts, name="waypoints")
 
 
-__all__ = ["TRACK_NAMES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "make_track", "paper_track",
-           "double_lane_change_track", "random_track", "read_track_csv"]
+__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry", "available_tracks",
+           "make_track", "paper_track", "double_lane_change_track", "random_track", "read_track_csv",
+           "register_track", "track_entry", "tracks_help"]

@@ -11,15 +11,28 @@ Units are SI and radians. Angles named ``steering_wheel_*`` are at the steering 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
-from typing import Any, Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, List, Mapping
 
 import numpy as np
+
+from envs.schema import Key
+
+#: The longest communication delay the env accepts (s).
+MAX_COMM_DELAY_S = 1.0
+
+
+def _param(default: float, doc: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False):
+    """A :class:`VehicleParams` field declared with its config :class:`envs.schema.Key` (doc and bounds)."""
+    return field(default=default, metadata={"key": Key("", default, doc, "float", lo, hi, lo_open, hi_open)})
 
 
 @dataclass(frozen=True)
 class VehicleParams:
     """Geometry and steering-actuator constants of the Ackermann car (paper, Sections 3.1, 3.3, 3.6).
+
+    Each field is also an env config key of the same name (:func:`vehicle_keys`), declared here
+    once with its doc and bounds.
 
     Attributes:
         wheelbase_m: L, distance between the axles (m). kappa = tan(delta) / L (Eq. 2).
@@ -31,26 +44,21 @@ class VehicleParams:
         comm_delay_s: communication delay t1 between the controller and the servo (s).
     """
 
-    wheelbase_m: float = 2.7
-    steering_ratio: float = 15.0
-    max_front_wheel_angle_rad: float = 0.45
-    max_steering_wheel_rate: float = 6.0
-    steer_time_constant_s: float = 0.2
-    comm_delay_s: float = 0.1
+    wheelbase_m: float = _param(2.7, "L, distance between the axles (m)", 0.0, 20.0, lo_open=True)
+    steering_ratio: float = _param(15.0, "k, steering-wheel angle / front-wheel angle (Eq. 6)", 0.0, 100.0,
+                                   lo_open=True)
+    max_front_wheel_angle_rad: float = _param(0.45, "delta_max, the front-wheel angle limit (rad)", 0.0,
+                                              math.pi / 2, lo_open=True, hi_open=True)
+    max_steering_wheel_rate: float = _param(6.0, "omega_max, servo rate limit at the steering wheel (rad/s)",
+                                            0.0, 1e4, lo_open=True)
+    steer_time_constant_s: float = _param(0.2, "tau, servo first-order lag (s) (paper 3.6)", 0.0, 5.0)
+    comm_delay_s: float = _param(0.1, "t1, communication delay (s), a whole number of simulation steps "
+                                      "(paper 3.3)", 0.0, MAX_COMM_DELAY_S)
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(value):
-                raise ValueError(f"VehicleParams.{f.name} must be a finite number, got {value!r}")
-        for name in ("wheelbase_m", "steering_ratio", "max_front_wheel_angle_rad", "max_steering_wheel_rate"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"VehicleParams.{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("steer_time_constant_s", "comm_delay_s"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"VehicleParams.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.max_front_wheel_angle_rad < math.pi / 2:
-            raise ValueError("VehicleParams.max_front_wheel_angle_rad must be below pi/2")
+            key = replace(f.metadata["key"], name=f.name, label=f"VehicleParams.{f.name}")
+            object.__setattr__(self, f.name, key.check(getattr(self, f.name)))
 
     # -- derived limits -------------------------------------------------------------------------
     @property
@@ -73,6 +81,10 @@ class VehicleParams:
         """kappa = tan(delta) / L (Eq. 2)."""
         return np.tan(delta) / self.wheelbase_m if np.ndim(delta) else math.tan(delta) / self.wheelbase_m
 
+    def front_wheel_to_steering_wheel(self, delta):
+        """The steering-wheel angle k * delta (rad) of a front-wheel angle (Eq. 6)."""
+        return self.steering_ratio * delta
+
     def steering_wheel_to_action(self, steering_wheel_angle: float) -> np.ndarray:
         """The env's action for a steering-wheel angle command (rad): shape (1,), float32, in [-1, 1].
 
@@ -94,10 +106,15 @@ class VehicleParams:
     def from_config(cls, config: Mapping[str, Any]) -> "VehicleParams":
         """Build from an env config dict: the keys named like the fields are taken, others ignored."""
         names = {f.name for f in fields(cls)}
-        return cls(**{k: float(v) for k, v in config.items() if k in names})
+        return cls(**{k: v for k, v in config.items() if k in names})
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def vehicle_keys() -> List[Key]:
+    """The env config keys of :class:`VehicleParams`' fields, with their defaults, docs and bounds."""
+    return [replace(f.metadata["key"], name=f.name) for f in fields(VehicleParams)]
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,6 @@ clothoid controller) at the paper's 100 Hz control rate; every ``act`` call is t
 """
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -16,26 +15,22 @@ GOAL_S = 1e-3
 def _time_controller(name: str, cycles: int, speed_kph: float) -> dict:
     import gymnasium as gym
 
-    import envs  # noqa: F401  (registers the env)
-    from agents import make_controller
+    import envs
+    from agents import make_controller, rollout
 
-    env = gym.make("envs:lane-following-v0", config={"track": "paper", "speed_limit_kph": speed_kph})
-    cfg = env.unwrapped.config
+    env = gym.make(envs.ENV_ID, config={"track": "paper", "speed_limit_kph": speed_kph})
     ctrl = make_controller(name)
-    times = []
-    candidates = []
-    obs, info = env.reset(seed=0)
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1.0 / cfg["policy_frequency"])
-    while len(times) < cycles:
-        t0 = time.perf_counter()
-        action = ctrl.action(info["state"], obs)
-        times.append(time.perf_counter() - t0)
+    times: list = []
+    candidates: list = []
+
+    def record(step) -> None:
+        times.append(step.cycle_time_s)
         if hasattr(ctrl, "cycle"):
             candidates.append(ctrl.cycle.n_candidates)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            obs, info = env.reset(seed=0)
-            ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1.0 / cfg["policy_frequency"])
+
+    while len(times) < cycles:  # episodes from the same seed until enough cycles are timed
+        rollout(env, ctrl, seed=0, on_step=record, max_steps=cycles - len(times))
+    budget = 1.0 / env.unwrapped.config["policy_frequency"]
     env.close()
     t = np.asarray(times)
     return {
@@ -44,7 +39,8 @@ def _time_controller(name: str, cycles: int, speed_kph: float) -> dict:
         "median_s": float(np.median(t)),
         "p99_s": float(np.percentile(t, 99)),
         "mean_s": float(t.mean()),
-        "budget_s": 1.0 / cfg["policy_frequency"],
+        "max_s": float(t.max()),
+        "budget_s": budget,
         "mean_candidates": float(np.mean(candidates)) if candidates else None,
     }
 
@@ -62,10 +58,10 @@ def run(quick: bool = False) -> dict:
 def format_table(result: dict) -> str:
     lines = [f"Controller cycle time, closed loop on the {result['track']!r} track at {result['speed_kph']:g} km/h "
              f"(100 Hz budget 10 ms; clothoid goal <= {result['goal_s'] * 1e3:g} ms median)",
-             "| controller | cycles | median (ms) | p99 (ms) | mean (ms) | budget (ms) | candidates/cycle |",
-             "|---|---|---|---|---|---|---|"]
+             "| controller | cycles | median (ms) | p99 (ms) | mean (ms) | max (ms) | budget (ms) | candidates/cycle |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         cand = "" if r["mean_candidates"] is None else f"{r['mean_candidates']:.1f}"
         lines.append(f"| {r['controller']} | {r['cycles']} | {r['median_s'] * 1e3:.3f} | {r['p99_s'] * 1e3:.3f} | "
-                     f"{r['mean_s'] * 1e3:.3f} | {r['budget_s'] * 1e3:.1f} | {cand} |")
+                     f"{r['mean_s'] * 1e3:.3f} | {r['max_s'] * 1e3:.3f} | {r['budget_s'] * 1e3:.1f} | {cand} |")
     return "\n".join(lines)

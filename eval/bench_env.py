@@ -12,7 +12,6 @@ Run it with ``python -m eval bench env`` (``--quick``: a few hundred steps, a sm
 """
 from __future__ import annotations
 
-import os
 import time
 import warnings
 
@@ -46,10 +45,9 @@ def _measure(make, steps: int, repeats: int, warmup: int) -> dict:
 
 def run(quick: bool = False) -> dict:
     """Measure both envs; ``quick`` runs a few hundred steps (not a measurement)."""
-    os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
     import gymnasium as gym
 
-    import envs  # noqa: F401  (registers lane-following-v0)
+    import envs
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -57,7 +55,7 @@ def run(quick: bool = False) -> dict:
 
     ours_steps, hw_steps, repeats = (300, 100, 1) if quick else (20_000, 2_000, 3)
     rows = []
-    ours = _measure(lambda: gym.make("envs:lane-following-v0"), ours_steps, repeats, warmup=50)
+    ours = _measure(lambda: gym.make(envs.ENV_ID), ours_steps, repeats, warmup=50)
     rows.append({"env": "lane-following-v0 (ours, default config)", "control_hz": 100, "simulation_hz": 100, **ours})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

@@ -1,23 +1,18 @@
-"""Figures of the comparison (matplotlib, Agg): the paper's Figs. 8-10 layout and a plan view.
+"""Figures of the comparison: the paper's Figs. 8-10 layout and a plan view, and writing them.
 
-Both take traces as written by ``eval.compare`` (dicts of per-cycle columns, see
-``eval.compare.TRACE_COLUMNS``) keyed by controller name, and the reference path as a dict of
-``s``, ``x``, ``y``, ``curvature`` arrays. Controllers keep one colour across all figures.
+Both plots take traces (dicts of per-cycle columns, :data:`eval.runner.TRACE_COLUMNS`) keyed by
+controller name, and the reference path as a dict of ``s``, ``x``, ``y``, ``curvature`` arrays.
+Controllers keep one colour across all figures. The figures are matplotlib ``Figure`` objects
+made without pyplot, so drawing them never changes the backend of a notebook or a GUI session.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
-from typing import Mapping, Optional, Sequence, Union
-
-os.environ.setdefault("MPLBACKEND", "Agg")
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+import numpy as np
+from matplotlib.figure import Figure
 
 Trace = Mapping[str, np.ndarray]
 
@@ -32,7 +27,7 @@ TRACKING_PANELS = (
 
 
 def _colours(names: Sequence[str]) -> dict:
-    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    cycle = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     return {n: cycle[i % len(cycle)] for i, n in enumerate(names)}
 
 
@@ -46,7 +41,8 @@ def plot_tracking(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarra
     """
     names = list(controllers) if controllers is not None else list(traces)
     colours = _colours(names)
-    fig, axes = plt.subplots(len(TRACKING_PANELS), 1, figsize=(10, 11), sharex=True)
+    fig = Figure(figsize=(10, 11))
+    axes = fig.subplots(len(TRACKING_PANELS), 1, sharex=True)
     for ax, (column, ylabel, scale) in zip(axes, TRACKING_PANELS):
         if column == "curvature":
             ax.plot(reference["s"], np.asarray(reference["curvature"]) * scale, color="k", lw=1.0, label="reference")
@@ -80,7 +76,8 @@ def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], 
     xs = np.concatenate([np.asarray(reference["x"])] + [np.asarray(traces[n]["x"]) for n in names if n in traces])
     ys = np.concatenate([np.asarray(reference["y"])] + [np.asarray(traces[n]["y"]) for n in names if n in traces])
     aspect = (np.ptp(ys) + 1.0) / (np.ptp(xs) + 1.0)  # figure shaped like the track
-    fig, ax = plt.subplots(figsize=(10, float(np.clip(10 * aspect, 3.5, 10)) + 1.0))
+    fig = Figure(figsize=(10, float(np.clip(10 * aspect, 3.5, 10)) + 1.0))
+    ax = fig.subplots()
     ax.plot(reference["x"], reference["y"], color="k", lw=0.8, ls="--", zorder=3, label="reference")
     ax.plot(reference["x"][:1], reference["y"][:1], "o", color="k", ms=5)
     for name in names:
@@ -103,12 +100,37 @@ def plot_plan(traces: Mapping[str, Trace], reference: Mapping[str, np.ndarray], 
 
 
 def save_png(fig: Figure, path: Union[str, Path], dpi: int = 120) -> Path:
-    """Save ``fig`` as PNG atomically (temp name, then ``os.replace``) and close it."""
-    from eval.compare import atomic_write
+    """Save ``fig`` as PNG, atomically."""
+    from eval.io import atomic_write
 
-    path = Path(path)
-    try:
-        atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), mode="wb")
-    finally:
-        plt.close(fig)
-    return path
+    return atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi), binary=True)
+
+
+def write_figures(folder, runs: Sequence[Any], speeds_kph: Sequence[float], controllers: Sequence[str]) -> None:
+    """Per track and speed, the tracking figure and the plan view of the given runs.
+
+    Args:
+        folder: an :class:`eval.outputs.OutputFolder`.
+        runs: ``(spec, result)`` pairs (:class:`eval.plan.RunSpec`, :class:`eval.runner.EpisodeResult`),
+            one seed per track, speed and controller.
+        speeds_kph: the speeds, in the order of the figures.
+        controllers: the controllers, in the order of the legend (and the colours).
+    """
+    from eval.outputs import slug, speed_tag
+
+    labels = list(dict.fromkeys(spec.track_label for spec, _ in runs))
+    for label in labels:
+        for speed in speeds_kph:
+            cell = {spec.controller: result for spec, result in runs
+                    if spec.track_label == label and spec.speed_kph == speed}
+            if not cell:
+                continue
+            reference = next(iter(cell.values())).reference
+            traces = {n: r.trace for n, r in cell.items()}
+            completed = {n: bool(r.row["completed"]) for n, r in cell.items()}
+            title = f"{label}, speed limit {speed:g} km/h"
+            stem = f"{slug(label)}_{speed_tag(speed)}kph"
+            save_png(plot_tracking(traces, reference, title, controllers=controllers),
+                     folder.path(f"figures/{stem}.png"))
+            save_png(plot_plan(traces, reference, title, controllers=controllers, completed=completed),
+                     folder.path(f"figures/{stem}_plan.png"))

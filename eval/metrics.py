@@ -19,10 +19,14 @@ squares over the N samples; that is what is computed here.
 
 An empty signal has no figure: every function raises ``ValueError`` on it (and on NaN), rather
 than returning a number that could be mistaken for a measurement.
+
+:data:`METRICS` names every figure of a run once: a run's results row holds each of them
+(:func:`trace_metrics`), so a metric added there reaches results.json, results.csv and the sweeps.
 """
 from __future__ import annotations
 
-from typing import Dict
+from dataclasses import dataclass
+from typing import Callable, Dict, Mapping, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,7 +40,11 @@ __all__ = [
     "rms_yaw_error",
     "rms_rate",
     "peak_lateral_acceleration",
-    "tracking_metrics",
+    "Metric",
+    "METRICS",
+    "METRIC_NAMES",
+    "TIMING_METRICS",
+    "trace_metrics",
 ]
 
 
@@ -120,19 +128,66 @@ def peak_lateral_acceleration(heading_rad: ArrayLike, speed_mps: ArrayLike, time
     return float(np.max(np.abs(v_mid * yaw_rate)))
 
 
-def tracking_metrics(trace: Dict[str, np.ndarray]) -> Dict[str, float]:
-    """All figures of one run from its trace columns (the names of ``eval.compare.TRACE_COLUMNS``).
+# --------------------------------------------------------------------------------------------------
+# The metrics of a run: each defined once here; a results row holds every one of them
+# --------------------------------------------------------------------------------------------------
+Trace = Mapping[str, np.ndarray]
 
-    Needs ``time``, ``lateral_error``, ``yaw_error``, ``steering_wheel_command``, ``heading`` and
-    ``speed``. Returns ``max_lateral_m``, ``rms_lateral_m``, ``max_yaw_rad``, ``rms_yaw_rad``
-    (Eqs. 17-20), ``rms_steering_rate_rad_s`` (of the steering-wheel command as applied) and
-    ``peak_lateral_accel_mps2``.
+
+@dataclass(frozen=True)
+class Metric:
+    """One figure of a run, computed from its trace (the columns of ``eval.runner.TRACE_COLUMNS``).
+
+    Attributes:
+        name: the results field (a column of results.csv), its unit in the suffix.
+        doc: one line, with the paper's equation where there is one.
+        compute: ``compute(trace) -> float``.
+        timing: a wall-clock measurement (differs between otherwise identical runs).
     """
-    return {
-        "max_lateral_m": max_lateral_error(trace["lateral_error"]),
-        "rms_lateral_m": rms_lateral_error(trace["lateral_error"]),
-        "max_yaw_rad": max_yaw_error(trace["yaw_error"]),
-        "rms_yaw_rad": rms_yaw_error(trace["yaw_error"]),
-        "rms_steering_rate_rad_s": rms_rate(trace["steering_wheel_command"], trace["time"]),
-        "peak_lateral_accel_mps2": peak_lateral_acceleration(trace["heading"], trace["speed"], trace["time"]),
-    }
+
+    name: str
+    doc: str
+    compute: Callable[[Trace], float]
+    timing: bool = False
+
+
+def _mean_cycle(trace: Trace) -> float:
+    cycle = np.asarray(trace["cycle_time_s"], dtype=float)
+    cycle = cycle[np.isfinite(cycle)]
+    return float(np.mean(cycle)) if cycle.size else float("nan")
+
+
+def _arr(trace: Trace, name: str) -> np.ndarray:
+    return np.asarray(trace[name], dtype=float)
+
+
+#: Every metric of a run, in the order of the results' columns.
+METRICS: Tuple[Metric, ...] = (
+    Metric("max_lateral_m", "Eq. 17, max |lateral error| (m)", lambda t: max_lateral_error(t["lateral_error"])),
+    Metric("rms_lateral_m", "Eq. 19, RMS lateral error (m)", lambda t: rms_lateral_error(t["lateral_error"])),
+    Metric("max_yaw_rad", "Eq. 18, max |yaw error| (rad)", lambda t: max_yaw_error(t["yaw_error"])),
+    Metric("rms_yaw_rad", "Eq. 20, RMS yaw error (rad)", lambda t: rms_yaw_error(t["yaw_error"])),
+    Metric("rms_steering_rate_rad_s", "RMS rate of the steering-wheel command as applied (rad/s)",
+           lambda t: rms_rate(t["steering_wheel_command"], t["time"])),
+    Metric("peak_lateral_accel_mps2", "peak v * yaw rate of the driven path (m/s^2)",
+           lambda t: peak_lateral_acceleration(t["heading"], t["speed"], t["time"])),
+    Metric("mean_cycle_time_s", "mean wall time of one controller cycle (s)", _mean_cycle, timing=True),
+    Metric("steps", "control cycles driven", lambda t: int(_arr(t, "time").size - 1)),
+    Metric("duration_s", "simulated time driven (s)", lambda t: float(_arr(t, "time")[-1] - _arr(t, "time")[0])),
+    Metric("distance_m", "length of the driven rear-axle path (m)",
+           lambda t: float(np.sum(np.hypot(np.diff(_arr(t, "x")), np.diff(_arr(t, "y")))))),
+    Metric("progress_m", "arc length gained along the reference (m)",
+           lambda t: float(_arr(t, "s")[-1] - _arr(t, "s")[0])),
+)
+METRIC_NAMES: Tuple[str, ...] = tuple(m.name for m in METRICS)
+#: The metrics that are wall-clock measurements.
+TIMING_METRICS: Tuple[str, ...] = tuple(m.name for m in METRICS if m.timing)
+
+
+def trace_metrics(trace: Trace) -> Dict[str, float]:
+    """Every metric of :data:`METRICS` for one run's trace, in order.
+
+    The trace needs ``time``, ``s``, ``x``, ``y``, ``heading``, ``lateral_error``, ``yaw_error``,
+    ``steering_wheel_command``, ``speed`` and ``cycle_time_s``.
+    """
+    return {m.name: m.compute(trace) for m in METRICS}

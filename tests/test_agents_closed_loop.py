@@ -4,24 +4,18 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import envs  # noqa: F401
-from agents import make_controller
+import envs
+from agents import make_controller, rollout
 
 
 def drive(name, speed_kph, track="paper"):
-    env = gym.make("envs:lane-following-v0", config={"track": track, "speed_limit_kph": speed_kph})
-    obs, info = env.reset(seed=0)
+    env = gym.make(envs.ENV_ID, config={"track": track, "speed_limit_kph": speed_kph})
     assert env.unwrapped.config["comm_delay_s"] == 0.1
     ctrl = make_controller(name)
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1.0 / env.unwrapped.config["policy_frequency"])
     lat = []
-    while True:
-        obs, _, terminated, truncated, info = env.step(ctrl.action(info["state"], obs))
-        lat.append(info["lateral_error"])
-        if terminated or truncated:
-            break
+    episode = rollout(env, ctrl, seed=0, on_step=lambda step: lat.append(step.info["lateral_error"]))
     env.close()
-    return info, np.abs(lat).max(), ctrl
+    return episode.final_info, np.abs(lat).max(), ctrl
 
 
 @pytest.mark.parametrize("speed_kph", [10, 15, 20])

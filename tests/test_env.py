@@ -171,7 +171,7 @@ def test_actuator_unit_and_servo_exactness():
     assert servo_step(0.0, 0.05, 0.01, 0.0, 6.0) == 0.05
     assert servo_step(0.0, 1.0, 0.01, 0.0, 6.0) == pytest.approx(0.06)
     # the front wheel is clipped to delta_max
-    act2 = SteeringActuator(VehicleParams(comm_delay_s=0.0, steer_time_constant_s=0.0, max_steering_wheel_rate=1e6), 0.01)
+    act2 = SteeringActuator(VehicleParams(comm_delay_s=0.0, steer_time_constant_s=0.0, max_steering_wheel_rate=1e4), 0.01)
     assert act2.step(100.0) == pytest.approx(p.max_front_wheel_angle_rad)
 
 

@@ -16,9 +16,8 @@ pytest.importorskip("envs.lane_following", reason="the env is not built yet")
 
 import agents.base
 from agents import Controller, register_controller
-from eval import compare
+from eval import compare, io, metrics, outputs, plan, runner, table
 from eval.__main__ import main
-from eval.metrics import tracking_metrics
 
 
 class _Proportional(Controller):
@@ -72,7 +71,7 @@ def test_rows_and_files(one_comparison):
     assert [(r["controller"], r["track"], r["speed_kph"], r["seed"]) for r in saved] == [
         ("test-proportional", "arc", 20.0, 0), ("test-full-lock", "arc", 20.0, 0)]
     for r in saved:
-        assert set(compare.ROW_FIELDS) <= set(r)
+        assert list(r) == runner.row_fields()  # the metrics define the row
         assert r["control_rate_hz"] == 100.0
     good, off = saved
     assert good["completed"] is True and good["outcome"] == "completed"
@@ -88,30 +87,30 @@ def test_results_recomputed_from_trace_csvs(one_comparison):
     out, _ = one_comparison
     rows = json.loads((out / "results.json").read_text())["rows"]
     for row in rows:
-        trace = compare.read_trace(out / row["trace"])
-        assert list(trace) == list(compare.TRACE_COLUMNS)
-        again = compare.summarize(trace)
-        assert set(tracking_metrics(trace)) <= set(again)
+        trace = io.read_trace(out / row["trace"])
+        assert list(trace) == list(runner.TRACE_COLUMNS)
+        again = metrics.trace_metrics(trace)
+        assert list(again) == list(metrics.METRIC_NAMES)
         for key, value in again.items():
             assert row[key] == pytest.approx(value, rel=1e-8, abs=1e-9), key
         assert row["steps"] == len(trace["time"]) - 1
         assert row["control_rate_hz"] == pytest.approx(1.0 / np.mean(np.diff(trace["time"])))
-    reference = compare.read_trace(out / "traces" / "arc_reference.csv")
+    reference = io.read_trace(out / "traces" / "arc_reference.csv")
     assert rows[0]["path_length_m"] == pytest.approx(reference["s"][-1], rel=1e-9)
     # the traces are gzip-compressed CSV that numpy reads as it is
     path = out / rows[0]["trace"]
     assert path.suffix == ".gz" and path.read_bytes()[:2] == b"\x1f\x8b"
     plain = np.loadtxt(path, delimiter=",", skiprows=2)  # the comment line, the header
-    col = list(compare.TRACE_COLUMNS).index("lateral_error")
-    np.testing.assert_array_equal(plain[:, col], compare.read_trace(path)["lateral_error"])
+    col = list(runner.TRACE_COLUMNS).index("lateral_error")
+    np.testing.assert_array_equal(plain[:, col], io.read_trace(path)["lateral_error"])
 
 
 def test_compressed_csv_is_byte_for_byte_reproducible(tmp_path):
     cols = {"a": np.arange(5.0), "b": np.linspace(0, 1, 5)}
-    compare.write_csv(tmp_path / "one.csv.gz", cols, comment="x")
-    compare.write_csv(tmp_path / "two.csv.gz", cols, comment="x")
+    io.write_csv(tmp_path / "one.csv.gz", cols, comment="x")
+    io.write_csv(tmp_path / "two.csv.gz", cols, comment="x")
     assert (tmp_path / "one.csv.gz").read_bytes() == (tmp_path / "two.csv.gz").read_bytes()
-    back = compare.read_trace(tmp_path / "one.csv.gz")
+    back = io.read_trace(tmp_path / "one.csv.gz")
     assert list(back) == ["a", "b"] and np.array_equal(back["b"], cols["b"])
 
 
@@ -136,7 +135,7 @@ def test_jobs_2_equals_jobs_1(tmp_path):
     parallel = compare.run_comparison(jobs=2, out_dir=tmp_path / "j2", **kwargs)
 
     def strip(rows):
-        return [{k: v for k, v in r.items() if k not in compare.TIMING_FIELDS} for r in rows]
+        return [{k: v for k, v in r.items() if k not in metrics.TIMING_METRICS} for r in rows]
 
     assert strip(serial) == strip(parallel)
     saved = [json.loads((tmp_path / d / "results.json").read_text())["rows"] for d in ("j1", "j2")]
@@ -145,9 +144,9 @@ def test_jobs_2_equals_jobs_1(tmp_path):
     # the seeds matter (noise), so equality is not vacuous
     assert serial[0]["rms_lateral_m"] != serial[1]["rms_lateral_m"]
     for row in serial:
-        a = compare.read_trace(tmp_path / "j1" / row["trace"])
-        b = compare.read_trace(tmp_path / "j2" / row["trace"])
-        for col in compare.TRACE_COLUMNS:
+        a = io.read_trace(tmp_path / "j1" / row["trace"])
+        b = io.read_trace(tmp_path / "j2" / row["trace"])
+        for col in runner.TRACE_COLUMNS:
             if col != "cycle_time_s":
                 np.testing.assert_array_equal(a[col], b[col], err_msg=col)
 
@@ -187,18 +186,19 @@ def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
 
 
 def test_track_resolution():
-    assert compare.resolve_track("double-lane-change")[0] == "double-lane-change"
-    circuits = compare.shared_circuits()
-    if "Norisring" in circuits:
-        label, spec = compare.resolve_track("norisring")
-        assert label == "Norisring" and Path(spec).is_file()
-        assert compare.resolve_track(str(circuits["Norisring"]))[0] == "Norisring"
+    from envs.tracks import CIRCUITS_DIR
+
+    assert plan.resolve_track("double-lane-change")[0] == "double-lane-change"
+    assert plan.resolve_track("norisring") == ("Norisring", "Norisring")  # a registered name, any case
+    assert plan.resolve_track("Norisring.csv") == ("Norisring", "Norisring")
+    label, spec = plan.resolve_track(str(CIRCUITS_DIR / "Norisring.csv"))  # a file path
+    assert label == "Norisring" and Path(spec).is_file()
     with pytest.raises(ValueError, match="does not load"):
-        compare.resolve_track(("bad", np.full((5, 2), np.nan)))
+        plan.resolve_track(("bad", np.full((5, 2), np.nan)))
 
 
 def test_parse_overrides():
-    assert compare.parse_overrides(["a=1", "b=0.5", "c=true", "d=[1, 2]", "e=name", "f=x=y"]) == {
+    assert plan.parse_overrides(["a=1", "b=0.5", "c=true", "d=[1, 2]", "e=name", "f=x=y"]) == {
         "a": 1, "b": 0.5, "c": True, "d": [1, 2], "e": "name", "f": "x=y"}
 
 
@@ -212,10 +212,10 @@ def _row(controller, speed, seed, value, completed=True):
 def test_table_layout_paper_reference_and_spread():
     rows = [_row("clothoid", 10.0, 0, 1.0), _row("clothoid", 10.0, 1, 3.0),
             _row("pure-pursuit", 10.0, 0, 0.5, completed=False), _row("pure-pursuit", 10.0, 1, 0.5)]
-    table = compare.format_table(rows)
-    header = next(line for line in table.splitlines() if line.startswith("| Speed limit"))
+    text = table.format_table(rows)
+    header = next(line for line in text.splitlines() if line.startswith("| Speed limit"))
     assert header.split(" | ")[1:3] == ["ε_d,max (m) clothoid", "ε_d,max (m) pure-pursuit"]
-    line = next(line for line in table.splitlines() if line.startswith("| 10 |"))
+    line = next(line for line in text.splitlines() if line.startswith("| 10 |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
     assert cells[1] == "2.0000 ± 1.4142 (*0.109*)"          # mean ± sample std, then the paper's value
     assert cells[2] == "0.5000 ± 0.0000 † (*0.381*)"        # a run that did not complete is marked
@@ -232,7 +232,64 @@ def test_atomic_write_leaves_no_partial_file(tmp_path):
         raise RuntimeError("interrupted")
 
     with pytest.raises(RuntimeError):
-        compare.atomic_write(target, fail)
+        io.atomic_write(target, fail)
     assert target.read_text() == "old" and [p.name for p in tmp_path.iterdir()] == ["results.json"]
-    compare.atomic_write(target, lambda fh: fh.write("new"))
-    assert target.read_text() == "new" and (target.stat().st_mode & 0o777) != 0o600
+    io.atomic_write(target, lambda fh: fh.write("new"))
+    assert target.read_text() == "new" and (target.stat().st_mode & 0o777) == io.file_mode()
+
+
+def test_stale_temporary_files_are_removed(tmp_path):
+    dead = tmp_path / ".results.json.999999999.abc123.tmp"  # no such process
+    dead.write_text("half")
+    alive = tmp_path / f".results.json.{__import__('os').getpid()}.abc123.tmp"  # ours: in flight
+    alive.write_text("half")
+    other = tmp_path / ".notes.tmp"  # not ours
+    other.write_text("x")
+    assert io.remove_stale_temporaries(tmp_path) == [dead]
+    assert alive.exists() and other.exists()
+
+
+def test_results_csv_reads_with_pandas(tmp_path):
+    pd = pytest.importorskip("pandas")
+    rows = compare.run_comparison(tracks=[ARC], speeds_kph=SPEED, controllers=["test-proportional"], seeds=[0, 1],
+                                  overrides={"position_noise_std": 0.02}, out_dir=tmp_path / "o", figures=False,
+                                  progress=False)
+    df = pd.read_csv(tmp_path / "o" / "results.csv")
+    assert len(df) == 2 and list(df["seed"]) == [0, 1]
+    assert list(df["position_noise_std"]) == [0.02, 0.02]  # the overrides are columns
+    assert set(metrics.METRIC_NAMES) <= set(df.columns)
+    assert df["rms_lateral_m"].tolist() == [r["rms_lateral_m"] for r in rows]  # round-trips exactly
+
+
+def test_an_interrupted_comparison_leaves_the_old_outputs_whole(tmp_path, monkeypatch):
+    out = tmp_path / "o"
+    kwargs = dict(tracks=[ARC], speeds_kph=SPEED, controllers=["test-proportional"], figures=False, progress=False)
+    compare.run_comparison(out_dir=out, **kwargs)
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def interrupted(*args, **kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(compare, "format_table", interrupted)  # after the traces, before results.json
+    with pytest.raises(KeyboardInterrupt):
+        compare.run_comparison(out_dir=out, seeds=[5], **kwargs)
+    after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert after == before  # no new trace beside the old results.json
+    assert [p.name for p in tmp_path.iterdir()] == ["o"]  # no staging folder left
+
+
+def test_out_folders_that_cannot_be_written_are_refused_before_running(tmp_path):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("x")
+    for bad, match in [("/dev/null/x", "not a writable folder"), (tmp_path / "mine", "not a comparison's outputs")]:
+        with pytest.raises(ValueError, match=match):
+            compare.run_comparison(tracks=[ARC], speeds_kph=SPEED, controllers=["test-proportional"], out_dir=bad,
+                                   progress=False)
+
+
+def test_tracks_whose_files_would_collide_are_refused(tmp_path):
+    a, b = tmp_path / "a b.csv", tmp_path / "a-b.csv"
+    for p in (a, b):
+        p.write_text("x_m,y_m\n0,0\n10,0\n20,1\n30,3\n40,6\n")
+    with pytest.raises(ValueError, match="same output files"):
+        plan.plan_comparison(tracks=[str(a), str(b)], controllers=["test-proportional"])

@@ -47,11 +47,15 @@ def test_peak_lateral_acceleration_uses_the_mean_speed_of_each_step():
     assert metrics.peak_lateral_acceleration([0.0, 0.1], [1.0, 3.0], [0.0, 0.5]) == pytest.approx(0.4)
 
 
-def test_tracking_metrics_keys():
+def test_trace_metrics_computes_every_registered_metric():
     trace = {"time": np.array([0.0, 0.01, 0.02]), "lateral_error": np.array([0.0, -0.2, 0.1]),
              "yaw_error": np.array([0.0, 0.05, 0.0]), "steering_wheel_command": np.array([0.0, 0.1, 0.1]),
-             "heading": np.array([0.0, 0.0, 0.01]), "speed": np.array([2.0, 2.0, 2.0])}
-    m = metrics.tracking_metrics(trace)
+             "heading": np.array([0.0, 0.0, 0.01]), "speed": np.array([2.0, 2.0, 2.0]),
+             "s": np.array([0.0, 0.02, 0.04]), "x": np.array([0.0, 0.02, 0.04]), "y": np.zeros(3),
+             "cycle_time_s": np.array([1e-4, 3e-4, np.nan])}
+    m = metrics.trace_metrics(trace)
+    assert list(m) == [metric.name for metric in metrics.METRICS]
+    assert m["steps"] == 2 and m["mean_cycle_time_s"] == pytest.approx(2e-4)
     assert m["max_lateral_m"] == pytest.approx(0.2)
     assert m["max_yaw_rad"] == pytest.approx(0.05)
     assert m["rms_steering_rate_rad_s"] == pytest.approx(math.sqrt(50.0))

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from envs.path import Projection, ReferencePath, wrap_angle
+from clothoid import wrap_angle
+from envs.path import Projection, ReferencePath
 from envs.tracks import paper_track
 
 

@@ -6,21 +6,42 @@ import numpy as np
 import pytest
 
 from envs.path import ReferencePath
-from envs.tracks import TRACK_NAMES, make_track, random_track
+from envs.tracks import CIRCUITS_DIR, available_tracks, make_track, random_track, register_track, track_entry
 
-TRACK_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "tracks")
-if not os.path.isdir(TRACK_DIR):
-    TRACK_DIR = "/work/shared/tracks"
+TRACK_DIR = str(CIRCUITS_DIR)
 CIRCUITS = {"Norisring": 2290.0, "BrandsHatch": 3900.0, "Zandvoort": 4310.0}
 
 
 def test_names():
-    assert TRACK_NAMES == ("paper", "double-lane-change", "random")
-    for name in TRACK_NAMES:
+    assert available_tracks()[:3] == ["paper", "double-lane-change", "random"]
+    assert set(CIRCUITS) <= set(available_tracks())  # the shipped circuits are registered names
+    for name in ("paper", "double-lane-change", "random"):
         p = make_track(name, seed=1)
         assert isinstance(p, ReferencePath) and p.length > 100.0
         assert np.all(np.isfinite(p.curvature))
     assert make_track(None).name == "paper"
+    assert track_entry("random").redrawn and not track_entry("paper").redrawn
+    with pytest.raises(ValueError, match="valid names: paper, double-lane-change, random, "):
+        make_track("nowhere")
+
+
+def test_the_circuits_ship_with_their_license():
+    text = (CIRCUITS_DIR / "README.md").read_text()
+    assert "LGPL-3.0" in text and "TUMFTM" in text
+    assert "GNU LESSER GENERAL PUBLIC LICENSE" in (CIRCUITS_DIR / "LICENSE").read_text()
+
+
+def test_a_registered_track_reaches_the_env(monkeypatch):
+    import gymnasium as gym
+
+    import envs
+    from envs import tracks
+
+    monkeypatch.setattr(tracks, "_TRACKS", dict(tracks._TRACKS))
+    straight = make_track(np.array([[0.0, 0.0], [30.0, 0.0]]))
+    register_track("test-straight", lambda seed=None: straight, "a 30 m straight")
+    env = gym.make(envs.ENV_ID, config={"track": "test-straight"})
+    assert env.unwrapped.path is straight
 
 
 def test_paper_geometry():

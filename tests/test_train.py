@@ -20,7 +20,7 @@ import envs  # noqa: F401
 from agents import make_controller
 from agents.base import ready_controllers
 from agents.ppo import PPOController
-from eval import compare
+from eval import plan, runner
 from train import demos as demos_mod
 from train import ppo as ppo_mod
 from train.__main__ import main as train_main
@@ -122,9 +122,8 @@ def test_demos_write_is_atomic(tmp_path, monkeypatch):
     demos_mod.save_demos(path, data)
     before = path.read_bytes()
 
-    def broken(file, **arrays):
-        with open(file, "wb") as fh:
-            fh.write(b"PK\x03\x04 half a file")
+    def broken(fh, **arrays):
+        fh.write(b"PK\x03\x04 half a file")
         raise OSError("disk full")
 
     monkeypatch.setattr(demos_mod.np, "savez_compressed", broken)
@@ -191,7 +190,7 @@ def test_trained_model_drives_the_env_through_the_controller(tiny_models):
 
 
 def test_the_comparison_runs_the_ppo_controller(tiny_models):
-    result = compare.run_episode("ppo", "double-lane-change", 20.0, controller_kwargs={"model_path": str(tiny_models[0][0])})
+    result = runner.run_episode("ppo", "double-lane-change", 20.0, controller_kwargs={"model_path": str(tiny_models[0][0])})
     assert result.row["controller"] == "ppo" and result.row["steps"] > 0 and np.isfinite(result.row["rms_lateral_m"])
 
 
@@ -275,9 +274,9 @@ def test_ppo_is_ready_only_with_its_default_model(tmp_path, monkeypatch, tiny_mo
     assert "ppo" in agents.base.available_controllers()
     assert "ppo" not in ready_controllers()
     assert {"clothoid", "pure-pursuit", "stanley"} <= set(ready_controllers())
-    assert "ppo" not in compare.check_controllers(None)
+    assert "ppo" not in plan.check_controllers(None)
     with pytest.raises(ValueError, match="python -m train ppo"):
-        compare.check_controllers(["ppo"])
+        plan.check_controllers(["ppo"])
     (tmp_path / "models").mkdir()
     (tmp_path / "models" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
     assert "ppo" in ready_controllers()

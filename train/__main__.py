@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
-os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
+from envs import headless
 
 
 def main(argv: list[str] | None = None) -> int:
+    headless()
     from train import demos, ppo
 
     parser = argparse.ArgumentParser(prog="python -m train", description=__doc__)
@@ -17,7 +17,7 @@ def main(argv: list[str] | None = None) -> int:
                             ("ppo", ppo, "behaviour cloning from the expert, then PPO fine-tuning; saves an SB3 model")):
         p = sub.add_parser(name, help=text, description=(mod.__doc__ or "").split("\n\n")[0])
         mod.add_arguments(p)
-        p.set_defaults(_parser=p)
+        p.set_defaults(parser=p)
     args = parser.parse_args(argv)
     return args.func(args)
 

@@ -47,13 +47,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Union
 
-os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-
 import numpy as np
 
-from train._io import atomic_write
+from eval.io import atomic_write
 
-ENV_ID = "envs:lane-following-v0"
 FORMAT = "lane-following-demos/1"
 EXPERT = "clothoid"
 DEFAULT_OUT = "results/demos/clothoid_demos.npz"
@@ -77,8 +74,9 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
         ValueError: bad episodes, speeds, noise or max_steps, or a bad track / env config (the env's message).
     """
     import gymnasium as gym
-    import envs  # noqa: F401  (registers the env)
-    from agents import make_controller
+
+    import envs
+    from agents import make_controller, rollout
 
     if int(episodes) < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes!r}")
@@ -96,49 +94,46 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
         raise ValueError("env overrides cannot set track or speed_limit_kph: use track / speeds_kph")
 
     rng = np.random.default_rng(seed)  # the injected noise only; the env has its own seeded RNG
-    config = {**overrides, "track": track, "speed_limit_kph": speeds[0]}
-    env = gym.make(ENV_ID, config=config)
+    env = gym.make(envs.ENV_ID, config={**overrides, "track": track, "speed_limit_kph": speeds[0]})
     base = env.unwrapped
     ctrl = make_controller(EXPERT)
     cols: Dict[str, list] = {k: [] for k in ("observations", "actions", "executed_actions", "rewards",
                                              "terminations", "truncations")}
     ep_len, ep_speed, ep_seed, ep_done, finals = [], [], [], [], []
+
+    def record(step) -> None:
+        cols["observations"].append(step.observation)
+        cols["actions"].append(np.asarray(step.action, dtype=np.float32).reshape(1))
+        cols["executed_actions"].append(np.asarray(step.applied, dtype=np.float32).reshape(1))
+        cols["rewards"].append(step.reward)
+        cols["terminations"].append(step.terminated)
+        cols["truncations"].append(step.truncated)
+
     try:
         for i in range(int(episodes)):
             speed = speeds[i % len(speeds)]
             base.configure({"speed_limit_kph": speed})
-            obs, info = env.reset(seed=int(seed) + i)
             dt = 1.0 / base.config["policy_frequency"]
-            ctrl.reset(base.path, base.vehicle_params, dt=dt)
             rho = math.exp(-dt / noise_tau_s) if noise_tau_s > 0 else 0.0
-            eps = noise * rng.standard_normal() if noise > 0 else 0.0  # AR(1), stationary std = noise
-            n = 0
-            while True:
-                label = np.asarray(ctrl.action(info["state"], obs), dtype=np.float32).reshape(1)
-                applied = label if driver is None else np.asarray(driver(obs), dtype=np.float32).reshape(1)
+            eps = [noise * rng.standard_normal() if noise > 0 else 0.0]  # AR(1), stationary std = noise
+
+            def perturb(label, obs):
+                applied = (np.asarray(label, dtype=np.float32).reshape(1) if driver is None
+                           else np.asarray(driver(obs), dtype=np.float32).reshape(1))
                 if noise > 0:
-                    applied = np.clip(applied + eps, -1.0, 1.0).astype(np.float32)
-                    eps = rho * eps + math.sqrt(1.0 - rho * rho) * noise * rng.standard_normal()
-                next_obs, reward, terminated, truncated, info = env.step(applied)
-                n += 1
-                truncated = bool(truncated) or (max_steps is not None and n >= int(max_steps) and not terminated)
-                cols["observations"].append(obs)
-                cols["actions"].append(label)
-                cols["executed_actions"].append(applied)
-                cols["rewards"].append(reward)
-                cols["terminations"].append(bool(terminated))
-                cols["truncations"].append(bool(truncated))
-                obs = next_obs
-                if terminated or truncated:
-                    break
-            ep_len.append(n)
+                    applied = np.clip(applied + eps[0], -1.0, 1.0).astype(np.float32)
+                    eps[0] = rho * eps[0] + math.sqrt(1.0 - rho * rho) * noise * rng.standard_normal()
+                return applied
+
+            episode = rollout(env, ctrl, seed=int(seed) + i, on_step=record, perturb=perturb, max_steps=max_steps)
+            ep_len.append(episode.steps)
             ep_speed.append(speed)
             ep_seed.append(int(seed) + i)
-            ep_done.append(bool(info["completed"]))
-            finals.append(obs)
+            ep_done.append(episode.completed)
+            finals.append(episode.final_observation)
             if progress:
-                print(f"  episode {i + 1}/{episodes}: {speed:g} km/h, {n} steps, "
-                      f"{'completed' if info['completed'] else 'not completed'}", file=sys.stderr)
+                print(f"  episode {i + 1}/{episodes}: {speed:g} km/h, {episode.steps} steps, "
+                      f"{'completed' if episode.completed else 'not completed'}", file=sys.stderr)
         layout = base.observation_layout()
         env_config = {k: v for k, v in base.config.items() if k in ("policy_frequency", "simulation_frequency",
                                                                       "comm_delay_s", "preview_offsets_m")}
@@ -159,7 +154,7 @@ def collect_demos(episodes: int = 20, track: Any = "random", speeds_kph: Sequenc
         "final_observations": np.asarray(finals, dtype=np.float32),
     }
     data["metadata"] = {
-        "format": FORMAT, "env_id": ENV_ID, "expert": EXPERT,
+        "format": FORMAT, "env_id": envs.ENV_ID, "expert": EXPERT,
         "track": track if isinstance(track, str) else "array", "speeds_kph": speeds, "episodes": int(episodes),
         "seed": int(seed), "noise": float(noise), "noise_tau_s": float(noise_tau_s), "max_steps": None if max_steps is None else int(max_steps),
         "env_overrides": overrides, "env_config": env_config, "observation_layout": layout,
@@ -175,8 +170,8 @@ def save_demos(path: Union[str, os.PathLike], data: Mapping[str, Any]) -> Path:
     if missing:
         raise ValueError(f"demos data lacks {missing}")
     arrays = {k: np.asarray(data[k]) for k in ARRAY_KEYS}
-    atomic_write(path, lambda tmp: np.savez_compressed(tmp, metadata=np.array(json.dumps(data["metadata"])), **arrays),
-                 ".npz")
+    atomic_write(path, lambda fh: np.savez_compressed(fh, metadata=np.array(json.dumps(data["metadata"])), **arrays),
+                 binary=True)
     return path
 
 
@@ -239,7 +234,7 @@ def main(args: argparse.Namespace) -> int:
         data = collect_demos(args.episodes, args.track, args.speeds, args.seed, args.noise, args.max_steps, args.noise_tau,
                              progress=True)
     except ValueError as exc:
-        args._parser.error(str(exc))
+        args.parser.error(str(exc))
     data["metadata"]["command"] = "python -m train " + shlex.join(sys.argv[1:])
     path = save_demos(args.out, data)
     n, e = len(data["observations"]), len(data["episode_lengths"])

@@ -46,7 +46,6 @@ the comparison as ``make_controller("ppo")`` (:class:`agents.ppo.PPOController`)
 from __future__ import annotations
 
 import argparse
-import ast
 import dataclasses
 import json
 import shlex
@@ -57,14 +56,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
-os.environ.setdefault("SDL_VIDEODRIVER", "offscreen")
-
 import numpy as np
 
+from eval.io import atomic_write
+from eval.plan import parse_value
 from train import demos as demos_mod
-from train._io import atomic_write
 
-ENV_ID = "envs:lane-following-v0"
 DEFAULT_OUT = "models/ppo_lane_following.zip"
 #: Env config keys that training may not change: the comparison sets them, or they change the
 #: meaning of the observation the model reads.
@@ -128,16 +125,6 @@ class TrainConfig:
 # --------------------------------------------------------------------------------------------------
 # configuration from the command line
 # --------------------------------------------------------------------------------------------------
-def _parse_value(text: str) -> Any:
-    try:
-        return json.loads(text)
-    except ValueError:
-        try:
-            return ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            return text
-
-
 def _coerce(name: str, value: Any, default: Any) -> Any:
     """``value`` in the type of the field's default (lists become tuples); ``ValueError`` if it cannot be."""
     if default is None or value is None:
@@ -177,7 +164,7 @@ def apply_overrides(cfg: TrainConfig, items: Sequence[str]) -> TrainConfig:
         key = key.strip()
         if not sep or not key:
             raise ValueError(f"bad --set {item!r}: expected key=value")
-        value = _parse_value(text)
+        value = parse_value(text)
         if key in fields:
             changes[key] = _coerce(key, value, getattr(cfg, key))
         elif key in FIELD_ENV_KEYS:
@@ -196,7 +183,7 @@ def apply_overrides(cfg: TrainConfig, items: Sequence[str]) -> TrainConfig:
 def check_config(cfg: TrainConfig) -> None:
     """``ValueError`` for a setting that cannot work, before anything runs."""
     import gymnasium as gym
-    import envs  # noqa: F401
+    import envs
 
     if cfg.timesteps < 0 or cfg.bc_epochs < 0 or cfg.n_envs < 1 or cfg.n_steps < 2 or cfg.batch_size < 2:
         raise ValueError("timesteps and bc_epochs must be >= 0, n_envs >= 1, n_steps and batch_size >= 2")
@@ -210,8 +197,8 @@ def check_config(cfg: TrainConfig) -> None:
     if cfg.demos is not None and not Path(cfg.demos).is_file():
         raise ValueError(f"demos file {cfg.demos!r} does not exist; make one with `python -m train demos --out {cfg.demos}`")
     try:
-        env = gym.make(ENV_ID, config={**train_env_config(cfg), "track": cfg.train_track})
-        ref = gym.make(ENV_ID)
+        env = gym.make(envs.ENV_ID, config={**train_env_config(cfg), "track": cfg.train_track})
+        ref = gym.make(envs.ENV_ID)
     except ValueError as exc:
         raise ValueError(f"bad training env config: {exc}") from None
     shape, ref_shape = env.observation_space.shape, ref.observation_space.shape
@@ -256,8 +243,8 @@ def make_env_fn(cfg: TrainConfig) -> Callable[[], Any]:
 
     def thunk():
         import gymnasium as gym
-        import envs  # noqa: F401
-        env = gym.make(ENV_ID, config={**overrides, "track": track, "speed_limit_kph": speeds[0]})
+        import envs
+        env = gym.make(envs.ENV_ID, config={**overrides, "track": track, "speed_limit_kph": speeds[0]})
         return _random_speed_limit_wrapper()(env, speeds)
 
     return thunk
@@ -404,22 +391,23 @@ def make_model(cfg: TrainConfig, venv):
 def quick_check(model, cfg: TrainConfig) -> List[Dict[str, Any]]:
     """One deterministic episode per ``eval_speeds_kph`` on ``eval_track`` (seed 0)."""
     import gymnasium as gym
-    import envs  # noqa: F401
+
+    import envs
+    from agents import rollout
+    from agents.ppo import PPOController
 
     out = []
     for speed in cfg.eval_speeds_kph:
-        env = gym.make(ENV_ID, config={**cfg.env_overrides, "track": cfg.eval_track, "speed_limit_kph": float(speed)})
-        obs, info = env.reset(seed=0)
-        total, n, max_e, done = 0.0, 0, 0.0, False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total, n = total + float(reward), n + 1
-            max_e = max(max_e, abs(float(info["lateral_error"])))
-            done = terminated or truncated
-        out.append({"speed_kph": float(speed), "completed": bool(info["completed"]), "steps": n,
-                    "return": total, "progress_m": float(info["s"]), "path_length_m": float(env.unwrapped.path.length),
-                    "max_abs_lateral_m": max_e})
+        env = gym.make(envs.ENV_ID, config={**cfg.env_overrides, "track": cfg.eval_track, "speed_limit_kph": float(speed)})
+        max_e = [0.0]
+
+        def record(step) -> None:
+            max_e[0] = max(max_e[0], abs(float(step.info["lateral_error"])))
+
+        episode = rollout(env, PPOController.from_model(model), seed=0, on_step=record)
+        out.append({"speed_kph": float(speed), "completed": episode.completed, "steps": episode.steps,
+                    "return": episode.total_reward, "progress_m": float(episode.final_info["s"]),
+                    "path_length_m": float(env.unwrapped.path.length), "max_abs_lateral_m": max_e[0]})
         env.close()
     return out
 
@@ -505,7 +493,7 @@ def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], 
                 f"max |e| {r['max_abs_lateral_m']:.3f} m, return {r['return']:.0f}")
 
         # (4) save
-        atomic_write(out, lambda tmp: model.save(tmp), ".zip")
+        atomic_write(out, model.save, binary=True)
     finally:
         venv.close()
     times["total_s"] = time.perf_counter() - t_start
@@ -519,7 +507,7 @@ def train(cfg: TrainConfig, command: Optional[str] = None, log: Callable[[str], 
         "times_s": times, "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     text = json.dumps(sidecar, indent=2, default=str) + "\n"
-    atomic_write(sidecar_path(out), lambda tmp: Path(tmp).write_text(text), ".json")
+    atomic_write(sidecar_path(out), lambda fh: fh.write(text))
     log(f"[4/4] saved {out} and {sidecar_path(out)} ({times['total_s']:.0f} s)")
     return sidecar
 
@@ -550,6 +538,6 @@ def main(args: argparse.Namespace) -> int:
         cfg = apply_overrides(cfg, args.overrides)
         check_config(cfg)
     except ValueError as exc:
-        args._parser.error(str(exc))
+        args.parser.error(str(exc))
     train(cfg, command="python -m train " + shlex.join(sys.argv[1:]))
     return 0

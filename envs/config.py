@@ -1,0 +1,91 @@
+"""The config of ``lane-following-v0``: every key declared once, with default, type, bounds and doc.
+
+:data:`ENV_CONFIG` is the one source of :attr:`LaneFollowingEnv.CONFIG_DOC`,
+:meth:`LaneFollowingEnv.default_config` and the env's validation. The vehicle's keys
+(``wheelbase_m`` ... ``comm_delay_s``) are declared on :class:`envs.vehicle.VehicleParams`.
+``python -m envs.config`` prints the table in Markdown (``docs/env.md`` holds it).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Dict
+
+from envs.actuator import delay_steps
+from envs.schema import Key, Schema
+from envs.tracks import RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M
+from envs.vehicle import vehicle_keys
+
+#: The speed limits the env accepts (km/h): below the lower one a lap takes hours of steps.
+MIN_SPEED_KPH = 2.0
+MAX_SPEED_KPH = 150.0
+MAX_FREQUENCY_HZ = 1000
+
+
+def _cross_checks(c: Dict[str, Any]) -> None:
+    if not c["random_min_radius_m"] <= c["random_max_radius_m"]:
+        raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
+                         f"random_max_radius_m ({c['random_max_radius_m']!r})")
+    if abs(c["initial_lateral_offset_m"]) >= c["max_lateral_error_m"]:
+        raise ValueError(f"config['initial_lateral_offset_m'] ({c['initial_lateral_offset_m']!r}) must be smaller "
+                         f"in size than max_lateral_error_m ({c['max_lateral_error_m']!r})")
+    if c["simulation_frequency"] % c["policy_frequency"]:
+        raise ValueError(f"config['policy_frequency'] ({c['policy_frequency']}) must divide "
+                         f"simulation_frequency ({c['simulation_frequency']})")
+    try:
+        delay_steps(c["comm_delay_s"], 1.0 / c["simulation_frequency"])
+    except ValueError as exc:
+        raise ValueError(f"config['comm_delay_s']: {exc}") from None
+    v0 = c["initial_speed_kph"]
+    if v0 is not None and v0 > c["speed_limit_kph"]:
+        raise ValueError(f"config['initial_speed_kph'] ({v0!r}) must not exceed speed_limit_kph "
+                         f"({c['speed_limit_kph']!r}): the env starts at or below the limit")
+
+
+ENV_CONFIG = Schema([
+    Key("track", "paper", "track name (envs.tracks.available_tracks()), (N, 2) waypoint array or CSV path; "
+                          "'random' is redrawn each reset", "any"),
+    Key("speed_limit_kph", 15.0, "speed limit of the speed profile (km/h)", lo=MIN_SPEED_KPH, hi=MAX_SPEED_KPH),
+    Key("initial_speed_kph", None, "speed at reset (km/h), at most the limit; None: the profile's speed at the start",
+        lo=0.0, hi=MAX_SPEED_KPH, optional=True),
+    Key("max_lateral_accel_mps2", 1.5, "comfort limit v^2 |kappa| of the speed profile (m/s^2)", lo=0.0, hi=20.0,
+        lo_open=True),
+    Key("max_accel_mps2", 1.0, "acceleration limit of the speed profile (m/s^2)", lo=0.0, hi=20.0, lo_open=True),
+    Key("max_decel_mps2", 1.5, "braking limit of the speed profile (m/s^2)", lo=0.0, hi=20.0, lo_open=True),
+    Key("simulation_frequency", 100, "physics steps per second (Hz)", "int", lo=1, hi=MAX_FREQUENCY_HZ),
+    Key("policy_frequency", 100, "actions per second (Hz); divides simulation_frequency", "int", lo=1,
+        hi=MAX_FREQUENCY_HZ),
+    *vehicle_keys(),
+    Key("dynamics", "kinematic", "'kinematic' (rear-axle bicycle, Eq. 2) or 'dynamic' (linear-tyre SUV bicycle)",
+        "choice", choices=("kinematic", "dynamic")),
+    Key("position_noise_std", 0.0, "std of the noise on the x, y the controllers see (info['state'] and the "
+                                   "observation) (m)", lo=0.0, hi=10.0),
+    Key("heading_noise_std", 0.0, "std of the noise on the heading the controllers see (rad)", lo=0.0, hi=math.pi),
+    Key("max_lateral_error_m", 2.0, "|lateral error| that ends the episode (m); the drawn lane is twice as wide",
+        lo=0.0, hi=1000.0, lo_open=True),
+    Key("initial_lateral_offset_m", 0.0, "start this far left of the path start (m)", lo=-1000.0, hi=1000.0),
+    Key("initial_yaw_offset_rad", 0.0, "start with this heading error (rad)", lo=-math.pi, hi=math.pi),
+    Key("reward_lateral_weight", 1.0, "w_lat, weight of the lateral-error term", lo=0.0, hi=1e3),
+    Key("reward_yaw_weight", 0.5, "w_yaw, weight of the yaw-error term", lo=0.0, hi=1e3),
+    Key("reward_steering_rate_weight", 0.1, "w_rate, weight of the steering-rate term", lo=0.0, hi=1e3),
+    Key("reward_offroad_penalty", 10.0, "subtracted on the step that leaves the road", lo=0.0, hi=1e6),
+    Key("preview_offsets_m", (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0),
+        "arc-length offsets (m) of the path preview in the observation", "floats", lo=0.0, hi=500.0,
+        lo_open=True, length=32, increasing=True),
+    Key("time_limit_factor", 1.5, "truncate after this factor times the profile's time for the whole path",
+        lo=0.0, hi=20.0, lo_open=True),
+    Key("random_min_radius_m", RANDOM_MIN_RADIUS_M, "smallest arc radius of the 'random' track (m); the car's "
+                                                    "limit is wheelbase_m / tan(max_front_wheel_angle_rad), "
+                                                    "about 5.6 m", lo=0.0, hi=1e4, lo_open=True),
+    Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' track (m)", lo=0.0, hi=1e4,
+        lo_open=True),
+    Key("screen_width", 600, "render width (px)", "int", lo=16, hi=4096),
+    Key("screen_height", 600, "render height (px)", "int", lo=16, hi=4096),
+    Key("scaling", 8.0, "render scale (px/m)", lo=0.0, hi=100.0, lo_open=True),
+    Key("centering_position", (0.5, 0.5), "where the vehicle sits in the frame, fractions of width and height",
+        "fractions", length=2),
+    Key("show_trajectory", True, "draw the driven rear-axle trace", "bool"),
+], checks=[_cross_checks])
+
+
+if __name__ == "__main__":  # pragma: no cover - documentation helper
+    print(ENV_CONFIG.markdown())

@@ -1,0 +1,198 @@
+"""Files: the one atomic writer, and the CSV / JSON formats the comparison and training write.
+
+:func:`atomic_write` is the only way the project writes a file: the content goes to a hidden
+temporary file in the target's folder (``.<name>.<pid>.<random>.tmp``), which is flushed and
+``fsync``-ed, then renamed onto the target with ``os.replace`` (atomic on POSIX), and the folder is
+``fsync``-ed so the rename survives a crash. A reader therefore sees the old file or the new one,
+never a partial one. The new file gets mode ``0o666`` less the process umask, the mode ``open()``
+would give it (``mkstemp``'s private ``0o600`` is not kept). A writer killed before the rename
+leaves its temporary file behind; :func:`remove_stale_temporaries` (called by every writer of a
+folder) deletes those whose process is gone.
+"""
+from __future__ import annotations
+
+import csv
+import functools
+import gzip
+import io
+import json
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Any, Callable, Dict, IO, Iterable, List, Mapping, Sequence, Union
+
+import numpy as np
+
+PathLike = Union[str, os.PathLike]
+
+_TEMP = re.compile(r"^\..+\.(\d+)\.[A-Za-z0-9_]+\.tmp$")
+
+
+@functools.lru_cache(maxsize=None)
+def file_mode() -> int:
+    """0o666 less the process umask: the mode ``open()`` gives a new file."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: PathLike, write: Callable[[IO], Any], binary: bool = False) -> Path:
+    """Write ``path`` atomically: ``write(fh)`` fills a temporary file, which is fsynced and renamed.
+
+    Args:
+        path: the target file; its folder is created if needed.
+        write: called with the open temporary file (text, or binary if ``binary``).
+        binary: open the temporary file in binary mode.
+
+    Returns:
+        ``path`` as a :class:`Path`. On any error (or interruption) the temporary file is removed
+        and ``path`` is left as it was.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.chmod(tmp, file_mode())
+        with os.fdopen(fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})) as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    _fsync_dir(path.parent)
+    return path
+
+
+def process_alive(pid: int) -> bool:
+    """Whether a process with id ``pid`` runs (on this machine)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - someone else's process
+        return True
+    return True
+
+
+def remove_stale_temporaries(folder: PathLike, recursive: bool = False) -> List[Path]:
+    """Delete the temporary files that killed :func:`atomic_write` calls left in ``folder``.
+
+    Only files named as :func:`atomic_write` names them, whose writing process no longer runs, are
+    removed. Returns the removed paths.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    removed = []
+    for p in (folder.rglob(".*.tmp") if recursive else folder.glob(".*.tmp")):
+        m = _TEMP.match(p.name)
+        if m and int(m.group(1)) != os.getpid() and not process_alive(int(m.group(1))):
+            try:
+                p.unlink()
+                removed.append(p)
+            except FileNotFoundError:  # pragma: no cover - removed meanwhile
+                pass
+    return removed
+
+
+# --------------------------------------------------------------------------------------------------
+# formats
+# --------------------------------------------------------------------------------------------------
+def json_safe(value: Any) -> Any:
+    """``value`` with non-finite floats as ``None`` (JSON has no NaN) and tuples as lists."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value
+
+
+def write_json(path: PathLike, payload: Any) -> Path:
+    """Write ``payload`` as indented JSON (NaN as null), atomically."""
+    text = json.dumps(json_safe(payload), indent=2, default=str) + "\n"
+    return atomic_write(path, lambda fh: fh.write(text))
+
+
+def write_text(path: PathLike, text: str) -> Path:
+    """Write ``text``, atomically."""
+    return atomic_write(path, lambda fh: fh.write(text))
+
+
+def write_csv(path: PathLike, columns: Mapping[str, np.ndarray], comment: str = "") -> Path:
+    """Atomically write equal-length numeric columns as CSV: an optional ``# comment`` line, a header
+    line, then the rows (12 significant digits, ``nan`` where a value does not exist). A ``.gz``
+    path is gzip-compressed with no time stamp in its header (the same data gives the same bytes)."""
+    names = list(columns)
+    data = np.column_stack([np.asarray(columns[n], dtype=float) for n in names])
+
+    def write(fh) -> None:
+        if comment:
+            fh.write(f"# {comment}\n")
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, data, delimiter=",", fmt="%.12g")
+
+    path = Path(path)
+    if path.suffix != ".gz":
+        return atomic_write(path, write)
+
+    def write_gz(raw) -> None:
+        with gzip.GzipFile(fileobj=raw, mode="wb", compresslevel=5, mtime=0, filename="") as gz:
+            with io.TextIOWrapper(gz, encoding="ascii", newline="\n") as text:
+                write(text)
+
+    return atomic_write(path, write_gz, binary=True)
+
+
+def read_trace(path: PathLike) -> Dict[str, np.ndarray]:
+    """Columns of a CSV written by :func:`write_csv`, plain or ``.gz`` (``#`` lines skipped)."""
+    with (gzip.open(path, "rt") if str(path).endswith(".gz") else open(path)) as fh:
+        lines = [ln for ln in fh if not ln.startswith("#")]
+    names = lines[0].strip().split(",")
+    data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def _cell(value: Any) -> Any:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(json_safe(value))
+    if isinstance(value, float):
+        return repr(value)  # shortest round-trip text
+    return value
+
+
+def write_rows_csv(path: PathLike, rows: Sequence[Mapping[str, Any]], columns: Iterable[str]) -> Path:
+    """Write ``rows`` as a flat CSV with ``columns`` (missing and non-finite values empty; lists as
+    JSON text), atomically. ``pandas.read_csv`` reads it as it is."""
+    columns = list(columns)
+
+    def write(fh) -> None:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(columns)
+        for row in rows:
+            w.writerow([_cell(row.get(c)) for c in columns])
+
+    return atomic_write(path, write)

@@ -1,0 +1,139 @@
+"""The comparison's output folder: its file names, and writing it as one set.
+
+Layout of ``--out DIR`` (every file written with :func:`eval.io.atomic_write`):
+
+- ``results.json``: ``{"rows": [...], "meta": {...}}``, one row per run in plan order (the fields
+  of :func:`eval.runner.row_fields`);
+- ``results.csv``: the same rows flat, one line per run, the ``--set`` overrides as columns
+  (``pandas.read_csv("results.csv")`` reads it with no glue);
+- ``table.md``: :func:`eval.table.format_table`;
+- ``traces/<track>_<speed>kph_<controller>_seed<k>.csv.gz``: one run's :data:`eval.runner.TRACE_COLUMNS`
+  per control cycle, gzip-compressed CSV (``pandas.read_csv(path, comment="#")`` and
+  :func:`eval.io.read_trace` read it); ``traces/<track>_reference.csv``: the reference path;
+- ``figures/``: :func:`eval.figures.write_figures`.
+
+A comparison writes into a hidden staging folder beside ``DIR`` and swaps it into place at the end
+(:class:`OutputFolder`), so a reader never sees old and new files mixed, nor a half-written set:
+an interrupted comparison leaves the previous ``DIR`` as it was.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+
+from eval.io import process_alive, remove_stale_temporaries, write_csv, write_json, write_rows_csv, write_text
+
+#: Files whose presence marks a folder as a comparison's (so it may be replaced as a whole).
+MARKER = "results.json"
+
+
+def slug(text: str) -> str:
+    """``text`` as a file-name part: runs of other characters than ``A-Za-z0-9._-`` become ``-``."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "-", str(text)).strip("-") or "track"
+
+
+def speed_tag(speed_kph: float) -> str:
+    """``12.5`` -> ``"12p5"``."""
+    return f"{speed_kph:g}".replace(".", "p")
+
+
+def trace_name(track_label: str, speed_kph: float, controller: str, seed: int) -> str:
+    """The ``traces/``-relative file name of one run's trace."""
+    return f"{slug(track_label)}_{speed_tag(speed_kph)}kph_{slug(controller)}_seed{int(seed)}.csv.gz"
+
+
+def reference_name(track_label: str) -> str:
+    """The ``traces/``-relative file name of a track's reference path."""
+    return f"{slug(track_label)}_reference.csv"
+
+
+def check_out_dir(out: Union[str, os.PathLike]) -> Path:
+    """``out`` as a :class:`Path` if a comparison may write it; ``ValueError`` saying why not.
+
+    It may be a new folder (whose parent is, or can be made, a writable folder), an empty folder or
+    a previous comparison's output (it holds ``results.json``), which is replaced as a whole.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
+        raise ValueError(f"--out {str(out)!r} holds files that are not a comparison's outputs "
+                         f"(no {MARKER}); choose a new or empty folder")
+    parent = out.resolve().parent
+    probe = parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {str(out)!r}: {str(probe)!r} is not a writable folder")
+    return out
+
+
+class OutputFolder:
+    """A staging folder beside ``out`` that replaces ``out`` as a whole on :meth:`commit`.
+
+    Use as a context manager: on an exception the staging folder is removed and ``out`` is left
+    as it was. Stale staging folders of processes that no longer run are removed on entry.
+    """
+
+    def __init__(self, out: Union[str, os.PathLike]) -> None:
+        self.out = check_out_dir(out)
+        self.parent = self.out.resolve().parent
+        self.staging = self.parent / f".{self.out.name}.staging-{os.getpid()}"
+
+    def __enter__(self) -> "OutputFolder":
+        self.parent.mkdir(parents=True, exist_ok=True)
+        self._remove_stale()
+        if self.staging.exists():
+            shutil.rmtree(self.staging)
+        self.staging.mkdir()
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+
+    def path(self, relative: str) -> Path:
+        """Where ``relative`` is written now (inside the staging folder)."""
+        return self.staging / relative
+
+    def commit(self) -> Path:
+        """Swap the staging folder into place as ``out``; returns ``out``."""
+        old = self.parent / f".{self.out.name}.old-{os.getpid()}"
+        if self.out.exists():
+            os.replace(self.out, old)
+        os.replace(self.staging, self.out)
+        if old.exists():
+            shutil.rmtree(old, ignore_errors=True)
+        return self.out
+
+    def _remove_stale(self) -> None:
+        pattern = re.compile(rf"^\.{re.escape(self.out.name)}\.(staging|old)-(\d+)$")
+        for p in self.parent.glob(f".{self.out.name}.*"):
+            m = pattern.match(p.name)
+            if m and int(m.group(2)) != os.getpid() and not process_alive(int(m.group(2))):
+                shutil.rmtree(p, ignore_errors=True)
+        remove_stale_temporaries(self.parent)
+
+
+def write_trace(folder: OutputFolder, name: str, trace: Mapping[str, Any], comment: str) -> None:
+    write_csv(folder.path(f"traces/{name}"), trace, comment=comment)
+
+
+def write_results(folder: OutputFolder, rows: Sequence[Mapping[str, Any]], meta: Mapping[str, Any],
+                  fields: Sequence[str], override_keys: Sequence[str], table: str) -> None:
+    """results.json, results.csv (the overrides as columns after the run fields) and table.md."""
+    write_json(folder.path("results.json"), {"rows": list(rows), "meta": dict(meta)})
+    overrides = dict(meta.get("overrides") or {})
+    flat: List[Dict[str, Any]] = [{**{k: overrides.get(k) for k in override_keys}, **r} for r in rows]
+    run_fields = [f for f in fields if f in ("controller", "track", "speed_kph", "seed")]
+    columns = run_fields + list(override_keys) + [f for f in fields if f not in run_fields]
+    write_rows_csv(folder.path("results.csv"), flat, columns)
+    write_text(folder.path("table.md"), table)
+
+
+def write_reference(folder: OutputFolder, track_label: str, reference: Mapping[str, Any], seed: int) -> None:
+    write_csv(folder.path(f"traces/{reference_name(track_label)}"), reference,
+              comment=f"reference path of {track_label} (seed {seed})")

@@ -1,0 +1,205 @@
+"""The plan of a comparison: every argument checked, then the list of runs.
+
+Everything that can be wrong with a comparison's arguments (an unknown track, controller or config
+key, a bad speed or seed) is found here, before any run starts: :func:`plan_comparison` raises
+``ValueError`` with the valid choices, and the command line turns that into exit status 2.
+"""
+from __future__ import annotations
+
+import ast
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from eval.outputs import slug
+from eval.runner import env_config
+
+DEFAULT_TRACKS: Tuple[str, ...] = ("paper",)
+DEFAULT_SPEEDS_KPH: Tuple[float, ...] = (10.0, 15.0, 20.0)
+#: Config keys the comparison sets itself; ``--set`` may not override them.
+RESERVED_KEYS = ("track", "speed_limit_kph")
+
+TrackSpec = Union[str, os.PathLike, np.ndarray, Tuple[str, Any]]
+
+
+def resolve_track(spec: TrackSpec, label: Optional[str] = None) -> Tuple[str, Any]:
+    """``(label, env track spec)`` for a track name, a CSV path or an (N, 2) array.
+
+    Names are those of :func:`envs.available_tracks` (the real circuits among them), matched
+    without regard to case or a ``.csv`` suffix. A tuple ``(label, spec)`` names an array (or
+    overrides a label). Raises ``ValueError`` for a track that does not exist or does not load,
+    with the valid names in the message.
+    """
+    from envs import available_tracks, make_track
+
+    if isinstance(spec, tuple) and len(spec) == 2 and isinstance(spec[0], str):
+        return resolve_track(spec[1], label=spec[0])
+    if isinstance(spec, (str, os.PathLike)):
+        text = os.fspath(spec)
+        names = available_tracks()
+        by_lower = {n.lower(): n for n in names}
+        if text in names:
+            resolved: Any = text
+        elif os.path.isfile(text):
+            resolved = os.path.abspath(text)
+        elif text.lower().removesuffix(".csv") in by_lower:
+            resolved = by_lower[text.lower().removesuffix(".csv")]
+        else:
+            raise ValueError(f"unknown track {text!r}; valid tracks: {', '.join(names)}, "
+                             f"or the path of an x_m,y_m CSV file")
+        default_label = resolved if resolved in names else Path(text).stem
+    else:
+        resolved = np.asarray(spec, dtype=float)
+        default_label = "array"
+    label = label or default_label
+    try:
+        make_track(resolved)
+    except Exception as exc:  # the env's message names the problem
+        raise ValueError(f"track {label!r} does not load: {exc}") from None
+    return label, resolved
+
+
+def check_speeds(speeds_kph: Sequence[Any]) -> List[float]:
+    """The speed limits as floats (km/h); ``ValueError`` unless each is within the env's bounds."""
+    from envs.config import MAX_SPEED_KPH, MIN_SPEED_KPH
+
+    out = []
+    for v in speeds_kph:
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            f = math.nan
+        if not MIN_SPEED_KPH <= f <= MAX_SPEED_KPH:
+            raise ValueError(f"bad speed {v!r}: speeds are speed limits in km/h from {MIN_SPEED_KPH:g} to "
+                             f"{MAX_SPEED_KPH:g}, e.g. 10 15 20")
+        out.append(f)
+    if not out:
+        raise ValueError("no speeds given")
+    return out
+
+
+def check_controllers(names: Optional[Sequence[str]]) -> List[str]:
+    """The controller names (when ``None``: every one that builds with default arguments now, e.g.
+    ``"ppo"`` only once its model is trained); ``ValueError`` for an unknown or unbuildable one."""
+    from agents import available_controllers, make_controller, ready_controllers
+
+    known = available_controllers()
+    names = ready_controllers() if names is None else list(names)
+    if not names:
+        raise ValueError(f"no controllers given; known controllers: {', '.join(known)}")
+    for name in names:
+        make_controller(name)  # raises ValueError listing the known names
+    return names
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: a JSON (or Python) literal when it parses, else the string itself."""
+    try:
+        return json.loads(text)
+    except ValueError:
+        try:
+            return ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            return text
+
+
+def parse_overrides(items: Optional[Sequence[str]]) -> Dict[str, Any]:
+    """``["key=value", ...]`` -> dict, values by :func:`parse_value`."""
+    out: Dict[str, Any] = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"bad --set {item!r}: expected key=value")
+        out[key] = parse_value(text)
+    return out
+
+
+def check_overrides(overrides: Mapping[str, Any], track: Any, speed_kph: float) -> None:
+    """Build the env once with the overrides; ``ValueError`` (the env's, listing valid keys) if bad."""
+    reserved = [k for k in overrides if k in RESERVED_KEYS]
+    if reserved:
+        raise ValueError(f"--set cannot set {', '.join(reserved)}: use --track / --speeds")
+    import gymnasium as gym
+
+    import envs
+    try:
+        env = gym.make(envs.ENV_ID, config=env_config(track, speed_kph, overrides))
+    except (ValueError, TypeError, KeyError) as exc:
+        raise ValueError(f"bad env config: {exc}") from None
+    env.close()
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a plan; ``index`` is its row number in the results."""
+
+    index: int
+    track_label: str
+    track: Any
+    speed_kph: float
+    controller: str
+    seed: int
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Plan:
+    """A checked comparison: the runs in row order and what the outputs need to know about them."""
+
+    specs: List[RunSpec]
+    tracks: List[Tuple[str, Any]]
+    speeds_kph: List[float]
+    controllers: List[str]
+    seeds: List[int]
+    overrides: Dict[str, Any]
+
+
+def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
+                    speeds_kph: Sequence[float] = DEFAULT_SPEEDS_KPH,
+                    controllers: Optional[Sequence[str]] = None,
+                    seeds: Sequence[int] = (0,),
+                    overrides: Optional[Mapping[str, Any]] = None) -> Plan:
+    """Check every argument and list the runs (track, speed, controller, seed order).
+
+    Raises:
+        ValueError: for a bad track, speed, controller, seed or config key; the message lists the
+            valid choices. Nothing has run yet.
+    """
+    overrides = dict(overrides or {})
+    if isinstance(tracks, (str, os.PathLike)):
+        tracks = [tracks]
+    resolved: List[Tuple[str, Any]] = []
+    for t in tracks:
+        label, spec = resolve_track(t)
+        if any(label == seen and isinstance(spec, str) and spec == seen_spec for seen, seen_spec in resolved):
+            continue  # the same track named twice
+        if any(label == seen for seen, _ in resolved):
+            raise ValueError(f"two tracks share the label {label!r}; pass (label, spec) pairs")
+        resolved.append((label, spec))
+    if not resolved:
+        raise ValueError("no tracks given")
+    slugs: Dict[str, str] = {}
+    for label, _ in resolved:
+        other = slugs.setdefault(slug(label), label)
+        if other != label:
+            raise ValueError(f"tracks {other!r} and {label!r} would write the same output files "
+                             f"({slug(label)!r}); rename one or pass (label, spec) pairs")
+    speeds = list(dict.fromkeys(check_speeds(speeds_kph)))
+    names = list(dict.fromkeys(check_controllers(controllers)))
+    seeds = list(dict.fromkeys(int(s) for s in seeds))
+    if not seeds or any(s < 0 for s in seeds):
+        raise ValueError(f"seeds must be a non-empty list of integers >= 0, got {seeds}")
+    check_overrides(overrides, resolved[0][1], speeds[0])
+    specs: List[RunSpec] = []
+    for label, track in resolved:
+        for speed in speeds:
+            for name in names:
+                for seed in seeds:
+                    specs.append(RunSpec(len(specs), label, track, speed, name, seed, overrides))
+    return Plan(specs, resolved, speeds, names, seeds, overrides)

@@ -1,0 +1,118 @@
+"""The comparison's table: the paper's Table 1 layout, with the paper's field-test values beside ours.
+
+:func:`format_table` turns results rows into Markdown: per track, one row per speed limit and, per
+figure of Eqs. 17-20 and controller, a column; on the ``"paper"`` track the paper's own field-test
+figure (its Table 1, :data:`PAPER_TABLE1`) stands in italics beside ours. A second table per track
+gives the figures beyond Table 1.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+#: The paper's field test, Table 1: (max lateral m, max yaw rad, RMS lateral m, RMS yaw rad).
+PAPER_TABLE1: Dict[str, Dict[float, Tuple[float, float, float, float]]] = {
+    "clothoid": {10.0: (0.109, 0.0557, 0.0157, 0.0071),
+                 15.0: (0.227, 0.0934, 0.0365, 0.0134),
+                 20.0: (0.232, 0.0864, 0.0393, 0.0140)},
+    "pure-pursuit": {10.0: (0.381, 0.1390, 0.1225, 0.03148),
+                     15.0: (0.378, 0.1753, 0.1218, 0.03662),
+                     20.0: (0.368, 0.1727, 0.1231, 0.03754)},
+}
+#: Table 1's four figures, in the paper's column order: (row field, header).
+TABLE1_FIGURES: Tuple[Tuple[str, str], ...] = (
+    ("max_lateral_m", "ε_d,max (m)"),
+    ("max_yaw_rad", "ε_θ,max (rad)"),
+    ("rms_lateral_m", "ε_d,rms (m)"),
+    ("rms_yaw_rad", "ε_θ,rms (rad)"),
+)
+
+
+def _fmt(values: Sequence[Optional[float]], digits: int = 4, spread: bool = True) -> str:
+    """``mean ± sample std`` of the finite values (just the value when there is one; ``–`` for none)."""
+    vals = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if vals.size == 0:
+        return "–"
+    if vals.size == 1 or not spread:
+        return f"{vals.mean():.{digits}f}"
+    return f"{vals.mean():.{digits}f} ± {vals.std(ddof=1):.{digits}f}"
+
+
+def _groups(rows: Sequence[Mapping[str, Any]]):
+    order: Dict[str, Dict[float, Dict[str, List[Mapping[str, Any]]]]] = {}
+    for r in rows:
+        order.setdefault(r["track"], {}).setdefault(float(r["speed_kph"]), {}).setdefault(r["controller"], []).append(r)
+    return order
+
+
+def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[str, Any]] = None) -> str:
+    """Markdown: per track, the paper's Table 1 layout (speed rows; per figure and controller a
+    column, with the paper's field-test value beside ours on the ``"paper"`` track), and a second
+    table of the figures beyond Table 1. ``overrides`` (the env config changes) are stated."""
+    groups = _groups(rows)
+    controllers: List[str] = []
+    for r in rows:
+        if r["controller"] not in controllers:
+            controllers.append(r["controller"])
+    n_seeds = max((len(cell) for t in groups.values() for sp in t.values() for cell in sp.values()), default=1)
+    lines = ["# Tracking error (the paper's Table 1 layout)", ""]
+    lines.append("Ours: simulation (`lane-following-v0`). "
+                 + (f"Mean ± sample std over {n_seeds} seeds. " if n_seeds > 1 else "One seed. ")
+                 + "ε_d: lateral deviation, ε_θ: yaw deviation; max and RMS over the run (Eqs. 17-20). "
+                   "In (*italics*) on the `paper` track: the paper's field test (its Table 1) "
+                   "for the same controller and speed, for reference.")
+    lines.append("")
+    changed = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in (overrides or {}).items())
+    lines += [f"Env config: the defaults{', with ' + changed if changed else ''}.", ""]
+    any_incomplete = False
+    for track, by_speed in groups.items():
+        show_paper = track == "paper"
+        lines += [f"## Track `{track}`", ""]
+        header = ["Speed limit (km/h)"] + [f"{title} {c}" for _, title in TABLE1_FIGURES for c in controllers]
+        lines.append("| " + " | ".join(header) + " |")
+        lines.append("|" + "|".join(["---:"] * len(header)) + "|")
+        for speed, by_ctrl in by_speed.items():
+            cells = [f"{speed:g}"]
+            for j, (key, _) in enumerate(TABLE1_FIGURES):
+                for c in controllers:
+                    cell = by_ctrl.get(c, [])
+                    text = _fmt([r[key] for r in cell])
+                    if any(not r["completed"] for r in cell):
+                        text += " †"
+                        any_incomplete = True
+                    ref = PAPER_TABLE1.get(c, {}).get(float(speed)) if show_paper else None
+                    if ref is not None:
+                        text += f" (*{ref[j]:g}*)"
+                    cells.append(text)
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+        lines += ["Beyond Table 1:", ""]
+        extra = ["Speed limit (km/h)", "Controller", "Completed", "RMS steering-wheel rate (rad/s)",
+                 "Peak lateral accel. (m/s²)", "Control rate (Hz)", "Mean cycle time (ms)", "Duration (s)",
+                 "Distance (m)"]
+        lines.append("| " + " | ".join(extra) + " |")
+        lines.append("|" + "|".join(["---:", ":---"] + ["---:"] * (len(extra) - 2)) + "|")
+        for speed, by_ctrl in by_speed.items():
+            for c in controllers:
+                cell = by_ctrl.get(c, [])
+                if not cell:
+                    continue
+                done = sum(bool(r["completed"]) for r in cell)
+                lines.append("| " + " | ".join([
+                    f"{speed:g}", c, f"{done}/{len(cell)}",
+                    _fmt([r["rms_steering_rate_rad_s"] for r in cell], 3),
+                    _fmt([r["peak_lateral_accel_mps2"] for r in cell], 3),
+                    _fmt([r["control_rate_hz"] for r in cell], 0, spread=False),
+                    _fmt([1e3 * r["mean_cycle_time_s"] if r["mean_cycle_time_s"] is not None else None
+                          for r in cell], 3),
+                    _fmt([r["duration_s"] for r in cell], 1),
+                    _fmt([r["distance_m"] for r in cell], 1),
+                ]) + " |")
+        lines.append("")
+    if any_incomplete:
+        lines += ["† at least one run did not complete the track (left the road or hit the time limit); "
+                  "its figures are over the samples up to the end of the run.", ""]
+    return "\n".join(lines)
