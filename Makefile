@@ -1,7 +1,7 @@
 # Entry points; each creates .venv on first use.
 #   make compare   the side-by-side comparison of the controllers (the main job)
 #   make test      the test suite
-#   make train     behaviour cloning + PPO -> models/ppo_lane_following.zip (ARGS: python -m train ppo options)
+#   make train     behaviour cloning + PPO -> agents/models/ppo_lane_following.zip (ARGS: python -m train ppo options)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -30,7 +30,7 @@ test: setup
 	$(PY) -m pytest $(ARGS)
 
 train: setup
-	$(PY) -m train ppo $(ARGS)
+	$(PY) -m train ppo --out agents/models/ppo_lane_following.zip $(ARGS)
 
 clean:
 	rm -rf $(VENV) results

@@ -3,7 +3,7 @@
 It reads the env's observation (not ``state``) and returns the steering-wheel angle of the policy's
 action, so the comparison drives it through the same adapter as the classical controllers::
 
-    ctrl = make_controller("ppo")                      # models/ppo_lane_following.zip
+    ctrl = make_controller("ppo")                      # agents/models/ppo_lane_following.zip
     ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=0.01)
     action = ctrl.action(info["state"], obs)           # = steering_wheel_to_action(act(...))
 
@@ -20,23 +20,12 @@ import numpy as np
 from agents.base import Controller
 from envs.vehicle import VehicleState
 
-#: The default model, as ``python -m train ppo`` writes it (relative to the working directory, or
-#: failing that to the repository root).
-DEFAULT_MODEL_PATH = "models/ppo_lane_following.zip"
-TRAIN_COMMAND = "python -m train ppo"
-_REPO_ROOT = Path(__file__).resolve().parents[1]
+#: The shipped model, inside the installed package (never looked up in the working directory).
+DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "models" / "ppo_lane_following.zip"
+TRAIN_COMMAND = "make train"
 #: Loaded models by (resolved path, mtime, size): one load per process even when the comparison
 #: builds a controller per run.
 _MODELS: Dict[Tuple[str, float, int], Any] = {}
-
-
-def resolve_model_path(model_path: Union[str, os.PathLike]) -> Path:
-    """``model_path`` as given if it exists or is absolute; else the same relative path under the repo root."""
-    path = Path(model_path).expanduser()
-    if path.is_absolute() or path.exists():
-        return path
-    in_repo = _REPO_ROOT / path
-    return in_repo if in_repo.exists() else path
 
 
 def _load(path: Path):
@@ -55,7 +44,8 @@ class PPOController(Controller):
     """Steering from a trained SB3 PPO policy (deterministic: the Gaussian policy's mean).
 
     Args:
-        model_path: the ``.zip`` written by ``python -m train ppo --out FILE``.
+        model_path: the ``.zip`` written by ``python -m train ppo --out FILE`` (relative to the
+            working directory); default: the model shipped in the package (:data:`DEFAULT_MODEL_PATH`).
         deterministic: act with the policy mean (``True``) or sample from the policy.
 
     Raises:
@@ -65,13 +55,13 @@ class PPOController(Controller):
 
     name = "ppo"
 
-    def __init__(self, model_path: Union[str, os.PathLike] = DEFAULT_MODEL_PATH, deterministic: bool = True) -> None:
+    def __init__(self, model_path: Optional[Union[str, os.PathLike]] = None, deterministic: bool = True) -> None:
         super().__init__()
-        path = resolve_model_path(model_path)
+        path = Path(DEFAULT_MODEL_PATH if model_path is None else model_path).expanduser()
         if not path.is_file():
-            out = "" if str(model_path) == DEFAULT_MODEL_PATH else f" --out {model_path}"
-            raise ValueError(f"PPO model file {str(path)!r} not found (FileNotFoundError); train it with "
-                             f"`{TRAIN_COMMAND}{out}` (or `make train`)")
+            how = (f"`{TRAIN_COMMAND}`" if path == DEFAULT_MODEL_PATH
+                   else f"`python -m train ppo --out {model_path}`")
+            raise ValueError(f"PPO model file {str(path)!r} not found (FileNotFoundError); train it with {how}")
         self.model_path = path
         self.deterministic = bool(deterministic)
         self.model = _load(path)
@@ -90,8 +80,8 @@ class PPOController(Controller):
 
     @classmethod
     def ready(cls) -> bool:
-        """Whether ``PPOController()`` can be built now: the default model file exists."""
-        return resolve_model_path(DEFAULT_MODEL_PATH).is_file()
+        """Whether ``PPOController()`` can be built now: the shipped model file exists."""
+        return Path(DEFAULT_MODEL_PATH).is_file()
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
         if observation is None:

@@ -403,8 +403,92 @@ def test_bad_config_values(config, key):
 def test_unknown_config_key_lists_valid_keys():
     with pytest.raises(ValueError, match=r"unknown config key.*'speed_limit'.*valid keys: track, speed_limit_kph"):
         make({"speed_limit": 10})
-    assert "max_lateral_accel_mps2" in LaneFollowingEnv.default_config()
-    assert set(LaneFollowingEnv.CONFIG_DOC) | set(VehicleParams().to_dict()) == set(LaneFollowingEnv.default_config())
+    with pytest.raises(ValueError, match=r"unknown config key.*'speed_limit'"):
+        gym.make("envs:lane-following-v0", speed_limit=10)
+
+
+def test_config_doc_defaults_and_validation_come_from_one_declaration():
+    from envs.config import ENV_CONFIG
+
+    names = ENV_CONFIG.names()
+    assert list(LaneFollowingEnv.default_config()) == list(LaneFollowingEnv.CONFIG_DOC) == names
+    assert set(VehicleParams().to_dict()) <= set(names)  # the vehicle's keys, declared on VehicleParams
+    assert LaneFollowingEnv.default_config()["comm_delay_s"] == VehicleParams().comm_delay_s
+    for key in ENV_CONFIG:
+        assert key.name in LaneFollowingEnv.__doc__  # the class docstring carries the generated table
+        if key.kind in ("float", "int"):  # every number is bounded: just past either bound is refused
+            for bad in (key.lo - 1.0, key.hi * 2.0 + 1.0):
+                with pytest.raises(ValueError, match=key.name):
+                    LaneFollowingEnv({key.name: int(bad) if key.kind == "int" else bad})
+
+
+@pytest.mark.parametrize("config, key", [
+    ({"comm_delay_s": 1e12}, "comm_delay_s"),               # was a 90 TiB allocation
+    ({"simulation_frequency": 10 ** 7}, "simulation_frequency"),
+    ({"scaling": 1e9}, "scaling"),                          # was 5 minutes inside pygame
+    ({"speed_limit_kph": 1e12}, "speed_limit_kph"),
+    ({"speed_limit_kph": 1e-3}, "speed_limit_kph"),
+    ({"initial_speed_kph": 30.0, "speed_limit_kph": 20.0}, "initial_speed_kph"),
+    ({"preview_offsets_m": [[1.0, 2.0], [3.0, 4.0]]}, "preview_offsets_m"),  # nested: not flattened
+    ({"preview_offsets_m": "1,2"}, "preview_offsets_m"),
+    ({"speed_limit_kph": 10 + 1j}, "speed_limit_kph"),
+])
+def test_unbounded_or_ambiguous_config_values_are_refused(config, key):
+    with pytest.raises(ValueError, match=key):
+        LaneFollowingEnv(config)
+
+
+def test_validated_numbers_are_normalized():
+    env = make({"policy_frequency": np.int64(50), "speed_limit_kph": np.float32(12.0),
+                "preview_offsets_m": np.array([1.0, 5.0])})
+    c = env.unwrapped.config
+    assert type(c["policy_frequency"]) is int and type(c["speed_limit_kph"]) is float
+    assert c["preview_offsets_m"] == (1.0, 5.0)
+    env.reset(seed=0)
+    env.step(np.zeros(1))
+
+
+def test_keyword_arguments_configure_the_env():
+    env = gym.make("envs:lane-following-v0", speed_limit_kph=20, track="double-lane-change")
+    assert env.unwrapped.config["speed_limit_kph"] == 20.0
+    assert env.unwrapped.path.name == "double-lane-change"
+    with pytest.raises(ValueError, match="both in config and as keyword"):
+        gym.make("envs:lane-following-v0", config={"speed_limit_kph": 10}, speed_limit_kph=20)
+
+
+def test_reward_is_the_weighted_sum_of_named_terms():
+    env = make({"track": "double-lane-change", "initial_lateral_offset_m": 0.5})
+    env.reset(seed=0)
+    u = env.unwrapped
+    assert set(u.reward_weights) == {"alive", "lateral", "yaw", "steering_rate", "offroad"}
+    for a in (0.0, 0.3, -0.2):
+        _, reward, _, _, info = env.step(np.array([a], np.float32))
+        terms = info["reward_terms"]
+        assert set(terms) == set(u.reward_weights)
+        assert terms["lateral"] == pytest.approx((info["lateral_error"] / 2.0) ** 2)
+        assert reward == pytest.approx(sum(u.reward_weights[k] * v for k, v in terms.items()))
+
+
+def test_the_preview_goes_round_a_closed_lap(tmp_path):
+    """Near the finish of a lap the observation's preview shows the start, as ReferencePath.interpolate does."""
+    a = np.linspace(0.0, 2 * math.pi, 120, endpoint=False)
+    f = tmp_path / "ring.csv"
+    f.write_text("# x_m,y_m\n" + "\n".join(f"{20 * math.cos(t):.6f},{20 * math.sin(t):.6f}" for t in a))
+    env = make({"track": str(f), "speed_limit_kph": 20, "max_lateral_accel_mps2": 3.0})
+    obs, info = env.reset(seed=0)
+    u = env.unwrapped
+    path, layout = u.path, u.observation_layout()
+    d = u.config["preview_offsets_m"][-1]
+    while info["s"] < path.length - d / 2:
+        obs, _, term, trunc, info = env.step(simple_tracker(env, info))
+        assert not (term or trunc)
+    px, py, _, _ = path.interpolate(info["s"] + d)  # beyond the end: round again
+    assert math.hypot(px - path.x[0], py - path.y[0]) < d  # near the start, not on the tangent line
+    x, y, h = info["state"].x, info["state"].y, info["state"].heading
+    dx, dy = px - x, py - y
+    i = layout.index(f"preview_{d:g}m_x")
+    assert obs[i] == pytest.approx((dx * math.cos(h) + dy * math.sin(h)) / d, abs=1e-5)
+    assert obs[i + 1] == pytest.approx((dy * math.cos(h) - dx * math.sin(h)) / d, abs=1e-5)
 
 
 def test_vehicle_params_come_from_config():

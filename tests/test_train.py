@@ -270,26 +270,28 @@ def test_failed_training_leaves_no_model(demos_file, tmp_path, monkeypatch):
 # -- the registry and the comparison's default list ------------------------------------------------
 def test_ppo_is_ready_only_with_its_default_model(tmp_path, monkeypatch, tiny_models):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(agents.ppo, "_REPO_ROOT", tmp_path)
+    (tmp_path / "models").mkdir()  # a model in the working directory is never picked up by default
+    (tmp_path / "models" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
+    monkeypatch.setattr(agents.ppo, "DEFAULT_MODEL_PATH", tmp_path / "pkg" / "ppo_lane_following.zip")
     assert "ppo" in agents.base.available_controllers()
     assert "ppo" not in ready_controllers()
     assert {"clothoid", "pure-pursuit", "stanley"} <= set(ready_controllers())
     assert "ppo" not in plan.check_controllers(None)
-    with pytest.raises(ValueError, match="python -m train ppo"):
+    with pytest.raises(ValueError, match="make train"):
         plan.check_controllers(["ppo"])
-    (tmp_path / "models").mkdir()
-    (tmp_path / "models" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
     assert "ppo" in ready_controllers()
-    assert PPOController().model_path == Path("models/ppo_lane_following.zip")
+    assert PPOController().model_path == tmp_path / "pkg" / "ppo_lane_following.zip"
 
 
 def test_compare_cli_with_ppo_and_no_model_fails_before_running(tmp_path, monkeypatch, capsys):
     from eval.__main__ import main as eval_main
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(agents.ppo, "_REPO_ROOT", tmp_path)
+    monkeypatch.setattr(agents.ppo, "DEFAULT_MODEL_PATH", tmp_path / "pkg" / "ppo_lane_following.zip")
     with pytest.raises(SystemExit) as exc:
         eval_main(["compare", "--controllers", "ppo", "--no-figures", "--no-progress", "--out", str(tmp_path / "out")])
     assert exc.value.code == 2
     err = capsys.readouterr().err
-    assert "not found" in err and "python -m train ppo" in err
+    assert "not found" in err and "make train" in err
     assert not (tmp_path / "out").exists()
