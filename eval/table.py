@@ -112,7 +112,33 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
                     _fmt([r["distance_m"] for r in cell], 1),
                 ]) + " |")
         lines.append("")
+    lines += format_summary(rows, controllers).splitlines() + [""]
     if any_incomplete:
         lines += ["† at least one run did not complete the track (left the road or hit the time limit); "
                   "its figures are over the samples up to the end of the run.", ""]
+    return "\n".join(lines)
+
+
+#: The figures of the summary table, each cell "max lateral / RMS lateral / RMS yaw".
+SUMMARY_FIGURES: Tuple[Tuple[str, int], ...] = (("max_lateral_m", 3), ("rms_lateral_m", 3), ("rms_yaw_rad", 4))
+
+
+def format_summary(rows: Sequence[Mapping[str, Any]], controllers: Optional[Sequence[str]] = None) -> str:
+    """Markdown: one line per track and speed, one column per controller, each cell
+    ``max lateral (m) / RMS lateral (m) / RMS yaw (rad)`` (means over seeds; † where a run did not
+    complete)."""
+    groups = _groups(rows)
+    if controllers is None:
+        controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    lines = ["## Summary: max lateral (m) / RMS lateral (m) / RMS yaw (rad)", "",
+             "| track | km/h | " + " | ".join(controllers) + " |",
+             "|:---|---:|" + "---:|" * len(controllers)]
+    for track, by_speed in groups.items():
+        for speed, by_ctrl in by_speed.items():
+            cells = []
+            for c in controllers:
+                cell = by_ctrl.get(c, [])
+                text = " / ".join(_fmt([r[k] for r in cell], d, spread=False) for k, d in SUMMARY_FIGURES)
+                cells.append(text + (" †" if any(not r["completed"] for r in cell) else ""))
+            lines.append(f"| {track} | {speed:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
