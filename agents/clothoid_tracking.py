@@ -73,9 +73,8 @@ def max_curvature(speed, params: VehicleParams, lateral_accel: float, v_slow: fl
     Above ``v_slow`` Eq. 10 lets ``a_y / v^2`` exceed the steering geometry at low speed (3 m/s^2
     at 3 m/s allows 0.33 1/m on a car that turns 0.18 1/m at full lock). With
     ``cap_at_steering_limit`` the result is also capped at ``tan(delta_max) / L``; that is not the
-    paper's rule, and on the "paper" track it makes the fallback fire through every 0.168 1/m turn
-    (287 instead of 21 fallback cycles at 15 km/h, max lateral error 0.17 m instead of 0.11 m),
-    so it is off by default.
+    paper's rule, and it makes the fallback fire through the tight turns (``docs/design.md``), so it
+    is off by default.
     """
     geometric = params.max_curvature
     if speed < v_slow:
@@ -141,8 +140,8 @@ class ClothoidTrackingController(Controller):
         t1: communication delay used for the pose prediction (s); ``None`` takes the vehicle's
             ``comm_delay_s`` at reset (0.1 s, the paper's measured t1).
         t2: steering-servo response time previewed on the control curve (s), Eq. 13. The paper
-            tunes it to the servo; with the env's 0.2 s first-order lag plus the 6 rad/s rate limit,
-            0.3 s is used by default (0.2 s enters tight turns late, see the project notes).
+            tunes it to the servo; with the env's first-order lag plus its rate limit, a little more
+            than the lag is used by default (``docs/design.md``).
         s_init: initial / minimum preview-interval length (m), Algorithm 2.
         interval_time: the interval grows with speed as ``interval_time * v`` (s), Algorithm 2.
         max_interval_turn: the interval is shortened so that the reference turns by at most this
