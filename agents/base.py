@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 import importlib
+import math
 from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Union
 
 import numpy as np
@@ -75,8 +76,28 @@ class Controller(ABC):
         """The steering-wheel angle command (rad) for this cycle."""
 
     def action(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> np.ndarray:
-        """The env action for this cycle: :meth:`act` through ``VehicleParams.steering_wheel_to_action``."""
+        """The env action for this cycle: :meth:`act` through ``VehicleParams.steering_wheel_to_action``.
+
+        Raises:
+            ValueError: a state with a non-finite field (named), for every controller alike.
+        """
+        check_state(state)
         return self.params.steering_wheel_to_action(self.act(state, observation))
+
+
+_STATE_FIELDS = ("x", "y", "heading", "speed", "front_wheel_angle", "steering_wheel_angle")
+
+
+def check_state(state: VehicleState) -> None:
+    """``ValueError`` naming the first field of ``state`` that is not a finite number."""
+    for name in _STATE_FIELDS:
+        v = getattr(state, name)
+        try:
+            ok = math.isfinite(v)
+        except TypeError:
+            ok = False
+        if not ok:
+            raise ValueError(f"VehicleState.{name} must be finite, got {v!r}")
 
 
 #: name -> factory, or "module:attribute" of one (imported on first use, so that importing

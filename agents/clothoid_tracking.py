@@ -17,6 +17,13 @@ implements. One control cycle (Algorithm 1):
    run of valid candidates (invalid ones before that run are skipped). If none is valid the
    maximum curvature rate is used with the sign of S[0]'s. All candidates are solved in one
    batched :func:`clothoid.fit_g2` call.
+   *Recovery* (beyond the paper, for a car far off its path or its heading): when no candidate is
+   valid and the predicted pose is more than ``recovery_threshold`` off the path or
+   ``recovery_yaw_threshold`` off its heading, the paper's fallback would swing the car across
+   the path at the full steering rate. Instead the car steers on the arc through the path point
+   ``recovery_reach`` times the lateral error (at least the interval) ahead, kappa = 2 sin(alpha)/d
+   (the geometry of Eq. 16), within the steering limit. Near the path this never fires, and the
+   controller is Algorithm 1 as written.
 5. Preview the control curve's curvature t2 ahead, behind the servo lag (Eq. 13, or Eq. 14 as an
    option), and turn it into a front-wheel angle (Eq. 2) and a steering-wheel angle (x k, Eq. 6).
 6. Smooth the steering-wheel targets with a moving average.
@@ -37,6 +44,9 @@ from agents.base import Controller
 from clothoid import fit_g2
 from envs.path import ReferencePath
 from envs.vehicle import VehicleParams, VehicleState
+
+#: At most this many candidates per scan, whatever the speed (bounds the cycle's time and memory).
+MAX_CANDIDATES = 400
 
 
 def predict_after_delay(x: float, y: float, heading: float, speed: float, kappa: float, t1: float):
@@ -131,6 +141,7 @@ class ClothoidCycle:
     dkappa: float = math.nan
     kappa_preview: float = math.nan
     target_steering_wheel: float = math.nan
+    recovery: bool = False
 
 
 class ClothoidTrackingController(Controller):
@@ -154,6 +165,11 @@ class ClothoidTrackingController(Controller):
         preview: ``"curvature"`` (Eq. 13) or ``"steering_rate"`` (Eq. 14).
         cap_curvature_at_steering_limit: also cap Eq. 10 at ``tan(delta_max)/L`` (not the
             paper's rule; off by default, see :func:`max_curvature`).
+        recovery_threshold, recovery_yaw_threshold: beyond the paper: when no candidate is valid
+            and the predicted pose is more than this far off the path (m) or off its heading (rad),
+            candidates are also sought further ahead (the recovery, see step 4) before the paper's
+            fallback is used. Within both the controller is exactly Algorithm 1.
+        recovery_reach: how far the recovery looks, in multiples of the lateral error.
 
     The vehicle constants (L, k, delta_max, omega) come from the ``VehicleParams`` given to
     :meth:`reset`, the same ones the env simulates.
@@ -165,7 +181,8 @@ class ClothoidTrackingController(Controller):
                  interval_time: float = 3.0, max_interval_turn: float = 0.5 * math.pi,
                  candidate_spacing: float = 0.5, filter_window: int = 5, lateral_accel: float = 3.0,
                  v_slow: float = 0.1, experienced_value: float = 0.5, preview: str = "curvature",
-                 cap_curvature_at_steering_limit: bool = False) -> None:
+                 cap_curvature_at_steering_limit: bool = False, recovery_threshold: float = 0.25,
+                 recovery_reach: float = 4.0, recovery_yaw_threshold: float = 0.15) -> None:
         super().__init__()
         for key, value in dict(t2=t2, s_init=s_init, interval_time=interval_time,
                                max_interval_turn=max_interval_turn, candidate_spacing=candidate_spacing,
@@ -190,6 +207,15 @@ class ClothoidTrackingController(Controller):
         self.experienced_value = float(experienced_value)
         self.preview = preview
         self.cap_curvature_at_steering_limit = bool(cap_curvature_at_steering_limit)
+        for key, value in dict(recovery_threshold=recovery_threshold, recovery_reach=recovery_reach,
+                               recovery_yaw_threshold=recovery_yaw_threshold).items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"clothoid controller parameter {key} must be a finite number > 0, got {value!r}")
+        self.recovery_threshold = float(recovery_threshold)
+        self.recovery_reach = float(recovery_reach)
+        self.recovery_yaw_threshold = float(recovery_yaw_threshold)
+        self.recovery_count = 0
+        self._recovering = False
         self.filter = MovingAverage(filter_window)
         self.t1 = 0.1 if t1 is None else float(t1)
         self.cycle = ClothoidCycle()
@@ -202,6 +228,8 @@ class ClothoidTrackingController(Controller):
         self.filter.reset()
         self.cycle = ClothoidCycle()
         self.fallback_count = 0
+        self.recovery_count = 0
+        self._recovering = False
         self.cycle_count = 0
         if self.has_path():
             # Cumulative turn int_0^s |kappa| ds at the path samples (trapezoidal), for Algorithm 2.
@@ -247,31 +275,40 @@ class ClothoidTrackingController(Controller):
         proj = self.project(xg, yg, thg)
         s_start = float(proj.s)
         s_length = self.interval_length(s_start, v)
-        n = max(1, int(math.floor(s_length / self.candidate_spacing + 1e-9)))
+        n = min(MAX_CANDIDATES, max(1, int(math.floor(s_length / self.candidate_spacing + 1e-9))))
         # Candidates ordered far -> near, as the paper scans them.
         s_cand = s_start + self.candidate_spacing * np.arange(n, 0, -1, dtype=float)
-        cx, cy, cth, ck = path.interpolate(s_cand)
 
-        # Step 4: one batched three-arc G2 fit for the whole interval.
-        ones = np.ones(n)
-        g2 = fit_g2(xg * ones, yg * ones, thg * ones, kg * ones, cx, cy, cth, ck)
-        s0 = g2.segments[0]
+        # Step 4: one batched three-arc G2 fit for the whole interval, checked against Eqs. 10-12.
+        pose = (xg, yg, thg, kg)
         kmax = max_curvature(v, params, self.lateral_accel, self.v_slow, self.cap_curvature_at_steering_limit)
         dkmax = max_curvature_rate(v, delta_v, params, self.v_slow, self.experienced_value)
-        with np.errstate(invalid="ignore"):
-            k_end0 = s0.kappa0 + s0.dkappa * s0.length
-            valid = (np.asarray(g2.ok)
-                     & (np.maximum(np.abs(s0.kappa0), np.abs(k_end0)) <= kmax)  # Eq. 10
-                     & (np.abs(s0.dkappa) <= dkmax)                              # Eq. 11
-                     & (s0.length > min_first_arc_length(v)))                   # Eq. 12
-        # Scan far -> near: a valid S[0] becomes the candidate and the scan goes on; the first
-        # invalid one after a valid run ends it, and the candidate (the nearest valid end of that
-        # run) is the control curve. Invalid candidates before the first valid one are skipped.
-        idx_valid = np.flatnonzero(valid)
-        if idx_valid.size:
-            first = idx_valid[0]
-            after = np.flatnonzero(~valid[first:])
-            chosen = first + (after[0] - 1 if after.size else n - 1 - first)
+        limits = (kmax, dkmax, min_first_arc_length(v))
+        chosen, s0, solved = self._scan(pose, s_cand, limits)
+        e_abs, yaw_abs = abs(proj.lateral_error), abs(proj.yaw_error)
+        if self._recovering:  # stay until the car is back on the path
+            self._recovering = e_abs > 0.2 * self.recovery_threshold or yaw_abs > 0.2 * self.recovery_yaw_threshold
+        else:
+            self._recovering = chosen is None and (e_abs > self.recovery_threshold
+                                                   or yaw_abs > self.recovery_yaw_threshold)
+        recovery = self._recovering
+        if recovery:
+            # Recovery (beyond the paper): this far off the path, or off its heading, no candidate can
+            # be reached within Eqs. 10-12, and the paper's fallback (below) swings the car across the
+            # path. Steer instead on the arc through the path point recovery_reach * |e| (at least the
+            # interval) ahead: kappa = 2 sin(alpha) / d, Eq. 16's geometry, within the steering limit,
+            # until the car is back within a fifth of the thresholds.
+            reach = max(s_length, self.recovery_reach * abs(proj.lateral_error))
+            tx, ty, _, _ = path.interpolate(s_start + reach)
+            alpha = math.atan2(ty - yg, tx - xg) - thg
+            kappa_r = 2.0 * math.sin(alpha) / max(math.hypot(tx - xg, ty - yg), 1e-6)
+            kmax_geo = params.max_curvature
+            kappa_r = min(kmax_geo, max(-kmax_geo, kappa_r))
+            dkappa = math.nan
+            fallback = False
+            chosen_s = s_start + reach
+            self.recovery_count += 1
+        elif chosen is not None:
             dkappa = float(s0.dkappa[chosen])
             fallback = False
             chosen_s = float(s_cand[chosen])
@@ -279,7 +316,6 @@ class ClothoidTrackingController(Controller):
             # No valid curve: the maximum curvature rate with the sign of S[0]'s. The sign is taken
             # from the farthest candidate that solved: the nearest one (0.5 m ahead) turns this into
             # a high-gain bang-bang loop that the project's prototype found unstable.
-            solved = np.flatnonzero(np.asarray(g2.ok))
             sign = float(np.sign(s0.dkappa[solved[0]])) if solved.size else 0.0
             dkappa = sign * dkmax
             fallback = True
@@ -287,7 +323,10 @@ class ClothoidTrackingController(Controller):
             self.fallback_count += 1
 
         # Step 5: preview the curvature t2 ahead behind the servo lag.
-        if self.preview == "curvature":
+        if recovery:
+            kappa_preview = kappa_r
+            target = params.front_wheel_to_steering_wheel(params.curvature_to_front_wheel_angle(kappa_r))
+        elif self.preview == "curvature":
             kappa_preview = kappa_v + dkappa * v * self.t2             # Eq. 13
             delta = params.curvature_to_front_wheel_angle(kappa_preview)  # Eq. 2 inverted
             target = params.front_wheel_to_steering_wheel(delta)          # Eq. 6: angle = k delta
@@ -299,6 +338,37 @@ class ClothoidTrackingController(Controller):
         command = self.filter(target)
         self.last_command = command
         self.cycle = ClothoidCycle((xg, yg, thg, kg), s_start, s_length, n, chosen_s, fallback, dkappa,
-                                   kappa_preview, target)
+                                   kappa_preview, target, recovery)
         return command
+
+    def _scan(self, pose, s_cand: np.ndarray, limits):
+        """Step 4 on the candidates at arc lengths ``s_cand`` (far to near): the batched G2 fit from
+        ``pose``, the checks of S[0] against Eqs. 10-12, and Algorithm 1's scan.
+
+        Scanning far -> near, a valid S[0] becomes the candidate and the scan goes on; the first
+        invalid one after a valid run ends it, and the candidate (the nearest valid end of that run)
+        is the control curve. Invalid candidates before the first valid one are skipped.
+
+        Returns ``(chosen index or None, S[0] of every candidate, indices of the solved ones)``.
+        """
+        xg, yg, thg, kg = pose
+        kmax, dkmax, s0_min = limits
+        n = s_cand.size
+        cx, cy, cth, ck = self.path.interpolate(s_cand)
+        ones = np.ones(n)
+        g2 = fit_g2(xg * ones, yg * ones, thg * ones, kg * ones, cx, cy, cth, ck)
+        s0 = g2.segments[0]
+        ok = np.asarray(g2.ok)
+        with np.errstate(invalid="ignore"):
+            k_end0 = s0.kappa0 + s0.dkappa * s0.length
+            valid = (ok
+                     & (np.maximum(np.abs(s0.kappa0), np.abs(k_end0)) <= kmax)  # Eq. 10
+                     & (np.abs(s0.dkappa) <= dkmax)                              # Eq. 11
+                     & (s0.length > s0_min))                                     # Eq. 12
+        idx_valid = np.flatnonzero(valid)
+        if not idx_valid.size:
+            return None, s0, np.flatnonzero(ok)
+        first = idx_valid[0]
+        after = np.flatnonzero(~valid[first:])
+        return first + (after[0] - 1 if after.size else n - 1 - first), s0, np.flatnonzero(ok)
 

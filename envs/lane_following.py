@@ -255,7 +255,11 @@ class LaneFollowingEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "fiu":  # refuse strings, bools, complex and objects rather than convert them
+            raise ValueError(f"action must be a real number (a steering fraction), got {action!r} "
+                             f"(dtype {raw.dtype})")
+        a = raw.astype(np.float64).reshape(-1)
         if a.size != 1:
             raise ValueError(f"action must have one element (steering fraction), got shape {np.shape(action)}")
         frac = float(a[0])

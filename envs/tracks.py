@@ -12,6 +12,7 @@
   - ``"double-lane-change"``: ISO 3888-1 geometry: 15 m entry, 30 m transition, 25 m offset lane,
     25 m transition, 15 m exit, 3.5 m lateral offset (cosine transitions), with 30 m lead-in and
     lead-out straights.
+  - ``"straight"``: 300 m along +x.
   - ``"random"``: a seeded procedural road (straights, arcs, S-bends, lane changes), about
     200-300 m, different for each ``seed`` (the env draws a new seed at each reset). Its arcs have
     radii drawn uniformly from [``min_radius_m``, ``max_radius_m``] (default 8-60 m; the env's
@@ -134,6 +135,12 @@ def double_lane_change_track(lead_m: float = 30.0) -> ReferencePath:
         _lane_change(-a, 25.0),
         _arc(15.0 + lead_m, 0.0),
     ], name="double-lane-change")
+
+
+@functools.lru_cache(maxsize=2)
+def straight_track(length_m: float = 300.0) -> ReferencePath:
+    """A straight road along +x."""
+    return _compose([_arc(length_m, 0.0)], name="straight")
 
 
 #: Default radius range (m) of the ``"random"`` road's arcs.
@@ -281,6 +288,7 @@ register_track("double-lane-change", lambda seed=None: double_lane_change_track(
                "ISO 3888-1 double lane change, 3.5 m offset")
 register_track("random", lambda seed=None, **radii: random_track(seed, **radii),
                "a seeded procedural road, redrawn at each reset", redrawn=True)
+register_track("straight", lambda seed=None: straight_track(), "a 300 m straight (the recovery scenarios' road)")
 for _csv in sorted(CIRCUITS_DIR.glob("*.csv")):
     register_track(_csv.stem, lambda seed=None, _p=str(_csv): _csv_track(_p, os.path.getmtime(_p)),
                    f"real circuit, one closed lap ({_csv.name}, TUMFTM racetrack database)")

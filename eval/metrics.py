@@ -40,6 +40,7 @@ __all__ = [
     "rms_yaw_error",
     "rms_rate",
     "peak_lateral_acceleration",
+    "settle_distance",
     "Metric",
     "METRICS",
     "METRIC_NAMES",
@@ -161,6 +162,22 @@ def _arr(trace: Trace, name: str) -> np.ndarray:
     return np.asarray(trace[name], dtype=float)
 
 
+#: The band a recovering run must stay within to count as settled (m).
+SETTLE_BAND_M = 0.1
+
+
+def settle_distance(lateral_error_m: ArrayLike, s_m: ArrayLike, band_m: float = SETTLE_BAND_M) -> float:
+    """Arc length (m) driven from the start until |lateral error| stays within ``band_m`` for the rest
+    of the run: 0 for a run that never leaves the band, NaN for one that does not settle before it ends."""
+    e = np.abs(_signal(lateral_error_m, "lateral_error_m"))
+    s = _signal(s_m, "s_m")
+    outside = np.flatnonzero(e > band_m)
+    if not outside.size:
+        return 0.0
+    last = outside[-1]
+    return float(s[last + 1] - s[0]) if last + 1 < e.size else float("nan")
+
+
 #: Every metric of a run, in the order of the results' columns.
 METRICS: Tuple[Metric, ...] = (
     Metric("max_lateral_m", "Eq. 17, max |lateral error| (m)", lambda t: max_lateral_error(t["lateral_error"])),
@@ -178,6 +195,8 @@ METRICS: Tuple[Metric, ...] = (
            lambda t: float(np.sum(np.hypot(np.diff(_arr(t, "x")), np.diff(_arr(t, "y")))))),
     Metric("progress_m", "arc length gained along the reference (m)",
            lambda t: float(_arr(t, "s")[-1] - _arr(t, "s")[0])),
+    Metric("settle_distance_m", f"arc length driven until |lateral error| stays within {SETTLE_BAND_M:g} m "
+                                "(NaN: it never does)", lambda t: settle_distance(t["lateral_error"], t["s"])),
 )
 METRIC_NAMES: Tuple[str, ...] = tuple(m.name for m in METRICS)
 #: The metrics that are wall-clock measurements.

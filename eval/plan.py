@@ -27,11 +27,32 @@ RESERVED_KEYS = ("track", "speed_limit_kph")
 TrackSpec = Union[str, os.PathLike, np.ndarray, Tuple[str, Any]]
 
 
+@dataclass(frozen=True)
+class Scenario:
+    """A named case of the comparison: a track and the env config it starts from."""
+
+    track: str
+    config: Mapping[str, Any]
+    doc: str
+
+
+#: Named scenarios, given like tracks (``--track recovery-10m``): a car that starts beside its path
+#: or across it must come back (every controller; :data:`eval.metrics.SETTLE_BAND_M`).
+SCENARIOS: Dict[str, Scenario] = {
+    "recovery-5m": Scenario("straight", {"initial_lateral_offset_m": 5.0, "max_lateral_error_m": 12.0},
+                            "start 5 m beside a straight"),
+    "recovery-10m": Scenario("straight", {"initial_lateral_offset_m": 10.0, "max_lateral_error_m": 12.0},
+                             "start 10 m beside a straight"),
+    "recovery-45deg": Scenario("straight", {"initial_yaw_offset_rad": math.pi / 4, "max_lateral_error_m": 12.0},
+                               "start on a straight with a 45 degree heading error"),
+}
+
+
 def resolve_track(spec: TrackSpec, label: Optional[str] = None) -> Tuple[str, Any]:
     """``(label, env track spec)`` for a track name, a CSV path or an (N, 2) array.
 
-    Names are those of :func:`envs.available_tracks` (the real circuits among them), matched
-    without regard to case or a ``.csv`` suffix. A tuple ``(label, spec)`` names an array (or
+    Names are those of :func:`envs.available_tracks` (the real circuits among them) and of
+    :data:`SCENARIOS` (the scenario's track), matched without regard to case or a ``.csv`` suffix. A tuple ``(label, spec)`` names an array (or
     overrides a label). Raises ``ValueError`` for a track that does not exist or does not load,
     with the valid names in the message.
     """
@@ -43,6 +64,8 @@ def resolve_track(spec: TrackSpec, label: Optional[str] = None) -> Tuple[str, An
         text = os.fspath(spec)
         names = available_tracks()
         by_lower = {n.lower(): n for n in names}
+        if text in SCENARIOS:
+            return text, SCENARIOS[text].track
         if text in names:
             resolved: Any = text
         elif os.path.isfile(text):
@@ -50,8 +73,8 @@ def resolve_track(spec: TrackSpec, label: Optional[str] = None) -> Tuple[str, An
         elif text.lower().removesuffix(".csv") in by_lower:
             resolved = by_lower[text.lower().removesuffix(".csv")]
         else:
-            raise ValueError(f"unknown track {text!r}; valid tracks: {', '.join(names)}, "
-                             f"or the path of an x_m,y_m CSV file")
+            raise ValueError(f"unknown track {text!r}; valid tracks: {', '.join(names)}, scenarios: "
+                             f"{', '.join(SCENARIOS)}, or the path of an x_m,y_m CSV file")
         default_label = resolved if resolved in names else Path(text).stem
     else:
         resolved = np.asarray(spec, dtype=float)
@@ -196,10 +219,19 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
     if not seeds or any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of integers >= 0, got {seeds}")
     check_overrides(overrides, resolved[0][1], speeds[0])
+    per_track: Dict[str, Dict[str, Any]] = {}
+    for label, track in resolved:
+        extra = dict(SCENARIOS[label].config) if label in SCENARIOS else {}
+        clash = sorted(set(extra) & set(overrides))
+        if clash:
+            raise ValueError(f"scenario {label!r} sets {', '.join(clash)} itself; drop --set {clash[0]}")
+        per_track[label] = {**overrides, **extra}
+        if extra:
+            check_overrides(per_track[label], track, speeds[0])
     specs: List[RunSpec] = []
     for label, track in resolved:
         for speed in speeds:
             for name in names:
                 for seed in seeds:
-                    specs.append(RunSpec(len(specs), label, track, speed, name, seed, overrides))
+                    specs.append(RunSpec(len(specs), label, track, speed, name, seed, per_track[label]))
     return Plan(specs, resolved, speeds, names, seeds, overrides)

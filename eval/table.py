@@ -92,7 +92,7 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
         lines += ["Beyond Table 1:", ""]
         extra = ["Speed limit (km/h)", "Controller", "Completed", "RMS steering-wheel rate (rad/s)",
                  "Peak lateral accel. (m/s²)", "Control rate (Hz)", "Mean cycle time (ms)", "Duration (s)",
-                 "Distance (m)"]
+                 "Distance (m)", "Settled after (m)"]
         lines.append("| " + " | ".join(extra) + " |")
         lines.append("|" + "|".join(["---:", ":---"] + ["---:"] * (len(extra) - 2)) + "|")
         for speed, by_ctrl in by_speed.items():
@@ -110,6 +110,7 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
                           for r in cell], 3),
                     _fmt([r["duration_s"] for r in cell], 1),
                     _fmt([r["distance_m"] for r in cell], 1),
+                    _fmt([r.get("settle_distance_m") for r in cell], 1),
                 ]) + " |")
         lines.append("")
     lines += format_summary(rows, controllers).splitlines() + [""]

@@ -132,15 +132,31 @@ def test_clothoid_steers_back_towards_the_path(side):
 
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
+def test_clothoid_recovery_steers_on_the_arc_to_a_far_path_point(side):
+    # The same case beyond the recovery threshold: the arc through the point 4 |e| ahead, not the fallback.
+    path = _straight_path(300.0)
+    ctrl = make_controller("clothoid", filter_window=1, s_init=4.0, interval_time=0.3)
+    ctrl.reset(path, P)
+    ctrl.act(VehicleState(10.0, side * 3.0, 0.0, 15.0, 0.0, 0.0))
+    c = ctrl.cycle
+    assert c.recovery and not c.fallback and ctrl.recovery_count == 1
+    xg, yg = c.predicted_pose[:2]
+    d = 12.0  # reach = 4 * 3 m
+    alpha = math.atan2(-yg, d)
+    assert c.kappa_preview == pytest.approx(max(-P.max_curvature, min(P.max_curvature, 2 * math.sin(alpha) / math.hypot(d, yg))))
+    assert np.sign(c.target_steering_wheel) == -side
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
 def test_clothoid_fallback_uses_max_curvature_rate(side):
     # 3 m off a straight at 15 m/s with a 4.5 m interval: every S[0] is shorter than Eq. 12 asks
     # and turns faster than Eq. 11 allows.
     path = _straight_path(300.0)
-    ctrl = make_controller("clothoid", filter_window=1, s_init=4.0, interval_time=0.3)
+    ctrl = make_controller("clothoid", filter_window=1, s_init=4.0, interval_time=0.3, recovery_threshold=5.0)
     ctrl.reset(path, P)
     v = 15.0
     ctrl.act(VehicleState(10.0, side * 3.0, 0.0, v, 0.0, 0.0))
-    assert ctrl.cycle.fallback
+    assert ctrl.cycle.fallback and not ctrl.cycle.recovery
     dkmax = max_curvature_rate(v, 0.0, P)
     assert ctrl.cycle.dkappa == pytest.approx(-side * dkmax)
     # Eq. 13 with kappa_v = 0

@@ -28,3 +28,27 @@ def test_completes_paper_track(name, speed_kph):
     if name == "clothoid":
         # The fallback branch is the exception, not the rule (Eq. 12 vs the preview interval).
         assert ctrl.fallback_count < 0.02 * ctrl.cycle_count
+
+
+#: Every controller comes back within this distance (m of path) from the recovery scenarios.
+RECOVERY_DISTANCE_M = 200.0
+
+
+@pytest.mark.parametrize("scenario", ["recovery-5m", "recovery-10m", "recovery-45deg"])
+@pytest.mark.parametrize("name", ["clothoid", "pure-pursuit", "stanley"])
+def test_every_controller_recovers(name, scenario):
+    """Started 5 m or 10 m beside a straight, or 45 degrees off its heading, the car comes back to
+    within 0.1 m and stays (eval.metrics.settle_distance), in at most RECOVERY_DISTANCE_M."""
+    from eval.plan import SCENARIOS
+    from eval.runner import run_episode
+
+    sc = SCENARIOS[scenario]
+    result = run_episode(name, sc.track, 20.0, overrides=sc.config)
+    row = result.row
+    assert row["completed"], f"{name} left the road in {scenario}"
+    assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
+
+
+def test_the_clothoid_recovery_never_fires_near_the_path():
+    info, max_lat, ctrl = drive("clothoid", 15)
+    assert ctrl.recovery_count == 0 and ctrl.fallback_count > 0  # Algorithm 1 as written, its fallback included

@@ -92,7 +92,10 @@ def test_results_recomputed_from_trace_csvs(one_comparison):
         again = metrics.trace_metrics(trace)
         assert list(again) == list(metrics.METRIC_NAMES)
         for key, value in again.items():
-            assert row[key] == pytest.approx(value, rel=1e-8, abs=1e-9), key
+            if value != value:  # NaN (no figure, e.g. a run that never settles) is null in JSON
+                assert row[key] is None, key
+            else:
+                assert row[key] == pytest.approx(value, rel=1e-8, abs=1e-9), key
         assert row["steps"] == len(trace["time"]) - 1
         assert row["control_rate_hz"] == pytest.approx(1.0 / np.mean(np.diff(trace["time"])))
     reference = io.read_trace(out / "traces" / "arc_reference.csv")
@@ -135,7 +138,7 @@ def test_jobs_2_equals_jobs_1(tmp_path):
     parallel = compare.run_comparison(jobs=2, out_dir=tmp_path / "j2", **kwargs)
 
     def strip(rows):
-        return [{k: v for k, v in r.items() if k not in metrics.TIMING_METRICS} for r in rows]
+        return [{k: (None if v != v else v) for k, v in r.items() if k not in metrics.TIMING_METRICS} for r in rows]
 
     assert strip(serial) == strip(parallel)
     saved = [json.loads((tmp_path / d / "results.json").read_text())["rows"] for d in ("j1", "j2")]
