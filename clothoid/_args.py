@@ -1,55 +1,64 @@
-"""Argument checking shared by the public functions: finite reals of broadcast-compatible shapes."""
+"""Argument checking shared by the public functions: real numbers (finite where asked) of
+broadcast-compatible shapes, each refusal a ValueError that names the argument."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
 TWO_PI = 2.0 * math.pi
 
 
-def all_python_scalars(values) -> bool:
-    """True when every value is a plain real Python/numpy scalar (the single-problem fast path)."""
-    for v in values:
-        if type(v) not in (float, int, np.float64):
-            return False
-    return True
+def as_real_array(name: str, value) -> np.ndarray:
+    """``value`` as a float64 array (a 0-d array for a scalar), refusing what is not a real number.
 
-
-def check_scalars(names, values) -> list[float]:
-    """Float-convert scalars and reject non-finite ones, naming the argument."""
-    out = []
-    for name, v in zip(names, values):
+    Accepted: Python ints and floats, numpy integer, boolean and float scalars and arrays, and
+    (nested) sequences of them.  Refused, with a ValueError naming ``name``: complex numbers (numpy
+    would drop the imaginary part with only a ComplexWarning), strings (numpy would parse them),
+    other objects, ragged sequences, and integers beyond the float range.  Finiteness is not
+    checked here (see :func:`check_arrays`).
+    """
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        return value
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged sequences, odd objects
+        raise ValueError(f"{name} must be a real number or an array of them ({exc})") from None
+    kind = arr.dtype.kind
+    if kind in "biuf":
+        return arr.astype(np.float64, copy=False)
+    if kind == "c":
+        raise ValueError(f"{name} must be real, got a complex value")
+    if kind in "US":
+        raise ValueError(f"{name} must be a real number or an array of them, got a string")
+    if kind == "O":  # e.g. a Python int too large for int64, or a mixed sequence
+        for v in arr.flat:
+            if isinstance(v, (complex, np.complexfloating)):
+                raise ValueError(f"{name} must be real, got a complex value")
+            if isinstance(v, (str, bytes)):
+                raise ValueError(f"{name} must be a real number or an array of them, got a string")
         try:
-            f = float(v)
+            return arr.astype(np.float64)
         except OverflowError:
             raise ValueError(f"{name} must be finite, got an integer too large for a float") from None
-        if not math.isfinite(f):
-            raise ValueError(f"{name} must be finite, got {f!r}")
-        out.append(f)
-    return out
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{name} must be a real number or an array of them ({exc})") from None
+    raise ValueError(f"{name} must be a real number or an array of them, got dtype {arr.dtype}")
 
 
 def check_arrays(
-    names, values, *, allow_nan: bool = False, broadcast: bool = True
+    names: Sequence[str], values: Sequence, *, allow_nan: bool = False, broadcast: bool = True
 ) -> tuple[list[np.ndarray], tuple[int, ...]]:
-    """Convert to float arrays, check finiteness and broadcast them to one shape.
+    """Convert to float arrays (:func:`as_real_array`), check finiteness and broadcast them to one shape.
 
     Raises:
-        ValueError: naming the first argument that is not finite (``allow_nan`` lets NaN pass,
-            infinities never) or whose shape does not broadcast with the preceding ones.
+        ValueError: naming the first argument that is not a real number, not finite (``allow_nan``
+            lets NaN pass, infinities never) or whose shape does not broadcast with the others'.
     Returns:
         (arrays broadcast to the common shape - or as given if ``broadcast`` is False -, that shape).
     """
-    arrs = []
-    for name, v in zip(names, values):
-        if type(v) is np.ndarray and v.dtype == np.float64:
-            arrs.append(v)
-            continue
-        try:
-            arrs.append(np.asarray(v, dtype=float))
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise ValueError(f"{name} must be a real number or array of them ({exc})") from None
+    arrs = [as_real_array(name, v) for name, v in zip(names, values)]
     shapes = [a.shape for a in arrs]
     try:
         shape = shapes[0] if all(sh == shapes[0] for sh in shapes) else np.broadcast_shapes(*shapes)

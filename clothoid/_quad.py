@@ -1,7 +1,7 @@
 """Fixed-node Gauss-Legendre quadrature of the moments int_0^1 t^k e^{i phi(t)} dt, k = 0..4.
 
 Used inside the Newton iterations of the G1 and G2 fits, where a batch of moments costs one cos,
-one sin and one matrix product.  For phi(t) = c + b t + a t^2/2 the integrand is entire, and n
+one sin and one product with the weights.  For phi(t) = c + b t + a t^2/2 the integrand is entire, and n
 nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope max |phi'(t)| = max(|b|, |a + b|)
 stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
 twice the bound: the worst case is a phase slope running from +bound to -bound).  The bounds
@@ -39,25 +39,16 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return _CACHE[key]
 
 
-def gl_three_arcs(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """(T, W) for the moments of three arcs at once, one problem (the single-problem path).
+def rule(n: int, nk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, t^2/2, W) for n nodes on [0, 1]: nodes t (n,), and W (nk, n), W[k] = weights * t^k.
 
-    With x = (c0, b0, a0, c1, b1, a1, c2, b2, a2, 1), cos(x @ T) holds, for each arc and node,
-    cos(phase) and cos(phase - pi/2) = sin(phase) side by side: the float view of e^{i phase}.
-    Then ``(cos(x @ T) @ W).view(complex)`` = (M_0..M_{nk-1} of arc 0, of arc 1, of arc 2):
-    two small real matrix products and one cos, against numpy's per-call overhead.
+    The phase at the nodes is c + b t + a t^2/2, and (e^{i phase} * W[k]).sum(-1) = M_k.  The rows
+    of W are the columns of :func:`gl`'s W (for any nk, row k is the same array).
     """
     key = (-n, nk)
     if key not in _CACHE:
         tt, ww = gl(n, nk)
-        t_big = np.zeros((10, 6 * n))
-        w_big = np.zeros((6 * n, 6 * nk))
-        for arc in range(3):
-            cols = slice(2 * n * arc, 2 * n * (arc + 1))
-            t_big[3 * arc : 3 * arc + 3, cols] = np.repeat(tt, 2, axis=1)  # phase, twice per node
-            w_big[cols, 2 * nk * arc : 2 * nk * (arc + 1)] = np.kron(ww, np.eye(2))  # re, im kept apart
-        t_big[9, 1 : 6 * n : 2] = -0.5 * np.pi  # the second copy: cos(phase - pi/2) = sin(phase)
-        _CACHE[key] = (t_big, w_big)
+        _CACHE[key] = (tt[1], tt[2], np.ascontiguousarray(ww.T))
     return _CACHE[key]
 
 

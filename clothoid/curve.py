@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clothoid._args import check_arrays
+from clothoid._args import as_real_array, check_arrays
 from clothoid.fresnel import generalized_fresnel
 
 __all__ = ["Clothoid"]
@@ -76,14 +76,6 @@ class Clothoid:
         obj.__dict__.update(zip(_FIELDS, values))
         return obj
 
-    @classmethod
-    def _floats(cls, x0: float, y0: float, theta0: float, kappa0: float, dkappa: float, length: float) -> "Clothoid":
-        """Build one clothoid from floats without checks (internal; the single-problem fit path)."""
-        obj = object.__new__(cls)
-        d = obj.__dict__
-        d["x0"], d["y0"], d["theta0"], d["kappa0"], d["dkappa"], d["length"] = x0, y0, theta0, kappa0, dkappa, length
-        return obj
-
     # -- batch helpers ---------------------------------------------------------------------
     @property
     def shape(self) -> tuple[int, ...]:
@@ -120,8 +112,11 @@ class Clothoid:
 
         Returns:
             (x, y, theta, kappa): arrays of the broadcast shape (m, m, rad, 1/m).
+        Raises:
+            ValueError: s is not a real number or array of them (complex numbers and strings
+                included).
         """
-        s = np.asarray(s, dtype=float)
+        s = as_real_array("s", s)
         k0, dk = self.kappa0, self.dkappa
         # theta(s) = theta0 + kappa0 s + dkappa s^2/2; position from M_0(dkappa s^2, kappa0 s, theta0)
         x_int, y_int = generalized_fresnel(dk * s * s, k0 * s, self.theta0, nk=1)

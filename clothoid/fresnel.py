@@ -62,6 +62,7 @@ import math
 import numpy as np
 
 from clothoid import _fresnel_tables as _tab
+from clothoid._args import as_real_array
 
 __all__ = ["fresnel_cs", "fresnel_aux", "generalized_fresnel", "moments"]
 
@@ -154,8 +155,11 @@ def fresnel_cs(t) -> tuple[np.ndarray, np.ndarray]:
         t: real scalar or array of any shape (dimensionless).  +-inf gives +-1/2, nan gives nan.
     Returns:
         (C, S): float arrays of t's shape (0-d for a scalar), ~1e-16 absolute error.
+    Raises:
+        ValueError: t is not a real number or array of them (complex numbers and strings
+            included), or is an integer beyond the float range (the message names t).
     """
-    t = np.asarray(t, dtype=float)
+    t = as_real_array("t", t)
     z = np.abs(t)
     f, g = fresnel_aux(z)
     ph = _half_pi_z2_mod(z)
@@ -321,14 +325,17 @@ def generalized_fresnel(a, b, c, nk: int = 1) -> tuple[np.ndarray, np.ndarray]:
     b = kappa0 L, c = theta0 (all dimensionless / radians).
 
     Args:
-        a, b, c: real scalars or arrays, broadcast together (shape ``B``).
+        a, b, c: real scalars or arrays, broadcast together (shape ``B``); NaN gives NaN.
         nk: number of moments, k = 0 .. nk-1 (1 <= nk <= 8).
     Returns:
         (X, Y): float arrays of shape (nk, *B).
+    Raises:
+        ValueError: nk out of range, or a, b or c not a real number or array of them (complex
+            numbers and strings included; the message names the argument).
     """
     if not 1 <= nk <= _KMAX:
         raise ValueError(f"nk must be in 1..{_KMAX}, got {nk}")
-    a, b, c = (np.asarray(v, dtype=float) for v in (a, b, c))
+    a, b, c = (as_real_array(name, v) for name, v in (("a", a), ("b", b), ("c", c)))
     shape = a.shape
     if b.shape != shape or c.shape != shape:
         shape = np.broadcast_shapes(a.shape, b.shape, c.shape)

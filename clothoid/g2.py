@@ -1,22 +1,25 @@
 """G2 Hermite interpolation with three clothoid arcs (Bertolazzi & Frego 2018).
 
 E. Bertolazzi, M. Frego, "On the G2 Hermite interpolation problem with clothoids",
-J. Comput. Appl. Math. 341 (2018) 99-116.
+J. Comput. Appl. Math. 341 (2018) 99-116 (below "B&F 2018"); the moments and their derivatives
+are those of E. Bertolazzi, M. Frego, "G1 fitting with clothoids", Math. Methods Appl. Sci. 38
+(2015) 881-897 ("B&F 2015").
 
 Problem: join (x0, y0, theta0, kappa0) to (x1, y1, theta1, kappa1) by three clothoids
 S0, SM, S1 (lengths s0, sM, s1) so that position, heading and curvature match at both ends
-and at the two joints (G2).  The derivation below is ours, following the paper's plan.
+and at the two joints (G2).  The plan is B&F 2018's (three arcs, the outer lengths fixed from a
+G1 fit, Newton on the two remaining equations); the derivation below is ours.
 
 Normalization.  Map the chord to [-1, 1] on the x axis: lambda = |P1 - P0| / 2, phi = chord
 angle; th0 = theta0 - phi, th1 = theta1 - phi reduced to (-pi, pi]; K0 = kappa0 lambda,
 K1 = kappa1 lambda.  Lengths scale by 1/lambda, curvatures by lambda, sharpness by lambda^2.
 
 Unknowns.  Six (s0, sM, s1 and three sharpnesses) for four end conditions (x, y, theta, kappa
-at P1; curvature continuity at the joints is built in).  As in the paper, s0 and s1 are fixed
+at P1; curvature continuity at the joints is built in).  As in B&F 2018, s0 and s1 are fixed
 from a G1 fit (its length L split in thirds, shortened where K0 or K1 differ much from the G1
-curvature, so that the outer arcs stay gentle), which leaves two unknowns.  We take the middle
-length sM and the curvature u at the first joint (the paper uses sM and a middle heading; the
-two are related by a smooth one-to-one change of variable).
+curvature, so that the outer arcs stay gentle: the paper's Dmax and dmax), which leaves two
+unknowns.  We take the middle length sM and the curvature u at the first joint (the paper uses
+sM and a middle heading; the two are related by a smooth one-to-one change of variable).
 
 Heading balance.  Call u, v the curvatures at the joints S0|SM and SM|S1.  For an arc with
 linear curvature the heading change is length * mean curvature, so
@@ -45,36 +48,34 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
 solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
 the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``).  Where
-Newton fails from there it is restarted from the G1 curve cut at s0 and L - s1; in a batch, the
-few problems that still fail get one more try as a single problem would (``FLOAT_RETRY``).
+Newton fails from there it is restarted from the G1 curve cut at s0 and L - s1.
 
 With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
 b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
-(see ``_jacobian``).  Each step is Chebyshev's (Newton's plus the second-order correction
--J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which converges cubically, while
-|F| > CHEB_MIN; nearer the root, and in small batches, the steps are Newton's.  Typically three
-or four evaluations.
+(see ``_jacobian``).  While |F| > CHEB_MIN the step is Chebyshev's (Newton's plus the
+second-order correction -J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which
+converges cubically; nearer the root it is Newton's.  Typically three or four evaluations.
 
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
-(clothoid/_quad.py: for a batch, one cos, one sin and one matrix product for all arcs; for one
-problem, one cos and two small real products).  The node count follows the largest phase slope
-max(|b|, |a + b|) so that each moment's error is below 5e-13 (``GL_TABLE``, checked against
-the closed form in the tests); batches of >= GROUP_MIN problems are split by node count, only the
-problems not yet converged go on iterating, and the last few go on one by one on floats.
-Newton stops on an evaluation with |F| <= NEWTON_TOL.
+(clothoid/_quad.py).  Each problem's node count follows the largest phase slope
+max(|b|, |a + b|) of its start, so that each moment's error is below 5e-13 (``GL_TABLE``,
+checked against the closed form in the tests).  Only the problems not yet converged go on
+iterating; Newton stops for a problem on an evaluation with |F| <= NEWTON_TOL.
 
 The check.  At the returned point F is taken from that last evaluation where its node count is
-valid for the final arcs, and re-evaluated with enough nodes where it is not (in closed form,
-clothoid.fresnel, beyond the table or for a curve longer than ``QUAD_LENGTH_MAX``); |F| <=
+valid for the final arcs, and re-evaluated where it is not: with more nodes, or in closed form
+(clothoid.fresnel) beyond the table or for a curve longer than ``QUAD_LENGTH_MAX``; |F| <=
 CHECK_TOL must hold.  Where it fails although Newton nearly converged (|F| <= NEAR_TOL), Newton
 goes on with the closed-form residual.  A solution is reported ok only when the end point is
 within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are
 positive and at most ``MAX_LENGTH_RATIO`` chords in total.
 
-The batch path runs on numpy arrays, through a small ``ops`` namespace (``_ARRAY``) that also
-has float versions (``_SCALAR``) for the few shared steps; for one problem on Python floats the
-hot steps are written out (``_solve_floats``, ``_initial_guess_floats``, ``_newton_floats``):
-the same arithmetic in the same order, tested to give the same iterates.
+One problem, any batch.  A single problem is a batch of one, and a problem's answer does not
+depend on the batch around it, to the last bit: every choice (node count, Chebyshev or Newton,
+when to stop) is made per problem; the arithmetic is elementwise; the quadrature sums each
+problem's nodes along its own row (no matrix product, whose rounding can depend on the number of
+rows); and the closed form, whose series lengths follow the largest argument of a call, is
+evaluated one problem per call.
 """
 from __future__ import annotations
 
@@ -83,185 +84,47 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from clothoid._args import (MAX_ANGLE, TWO_PI, all_python_scalars, check_angles, check_arrays, check_scalars,
-                            flat_args, wrap_angle)
+from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
+from clothoid._quad import QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, nodes_each, rule
 from clothoid.curve import Clothoid
-from clothoid.fresnel import moments as _moments
-from clothoid._quad import gl as _gl
-from clothoid._quad import gl_three_arcs as _gl_three_arcs
-from clothoid._quad import nodes_each as _nodes_each
-from clothoid._quad import nodes_for as _nodes_for
-from clothoid._quad import SLOPE_BOUND as _SLOPES
-from clothoid._quad import SLOPE_MAX
-from clothoid._quad import QUAD_ERR as _QUAD_ERR
+from clothoid.fresnel import moments as _closed_moments
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
 
-_SLOPE_LIST = _SLOPES.tolist()
-
 MAX_LENGTH_RATIO = 1e3  #: a solution longer than this many chords is treated as no solution
 POS_TOL = 1e-10  #: end-point tolerance, relative to the chord
-NEWTON_TOL = 1e-10  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2; typically
-#: the last step lands far below: from |F| ~ 1e-6, Newton's quadratic step gives ~1e-12)
+NEWTON_TOL = 1e-10  #: Newton's stopping tolerance on |F| (normalized units: the chord is 2)
 CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <= CHECK_TOL * chord / 2)
 #: the quadrature's error in F is at most QUAD_ERR per unit length (normalized: the chord is 2);
 #: beyond this total length it could reach CHECK_TOL / 10, and the check uses the closed form
-QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / _QUAD_ERR
+QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / QUAD_ERR
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
-SCALAR_MAX = 4  # batch path: this few unconverged problems go on one by one on floats
-FLOAT_RETRY = 64  # batch path: at most this many failures get a last try on floats (as one problem would)
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
+CLOSED_ITER = 6  #: evaluations of the closed-form fallback
 CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
-GROUP_MIN = 256  # batch path: from this size on, problems are grouped by quadrature node count
-#: batch path: below this size, plain Newton steps; from it on (and for one problem on floats)
-#: Chebyshev's.  On small arrays each numpy operation costs more than the evaluation it saves;
-#: on large ones and on floats the reverse.
-SMALL_BATCH = 256
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 
-# --------------------------------------------------------------------------------------------
-# Gauss-Legendre moments (clothoid/_quad.py) behind a small ops namespace
-# --------------------------------------------------------------------------------------------
+_G1_T, _G1_W = rule(6, 1)[0], rule(6, 1)[2][0]  # the fixed 6-node rule of the start's X_0
 
-_G1_RULE = (lambda x, w: (0.5 * (x + 1.0), 0.5 * w))(*np.polynomial.legendre.leggauss(6))
-_G1_NODES = tuple(zip(*(v.tolist() for v in _G1_RULE)))
-
-
-class _ArrayOps:
-    """numpy versions of the few operations the shared algorithm needs (a batch of M problems)."""
-
-    cos, sin, sqrt, abs = (staticmethod(f) for f in (np.cos, np.sin, np.sqrt, np.abs))
-    where, minimum, maximum = (staticmethod(f) for f in (np.where, np.minimum, np.maximum))
-    hypot, atan2 = staticmethod(np.hypot), staticmethod(np.arctan2)
-
-    @staticmethod
-    def all(x) -> bool:
-        return bool(x.all()) if isinstance(x, np.ndarray) else bool(x)
-
-    @staticmethod
-    def largest(x) -> float:
-        return float(x.max())
-
-    @staticmethod
-    def clip(x, lim):
-        return np.minimum(np.maximum(x, -lim), lim)
-
-    @staticmethod
-    def max_abs(*xs):
-        out = np.abs(xs[0])
-        for x in xs[1:]:
-            out = np.maximum(out, np.abs(x))
-        return out
-
-    @staticmethod
-    def any(x) -> bool:
-        return bool(np.any(x))
-
-    @staticmethod
-    def slope(arcs):
-        """Largest phase slope max |phi'(t)| = max(|b|, |a + b|) over the arcs, per problem."""
-        return np.maximum.reduce([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
-
-    @staticmethod
-    def nodes(arcs) -> int:
-        """Gauss-Legendre node count for the largest phase slope max |phi'(t)| of the batch."""
-        slope = [(b, a + b) for _, b, a in arcs]
-        return _nodes_for(float(np.abs(np.array(slope)).max()))
-
-    @staticmethod
-    def gl_moments(arcs, n: int, nk: int = 3):
-        """arcs: [(c, b, a)] per arc, arrays (M,) -> complex moments m[arc][k] (M,), k < nk."""
-        coef = np.array(arcs)  # (arc, 3, M)
-        tt, ww = _gl(n, nk)
-        ph = np.matmul(coef.transpose(0, 2, 1), tt)  # phase at the nodes (arc, M, n)
-        e = np.empty(ph.shape, complex)
-        np.cos(ph, out=e.real)
-        np.sin(ph, out=e.imag)
-        return np.matmul(e, ww).transpose(0, 2, 1)  # (arc, k, M)
-
-    @staticmethod
-    def newton(p, start, fallback):
-        return _newton_array(p, start, fallback)
-
-    @staticmethod
-    def x0_g1(c, b, a):
-        """X_0 of the G1 phase c + b t + a t^2 by the fixed 6-node rule (the start only)."""
-        t, w = _G1_RULE
-        return np.cos(c[..., None] + t * (b[..., None] + t * a[..., None])) @ w
-
-    @staticmethod
-    def closed_m0(arcs):
-        """Closed-form M_0 of each arc (complex, (arc, M))."""
-        coef = np.array(list(zip(*arcs))).reshape(3, -1)  # (c|b|a, arc * M)
-        return _moments(1, coef).reshape(len(arcs), -1)
-
-
-class _ScalarOps:
-    """The same operations on Python floats (one problem; avoids numpy's per-call overhead)."""
-
-    cos, sin, sqrt, abs = (staticmethod(f) for f in (math.cos, math.sin, math.sqrt, abs))
-    minimum, maximum = staticmethod(min), staticmethod(max)
-    hypot, atan2 = staticmethod(math.hypot), staticmethod(math.atan2)
-
-    @staticmethod
-    def where(cond, a, b):
-        return a if cond else b
-
-    @staticmethod
-    def all(x) -> bool:
-        return bool(x)
-
-    @staticmethod
-    def largest(x) -> float:
-        return x
-
-    @staticmethod
-    def clip(x, lim):
-        return -lim if x < -lim else (lim if x > lim else x)
-
-    @staticmethod
-    def any(x) -> bool:
-        return bool(x)
-
-    @staticmethod
-    def nodes(arcs) -> int:
-        (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
-        return _nodes_for(max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2)))
-
-    @staticmethod
-    def gl_moments(arcs, n: int, nk: int = 3):
-        t_big, w_big = _gl_three_arcs(n, nk)
-        (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
-        x = np.array((c0, b0, a0, c1, b1, a1, c2, b2, a2, 1.0))
-        r = np.dot(np.cos(np.dot(x, t_big)), w_big).view(complex).tolist()
-        return r[:nk], r[nk : 2 * nk], r[2 * nk :]  # [arc][k] complex
-
-    @staticmethod
-    def x0_g1(c, b, a):
-        cos = math.cos
-        return sum(w * cos(c + t * (b + t * a)) for t, w in _G1_NODES)
-
-    @staticmethod
-    def closed_m0(arcs):
-        return _moments(1, np.array(arcs).T)[0].tolist()
-
-
-_ARRAY, _SCALAR = _ArrayOps(), _ScalarOps()
 
 # --------------------------------------------------------------------------------------------
-# The algorithm (shared by both paths)
+# The normalized problem and the residual
 # --------------------------------------------------------------------------------------------
 
 
 class _Problem:
-    """Normalized data and the constants of the Newton iteration (s0, s1 fixed); 1-D or floats."""
+    """Normalized data of M problems and the constants of the Newton iteration (s0, s1 fixed).
+
+    Fields are 1-D float arrays of length M: th0, th1 (rad), k0, k1 (the curvatures times
+    lambda), s0, s1 (the outer lengths, normalized), and products of them used in every step.
+    """
 
     _FIELDS = ("th0", "th1", "k0", "k1", "s0", "s1")
     __slots__ = _FIELDS + ("h0", "h1", "dd2", "e0", "f1", "s0k0", "s1k1", "q0", "q1")
 
-    def __init__(self, th0, th1, k0, k1, s0, s1):
+    def __init__(self, th0, th1, k0, k1, s0, s1) -> None:
         self.th0, self.th1, self.k0, self.k1, self.s0, self.s1 = th0, th1, k0, k1, s0, s1
         self.h0, self.h1 = 0.5 * s0, 0.5 * s1
         self.dd2 = 2.0 * (th1 - th0) - (s0 * k0 + s1 * k1)  # 2 D
@@ -270,13 +133,19 @@ class _Problem:
         self.s0k0, self.s1k1 = s0 * k0, s1 * k1
         self.q0, self.q1 = 0.5 * s0 * s0, s1 * s1
 
-    def take(self, idx) -> "_Problem":
-        """The sub-batch idx (array path)."""
+    def take(self, idx: np.ndarray) -> "_Problem":
+        """The problems idx (an index array)."""
         return _Problem(*(getattr(self, f)[idx] for f in self._FIELDS))
 
 
-def _arcs(p: _Problem, sm, u):
-    """v from the heading balance (1) and the arcs' phase coefficients (c, b, a)."""
+_Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
+
+
+def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray) -> tuple[_Arcs, tuple]:
+    """v from the heading balance (1) and the arcs' phase coefficients (c, b, a).
+
+    Returns (arcs, (s1 + sM, v, s0 + sM)), the latter reused by the Jacobian.
+    """
     den = p.s1 + sm
     s0m = p.s0 + sm
     v = (p.dd2 - s0m * u) / den
@@ -290,16 +159,91 @@ def _arcs(p: _Problem, sm, u):
     return arcs, (den, v, s0m)
 
 
-def _residual(p: _Problem, sm, m0):
+def _arc_slopes(arcs: _Arcs) -> np.ndarray:
+    """Largest phase slope max |phi'(t)| = max(|b|, |a + b|) of each arc: (arc, M)."""
+    return np.array([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
+
+
+class _Nodes:
+    """The quadrature node count of each arc of each problem, and the arcs sorted by it.
+
+    ``count`` (arc, M) int; the 3M arcs are handled flat (arc-major: index arc * M + problem),
+    sorted by node count (``order``), so that each count's arcs form one slice (``groups``:
+    [(n, lo, hi)] in the sorted order).
+    """
+
+    __slots__ = ("count", "order", "groups")
+
+    def __init__(self, count: np.ndarray) -> None:
+        self.count = count
+        flat = count.ravel()
+        self.order = np.argsort(flat, kind="stable")
+        ordered = flat[self.order]
+        counts = np.unique(ordered)
+        ends = np.searchsorted(ordered, counts, side="right").tolist()
+        self.groups = list(zip(counts.tolist(), [0] + ends[:-1], ends))
+
+    def take(self, idx: np.ndarray) -> "_Nodes":
+        """The node counts of the problems idx."""
+        return _Nodes(self.count[:, idx])
+
+
+def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int) -> np.ndarray:
+    """Gauss-Legendre moments M_0..M_{nk-1} of the three arcs: complex (arc, k, M).
+
+    Each arc is integrated with its own node count (``nodes``).  The phase at the nodes is formed
+    elementwise and each moment is accumulated node by node (a reduction along the leading axis:
+    a sequential sum for every element), so an arc's moments do not depend on the other arcs or
+    problems of the batch, nor on how many there are.
+    """
+    size = arcs[0][0].size
+    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)[:, nodes.order]  # (c|b|a, sorted arcs)
+    res = np.empty((nk, 3 * size), complex)
+    for n, lo, hi in nodes.groups:
+        t, t2h, w = rule(n, nk)
+        c, b, a = coef[:, lo:hi]
+        ph = t[:, None] * b  # (node, arc)
+        ph += c
+        ph += t2h[:, None] * a
+        cs = np.empty((2,) + ph.shape)
+        np.cos(ph, out=cs[0])
+        np.sin(ph, out=cs[1])
+        r = np.add.reduce(cs[:, :, None, :] * w.T[:, :, None], axis=1)  # (re|im, k, arc)
+        res.real[:, lo:hi] = r[0]
+        res.imag[:, lo:hi] = r[1]
+    out = np.empty_like(res)
+    out[:, nodes.order] = res
+    return out.reshape(nk, 3, size).transpose(1, 0, 2)
+
+
+def _closed_m0(arcs: _Arcs) -> np.ndarray:
+    """M_0 of the three arcs in closed form (clothoid.fresnel): complex (arc, M).
+
+    One problem per call: the closed form's series lengths follow the largest argument of a call,
+    so a batched call would make a problem's last bits depend on the others.
+    """
+    coef = np.array(arcs)  # (arc, c|b|a, M)
+    out = np.empty((3, coef.shape[2]), complex)
+    for j in range(coef.shape[2]):
+        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j].T))[0]
+    return out
+
+
+def _residual(p: _Problem, sm: np.ndarray, m0: np.ndarray) -> np.ndarray:
     """F = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 (complex; zero when the arcs reach P1)."""
     return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
 
 
-def _jacobian(p: _Problem, sm, u, aux, m):
+# --------------------------------------------------------------------------------------------
+# Newton's (Chebyshev's) step
+# --------------------------------------------------------------------------------------------
+
+
+def _jacobian(p: _Problem, sm, u, aux, m) -> tuple[np.ndarray, np.ndarray]:
     """dF/dsM and dF/du from the quadrature moments m[arc][k], as (js, su): dF/dsM = js, dF/du = i su.
 
-    Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 over the three arcs with
-    g = dv/du = -(s0 + sM)/(s1 + sM), v_s = dv/dsM = -(u + v)/(s1 + sM) and
+    Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 (B&F 2015, Eq. 14) over
+    the three arcs with g = dv/du = -(s0 + sM)/(s1 + sM), v_s = dv/dsM = -(u + v)/(s1 + sM) and
     W1 = s1^2 (M_1 - (M_0 + M_2)/2)(S1):
 
         dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
@@ -315,7 +259,7 @@ def _jacobian(p: _Problem, sm, u, aux, m):
     return mm[0] + 1j * ss, su
 
 
-def _solve_2x2(js, su, r):
+def _solve_2x2(js, su, r) -> tuple[np.ndarray, np.ndarray]:
     """The real (ds, du) with ds js + du (i su) = -r (r complex: two real equations).
 
     Cross with conj(i su) and conj(js), using Im(i z) = Re(z): with D = Re(conj(js) su),
@@ -325,7 +269,7 @@ def _solve_2x2(js, su, r):
     return -(su.conjugate() * r).real / det, -(js.conjugate() * r).imag / det
 
 
-def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
+def _second_derivative(p: _Problem, sm, u, aux, m, ds, du) -> np.ndarray:
     """F'' = d^2/dt^2 F(sM + t ds, u + t du) at t = 0, from the moments M_0..M_4.
 
     For an arc of length L(t) and phase phi = c(t) + b(t) tau + a(t) tau^2/2, with
@@ -360,132 +304,159 @@ def _second_derivative(p: _Problem, sm, u, aux, m, ds, du):
     return f2 + p.q1 * (1j * v2 * q - (v1 * v1 * p.s1) * qq)
 
 
-def _update(ops, p: _Problem, sm, u, aux, m, f, cheb: bool = True):
-    """One safeguarded step of Chebyshev's method (Newton plus a second-order correction).
+def _step(p: _Problem, sm, u, aux, m, f, cheb: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """One safeguarded step of Newton's method, or Chebyshev's where ``cheb`` (a mask) allows.
 
-    Newton: J d = -F.  Chebyshev: q+ = q + d + c with J c = -F''[d, d] / 2 (cubic convergence);
-    the correction is taken only where it is small against d (near the root; elsewhere plain
-    Newton).  Safeguards: sM at most halves per step; u moves the joint heading by <= ~pi/4.
+    Newton: J d = -F.  Chebyshev: q+ = q + d + c with J c = -F''[d, d] / 2 (cubic convergence;
+    needs M_3, M_4 in m); the correction is taken only where it is small against d (near the
+    root; elsewhere plain Newton).  Safeguards: sM at most halves per step; u moves the joint
+    heading by <= ~pi/4.
     """
     js, su = _jacobian(p, sm, u, aux, m)
     ds, du = _solve_2x2(js, su, f)
     s0m = aux[2]
-    far = abs(f) > CHEB_MIN  # nearer, Newton's step alone reaches NEWTON_TOL
-    if cheb and ops.any(far):
+    if cheb is not None and cheb.any():
         cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
-        near = far & (ops.abs(cs) / sm + ops.abs(cu) * s0m <= 0.5 * (ops.abs(ds) / sm + ops.abs(du) * s0m))
-        ds = ds + ops.where(near, cs, 0.0)
-        du = du + ops.where(near, cu, 0.0)
+        small = np.abs(cs) / sm + np.abs(cu) * s0m <= 0.5 * (np.abs(ds) / sm + np.abs(du) * s0m)
+        take = cheb & small
+        ds = ds + np.where(take, cs, 0.0)
+        du = du + np.where(take, cu, 0.0)
     du_max = (0.5 * math.pi) / s0m  # / (s0 + sM)
-    return ops.maximum(sm + ds, 0.5 * sm), u + ops.clip(du, du_max)
+    return np.maximum(sm + ds, 0.5 * sm), u + np.minimum(np.maximum(du, -du_max), du_max)
 
 
-def _newton(ops, p: _Problem, sm, u, n: int | None, max_iter: int):
-    """Newton on (sM, u) with n-node quadrature moments (n None: from the first iterate's arcs).
+# --------------------------------------------------------------------------------------------
+# Newton's method, the check and the fallbacks
+# --------------------------------------------------------------------------------------------
 
-    Each iteration evaluates F at the current point and then steps; the loop stops on an
-    evaluation (once every |F| <= NEWTON_TOL, or after max_iter evaluations), so the F and M_0
-    returned belong to the returned point.  Returns (sM, u, F, M_0 per arc, evaluations, n,
-    the arcs' (c, b, a) there).
+
+def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, nodes: _Nodes, max_iter: int):
+    """Newton (Chebyshev while far) on (sM, u), each arc with its own quadrature node count.
+
+    Each iteration evaluates F at the current point and then steps; a problem stops on an
+    evaluation with |F| <= NEWTON_TOL (or a non-finite F: it never recovers), or after max_iter
+    evaluations, and leaves the active set, so F and M_0 returned belong to the returned point.
+
+    Returns (sM, u, F, M_0 (arc, M), evaluations per problem (M,)).
     """
+    size = sm.size
+    out_sm, out_u, out_f = np.empty(size), np.empty(size), np.empty(size, complex)
+    out_m0, out_it = np.empty((3, size), complex), np.zeros(size, np.intp)
+    idx = np.arange(size)  # the active problems' places in the output
+    far_before = np.ones(size, bool)  # |F| > CHEB_MIN at the previous evaluation (the start: yes)
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
-        if n is None:
-            n = ops.nodes(arcs)
-        m = ops.gl_moments(arcs, n, 5)
-        m0 = (m[0][0], m[1][0], m[2][0])
-        f = _residual(p, sm, m0)
-        if it == max_iter or ops.largest(abs(f)) <= NEWTON_TOL:  # NaN: not converged
-            break
-        sm, u = _update(ops, p, sm, u, aux, m, f)
-    return sm, u, f, m0, it, n, arcs
+        m = _quad_moments(arcs, nodes, 5 if far_before.any() else 3)
+        f = _residual(p, sm, m[:, 0])
+        absf = np.abs(f)
+        done = ~(absf > NEWTON_TOL) if it < max_iter else np.ones(sm.size, bool)
+        if done.any():
+            fin = np.flatnonzero(done)
+            k = idx[fin]
+            out_sm[k], out_u[k], out_f[k], out_m0[:, k], out_it[k] = sm[fin], u[fin], f[fin], m[:, 0, fin], it
+            if fin.size == sm.size:
+                break
+            keep = np.flatnonzero(~done)
+            idx, p, sm, u, nodes = idx[keep], p.take(keep), sm[keep], u[keep], nodes.take(keep)
+            f, absf, m, far_before = f[keep], absf[keep], m[:, :, keep], far_before[keep]
+            aux = tuple(x[keep] for x in aux)
+        far = absf > CHEB_MIN
+        sm, u = _step(p, sm, u, aux, m, f, far & far_before if m.shape[1] == 5 else None)
+        far_before = far
+    return out_sm, out_u, out_f, out_m0, out_it
 
 
-def _newton_floats(p: _Problem, sm: float, u: float, n: int | None, max_iter: int):
-    """``_newton`` for one problem on floats, with ``_arcs``, ``_residual``, ``_jacobian``,
-    ``_solve_2x2`` and ``_update`` written out in one loop (the same arithmetic in the same
-    order: ``_newton`` on ``_SCALAR`` gives the same iterates; tested)."""
-    th0, s0, s1, h0, h1, dd2, e0, f1 = p.th0, p.s0, p.s1, p.h0, p.h1, p.dd2, p.e0, p.f1
-    s0k0, s1k1, q0, q1 = p.s0k0, p.s1k1, p.q0, p.q1
-    dot, cos, array = np.dot, np.cos, np.array
-    t_big = w_big = None
-    for it in range(1, max_iter + 1):
-        # _arcs: (c, b, a) of S0 (th0, s0k0, A0), SM (C1, smu, A1), S1 (C2, s1v, A2)
-        den = s1 + sm
-        s0m = s0 + sm
-        v = (dd2 - s0m * u) / den
-        smu = sm * u
-        s1v = s1 * v
-        A0, C1, A1, C2, A2 = s0 * u - s0k0, e0 + h0 * u, sm * v - smu, f1 - h1 * v, s1k1 - s1v
-        if t_big is None:
-            if n is None:  # _SCALAR.nodes
-                n = _nodes_for(max(abs(s0k0), abs(A0 + s0k0), abs(smu), abs(A1 + smu), abs(s1v), abs(A2 + s1v)))
-            t_big, w_big = _gl_three_arcs(n, 5)
-        # _ScalarOps.gl_moments
-        r = dot(cos(dot(array((th0, s0k0, A0, C1, smu, A1, C2, s1v, A2, 1.0)), t_big)), w_big).view(complex).tolist()
-        f = s0 * r[0] + sm * r[5] + s1 * r[10] - 2.0  # M_0 of the arcs: r[0], r[5], r[10]
-        af = abs(f)
-        if it == max_iter or af <= NEWTON_TOL:  # NaN: not converged
-            break
-        ma, mm, mb = r[:5], r[5:10], r[10:]
-        # _jacobian, _solve_2x2
-        g = -s0m / den
-        v_s = -(u + v) / den
-        w1 = q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
-        su = q0 * ma[2] + sm * (h0 * mm[0] + sm * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
-        js = mm[0] + 1j * (sm * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1)
-        jc, sc = js.conjugate(), su.conjugate()
-        det = (jc * su).real
-        ds, du = -(sc * f).real / det, -(jc * f).imag / det
-        if af > CHEB_MIN:  # the Chebyshev correction
-            f2 = 0.5 * _second_derivative(p, sm, u, (den, v, s0m), (ma, mm, mb), ds, du)
-            cs, cu = -(sc * f2).real / det, -(jc * f2).imag / det
-            if abs(cs) / sm + abs(cu) * s0m <= 0.5 * (abs(ds) / sm + abs(du) * s0m):
-                ds = ds + cs
-                du = du + cu
-        du_max = (0.5 * math.pi) / s0m
-        sm = max(sm + ds, 0.5 * sm)
-        u = u + (-du_max if du < -du_max else (du_max if du > du_max else du))
-    return sm, u, f, (r[0], r[5], r[10]), it, n, ((th0, s0k0, A0), (C1, smu, A1), (C2, s1v, A2))
-
-
-def _newton_closed(ops, p: _Problem, sm, u, max_iter: int):
-    """The fallback: Newton with the closed-form residual (clothoid.fresnel; the Jacobian still
-    by quadrature), for the few problems whose quadrature residual fails the check.  Stops on an
-    evaluation, once every |F| <= CHECK_TOL.  Returns (sM, u, F, M_0 per arc, evaluations)."""
+def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
+    """The fallback: Newton with the closed-form residual (the Jacobian still by quadrature), for
+    the few problems whose quadrature residual fails the check.  A problem stops on an evaluation
+    with |F| <= CHECK_TOL.  Returns (sM, u, F, M_0 (arc, M), evaluations per problem)."""
+    done = np.zeros(sm.size, bool)
+    f = m0 = None
+    evals = np.zeros(sm.size, np.intp)
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
-        m0 = ops.closed_m0(arcs)
-        f = _residual(p, sm, m0)
-        if it == max_iter or ops.all(abs(f) <= CHECK_TOL):
+        m0_new = _closed_m0(arcs)
+        f_new = _residual(p, sm, m0_new)
+        if f is None:
+            f, m0 = f_new, m0_new
+        else:  # the finished problems keep their last evaluation
+            f, m0 = np.where(done, f, f_new), np.where(done, m0, m0_new)
+        evals[~done] = it
+        done = done | (np.abs(f) <= CHECK_TOL)
+        if it == max_iter or done.all():
             break
-        m = ops.gl_moments(arcs, ops.nodes(arcs), 5)
-        sm, u = _update(ops, p, sm, u, aux, m, f)
-    return sm, u, f, m0, it
+        m = _quad_moments(arcs, _Nodes(nodes_each(_arc_slopes(arcs))), 3)
+        step_sm, step_u = _step(p, sm, u, aux, m, f, None)
+        sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
+    return sm, u, f, m0, evals
 
 
-def _initial_guess(ops, th0, th1, k0, k1):
+def _m0_valid(p: _Problem, sm: np.ndarray, u: np.ndarray, slopes: np.ndarray, closed: np.ndarray) -> np.ndarray:
+    """M_0 of the arcs by enough quadrature nodes for each arc's phase slope, or in closed form
+    where ``closed`` (a slope beyond the table, or a curve too long for the quadrature's error
+    bound).  slopes: (arc, M); returns complex (arc, M)."""
+    arcs = _arcs(p, sm, u)[0]
+    out = np.empty((3, sm.size), complex)
+    quad = np.flatnonzero(~closed)
+    if quad.size:
+        sub = [tuple(x[quad] for x in arc) for arc in arcs]
+        out[:, quad] = _quad_moments(sub, _Nodes(nodes_each(slopes[:, quad])), 1)[:, 0]
+    exact = np.flatnonzero(closed)
+    if exact.size:
+        out[:, exact] = _closed_m0([tuple(x[exact] for x in arc) for arc in arcs])
+    return out
+
+
+def _newton_checked(p: _Problem, sm: np.ndarray, u: np.ndarray):
+    """Quadrature Newton from (sM, u), then the check, then the closed-form fallback.
+
+    Returns (sM, u, converged, M_0 (arc, M), evaluations per problem).
+    """
+    nodes = _Nodes(nodes_each(_arc_slopes(_arcs(p, sm, u)[0])))
+    sm, u, f, m0, evals = _newton(p, sm, u, nodes, MAX_ITER)
+    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
+    slopes = _arc_slopes(_arcs(p, sm, u)[0])
+    too_long = p.s0 + sm + p.s1 > QUAD_LENGTH_MAX
+    redo = np.flatnonzero(np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[nodes.count]).any(axis=0)))
+    if redo.size:
+        pr = p.take(redo)
+        closed = too_long[redo] | (slopes[:, redo] > SLOPE_MAX).any(axis=0)
+        m0[:, redo] = _m0_valid(pr, sm[redo], u[redo], slopes[:, redo], closed)
+        f[redo] = _residual(pr, sm[redo], m0[:, redo])
+    conv = np.abs(f) <= CHECK_TOL
+    near = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
+    if near.size:  # nearly there: Newton on the closed-form residual, on those problems only
+        smn, un, fn, m0n, itn = _newton_closed(p.take(near), sm[near], u[near], CLOSED_ITER)
+        sm[near], u[near], conv[near], m0[:, near] = smn, un, np.abs(fn) <= CHECK_TOL, m0n
+        evals[near] += itn
+    return sm, u, conv, m0, evals
+
+
+def _initial_guess(th0, th1, k0, k1):
     """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
        th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by a
        6-node Gauss-Legendre sum (a fixed rule: the start depends smoothly on the problem).
-    2. The outer lengths s0, s1 (the paper's rule, ``outer``) from the G1 end curvatures ka, kb.
+    2. The outer lengths s0, s1 (B&F 2018's rule with Dmax, dmax: ``outer``) from the G1 end
+       curvatures ka, kb.
     3. The start: sM = L - s0 - s1 and the u that gives the three arcs the G1 curve's mean
        heading (below).  The fallback start: the G1 curve cut at s0 and L - s1 (u = the G1
        curvature at s0).
     """
     delta = th1 - th0
     a = guess_a(th0, th1)
-    length = 2.0 / ops.maximum(ops.x0_g1(th0, delta - a, a), 1e-3)  # chord 2
+    phase = th0[:, None] + _G1_T * ((delta - a)[:, None] + _G1_T * a[:, None])
+    x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)
+    length = 2.0 / np.maximum(x0, 1e-3)  # chord 2
     ka = (delta - a) / length  # G1 curvature at the start and at the end
     kb = (delta + a) / length
     l3 = length / 3.0
 
     def outer(k_end, k_g1):
         # the paper's limits: turning by the curvature mismatch <= D_MIN, total <= D_MAX
-        s = ops.minimum(l3, 2.0 * D_MIN / ops.maximum(ops.abs(k_end - k_g1), 1e-300))
-        return ops.minimum(s, 2.0 * D_MAX / ops.maximum(ops.abs(k_end) + ops.abs(k_g1), 1e-300))
+        s = np.minimum(l3, 2.0 * D_MIN / np.maximum(np.abs(k_end - k_g1), 1e-300))
+        return np.minimum(s, 2.0 * D_MAX / np.maximum(np.abs(k_end) + np.abs(k_g1), 1e-300))
 
     s0 = outer(k0, ka)
     s1 = outer(k1, kb)
@@ -502,245 +473,65 @@ def _initial_guess(ops, th0, th1, k0, k1):
     return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
 
 
-def _initial_guess_floats(th0: float, th1: float, k0: float, k1: float):
-    """``_initial_guess`` for one problem on floats, written out (same arithmetic, same order)."""
-    delta = th1 - th0
-    a = guess_a(th0, th1)
-    b = delta - a
-    cos = math.cos
-    x0 = 0.0
-    for t, w in _G1_NODES:  # _ScalarOps.x0_g1
-        x0 += w * cos(th0 + t * (b + t * a))
-    length = 2.0 / max(x0, 1e-3)
-    ka = b / length
-    kb = (delta + a) / length
-    l3 = length / 3.0
-    s0 = min(min(l3, 2.0 * D_MIN / max(abs(k0 - ka), 1e-300)), 2.0 * D_MAX / max(abs(k0) + abs(ka), 1e-300))
-    s1 = min(min(l3, 2.0 * D_MIN / max(abs(k1 - kb), 1e-300)), 2.0 * D_MAX / max(abs(k1) + abs(kb), 1e-300))
-    sm = length - s0 - s1
-    u0 = ka + (kb - ka) * (s0 / length)
-    u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
-    return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
+def _solve(x0, y0, t0, k0, x1, y1, t1, k1):
+    """The algorithm on 1-D arrays (each of length M, or 1 for a value shared by all problems):
+    normalize, start, Newton (again from the fallback start where it fails), check, world frame.
 
-
-def _newton_scalar(p, start, fallback):
-    """Newton from start (sM, u); where it fails, again from fallback (one problem).
-    Returns (sM, u, converged, M_0 per arc, evaluations, the arcs' (c, b, a))."""
-    out = _newton_scalar_from(p, *start)
-    if not out[2]:
-        again = _newton_scalar_from(p, *fallback)
-        out = again[:4] + (out[4] + again[4], again[5])
-    return out
-
-
-def _newton_scalar_from(p, sm, u):
-    """Quadrature Newton, the check at the returned point, the closed-form fallback (one problem)."""
-    ops = _SCALAR
-    sm, u, f, m0, it, n, arcs = _newton_floats(p, sm, u, None, MAX_ITER)
-    if not math.isfinite(abs(f)):
-        return sm, u, False, m0, it, arcs
-    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
-    (_, b0, a0), (_, b1, a1), (_, b2, a2) = arcs
-    slope = max(abs(b0), abs(a0 + b0), abs(b1), abs(a1 + b1), abs(b2), abs(a2 + b2))
-    if p.s0 + sm + p.s1 > QUAD_LENGTH_MAX:
-        slope = math.inf  # too long for the quadrature's error bound: the closed form
-    if slope > _SLOPE_LIST[n]:
-        m0 = _m0_valid(ops, arcs, slope)
-        f = _residual(p, sm, m0)
-    if NEAR_TOL >= abs(f) > CHECK_TOL:  # nearly there: the closed-form fallback
-        sm, u, f, m0, it2 = _newton_closed(ops, p, sm, u, 6)
-        it += it2
-        arcs = _arcs(p, sm, u)[0]
-    return sm, u, abs(f) <= CHECK_TOL, m0, it, arcs
-
-
-def _m0_valid(ops, arcs, slope):
-    """M_0 of the arcs by enough quadrature nodes for the phase slope, or in closed form (a
-    slope beyond the table, or inf: a curve too long for the quadrature's error bound)."""
-    if ops.largest(slope) > SLOPE_MAX:
-        return ops.closed_m0(arcs)
-    m = ops.gl_moments(arcs, _nodes_for(ops.largest(slope)))
-    return (m[0][0], m[1][0], m[2][0])
-
-
-def _newton_array(p, start, fallback):
-    """Newton from start (sM, u); where it fails, again from fallback (a batch)."""
-    sm_n, u_n, conv, m0, iters = _newton_array_from(p, *start)
-    if not conv.all():
-        bad = np.flatnonzero(~conv)
-        smb, ub, cb, m0b, itb = _newton_array_from(p.take(bad), fallback[0][bad], fallback[1][bad])
-        sm_n, u_n, conv, m0 = sm_n.copy(), u_n.copy(), conv.copy(), np.array(m0)
-        sm_n[bad], u_n[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
-        iters += itb
-    still = np.flatnonzero(~conv) if not conv.all() else ()
-    if 0 < len(still) <= FLOAT_RETRY:  # a last try on floats, as one problem: its own node count, Chebyshev
-        for j in still.tolist():
-            pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
-            if not math.isfinite(pj.th0 + pj.th1 + pj.k0 + pj.k1 + pj.s0 + pj.s1):
-                continue
-            start_j, fallback_j = _initial_guess_floats(pj.th0, pj.th1, pj.k0, pj.k1)[2:]
-            smj, uj, cj, m0j, itj, _ = _newton_scalar(pj, start_j, fallback_j)
-            if cj:
-                sm_n[j], u_n[j], conv[j], m0[:, j] = smj, uj, True, m0j
-            iters = max(iters, itj)
-    return sm_n, u_n, conv, m0, iters
-
-
-def _newton_active(p, sm, u, n: int | None, max_iter: int):
-    """``_newton`` on a batch, iterating only on the problems not yet converged.
-
-    A problem leaves the active set once |F| <= NEWTON_TOL (or F is not finite: it never
-    recovers); the arrays are compacted when the active set has shrunk by a quarter, so that a
-    few slow problems do not keep the whole batch iterating.  Returns (sM, u, F, M_0 (3, M),
-    largest evaluation count, n).
-    """
-    ops = _ARRAY
-    cheb = sm.size >= SMALL_BATCH  # Chebyshev's correction: see SMALL_BATCH
-    nk = 5 if cheb else 3
-    out_sm, out_u = np.array(sm, dtype=float), np.array(u, dtype=float)
-    out_f = np.empty(out_sm.shape, complex)
-    out_m0 = np.empty((3,) + out_sm.shape, complex)
-    idx = np.arange(out_sm.size)  # the active problems' places in the output
-    it = it_all = 0
-    for it in range(1, max_iter + 1):
-        arcs, aux = _arcs(p, sm, u)
-        if n is None:
-            n = ops.nodes(arcs)
-        m = ops.gl_moments(arcs, n, nk)
-        f = _residual(p, sm, m[:, 0])
-        done = ~(np.abs(f) > NEWTON_TOL)  # converged, or not finite
-        if it == max_iter or done.all():
-            out_sm[idx], out_u[idx], out_f[idx], out_m0[:, idx] = sm, u, f, m[:, 0]
-            break
-        if idx.size - done.sum() <= SCALAR_MAX:  # a few stragglers: one by one, on floats
-            out_sm[idx], out_u[idx], out_f[idx], out_m0[:, idx] = sm, u, f, m[:, 0]
-            steps = _update(ops, p, sm, u, aux, m, f, cheb)
-            for j in np.flatnonzero(~done).tolist():
-                pj = _Problem(*(float(getattr(p, name)[j]) for name in _Problem._FIELDS))
-                smj, uj, fj, m0j, itj, _, _ = _newton_floats(pj, float(steps[0][j]), float(steps[1][j]), n,
-                                                   max_iter - it)
-                k = idx[j]
-                out_sm[k], out_u[k], out_f[k], out_m0[:, k] = smj, uj, fj, m0j
-                it_all = max(it_all, it + itj)
-            return out_sm, out_u, out_f, out_m0, it_all, n
-        if done.sum() * 4 >= idx.size:  # compact: drop the finished problems
-            fin = np.flatnonzero(done)
-            out_sm[idx[fin]], out_u[idx[fin]], out_f[idx[fin]], out_m0[:, idx[fin]] = sm[fin], u[fin], f[fin], m[:, 0, fin]
-            keep = np.flatnonzero(~done)
-            idx, p, sm, u, f, m = idx[keep], p.take(keep), sm[keep], u[keep], f[keep], m[:, :, keep]
-            aux = tuple(x[keep] for x in aux)
-        elif done.any():  # keep the finished ones where they are (no step)
-            step_sm, step_u = _update(ops, p, sm, u, aux, m, f, cheb)
-            sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
-            continue
-        sm, u = _update(ops, p, sm, u, aux, m, f, cheb)
-    return out_sm, out_u, out_f, out_m0, it, n
-
-
-def _newton_array_from(p, sm, u):
-    """Quadrature Newton on a batch, then the check and the closed-form fallback.
-
-    From ``GROUP_MIN`` problems on, the batch is split by quadrature node count (so that a few
-    wild problems do not set the node count of all).
-    """
-    ops = _ARRAY
-    if sm.size < GROUP_MIN:  # small batch: one node count
-        sm, u, f, m0, iters, n = _newton_active(p, sm, u, None, MAX_ITER)
-        used = np.full(sm.shape, n)
-    else:
-        slope = ops.slope(_arcs(p, sm, u)[0])
-        nodes = _nodes_each(slope)
-        groups = np.unique(nodes)
-        if groups.size == 1:
-            sm, u, f, m0, iters, _ = _newton_active(p, sm, u, int(groups[0]), MAX_ITER)
-        else:
-            f = np.empty(sm.shape, complex)
-            m0 = np.empty((3,) + sm.shape, complex)
-            sm, u = sm.copy(), u.copy()
-            iters = 0
-            for n in groups.tolist():
-                idx = np.flatnonzero(nodes == n)
-                sm[idx], u[idx], f[idx], m0[:, idx], it, _ = _newton_active(p.take(idx), sm[idx], u[idx], n, MAX_ITER)
-                iters = max(iters, it)
-        used = nodes
-    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
-    slope = ops.slope(_arcs(p, sm, u)[0])
-    slope = np.where(p.s0 + sm + p.s1 > QUAD_LENGTH_MAX, np.inf, slope)  # too long: the closed form
-    redo = np.flatnonzero(np.isfinite(f) & (slope > _SLOPES[used]))
-    if redo.size:
-        pr = p.take(redo)
-        m0r = np.empty((3, redo.size), complex)
-        for n in np.unique(_nodes_each(slope[redo])).tolist():
-            sub = np.flatnonzero(_nodes_each(slope[redo]) == n)
-            arcs_s = _arcs(pr.take(sub), sm[redo][sub], u[redo][sub])[0]
-            m0r[:, sub] = np.array(_m0_valid(ops, arcs_s, slope[redo][sub]))
-        f = f.copy()
-        f[redo] = _residual(pr, sm[redo], m0r)
-        m0[:, redo] = m0r
-    conv = np.abs(f) <= CHECK_TOL
-    bad = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
-    if bad.size:  # the closed-form fallback, on those problems only
-        smb, ub, fb, m0b, itb = _newton_closed(ops, p.take(bad), sm[bad], u[bad], 6)
-        sm, u = sm.copy(), u.copy()
-        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, np.abs(fb) <= CHECK_TOL, np.array(m0b)
-        iters += itb
-    return sm, u, conv, m0, iters
-
-
-def _solve(ops, x0, y0, t0, k0, x1, y1, t1, k1, reduce_first: bool = False):
-    """The batch algorithm: normalize, start, Newton, check, world-frame segments (1-D arrays;
-    ``reduce_first``: some heading is large, reduce the headings before subtracting the chord's).
-
-    Returns (ok, segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length, iters).
+    Returns (ok (M,), segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length (M,),
+    evaluations per problem (M,)).
     """
     dx, dy = x1 - x0, y1 - y0
-    d = ops.hypot(dx, dy)
-    phi = ops.atan2(dy, dx)
-    if reduce_first:
-        t0, t1 = wrap_angle(t0), wrap_angle(t1)  # first, so that t - phi loses nothing
+    d = np.hypot(dx, dy)
+    phi = np.arctan2(dy, dx)
+    # a large heading is reduced first, so that t - phi loses nothing
+    if np.abs(t0).max() > 64.0:
+        t0 = np.where(np.abs(t0) > 64.0, wrap_angle(t0), t0)
+    if np.abs(t1).max() > 64.0:
+        t1 = np.where(np.abs(t1) > 64.0, wrap_angle(t1), t1)
     th0 = wrap_angle(t0 - phi)
     th1 = wrap_angle(t1 - phi)
     size = max(th0.size, th1.size, k0.size, k1.size, d.size)
-    if th0.size != size or th1.size != size or k0.size != size or k1.size != size:  # one per problem
-        th0, th1, k0, k1 = (np.broadcast_to(v, (size,)) for v in (th0, th1, k0, k1))
-    scale = ops.max_abs(x0, y0, x1, y1)
+    th0, th1, k0, k1, d = (v if v.size == size else np.broadcast_to(v, (size,)) for v in (th0, th1, k0, k1, d))
+    scale = np.maximum(np.maximum(np.abs(x0), np.abs(y0)), np.maximum(np.abs(x1), np.abs(y1)))
     valid = d > 64.0 * 2.2e-16 * scale
     # both headings straight back along the chord: ill-posed (the solutions on either side of
     # this configuration differ: an S-curve, or ever larger loops), reported as no solution
-    valid = valid & ((ops.abs(th0) < math.pi - 1e-12) | (ops.abs(th1) < math.pi - 1e-12))
+    valid = valid & ((np.abs(th0) < math.pi - 1e-12) | (np.abs(th1) < math.pi - 1e-12))
     lam = 0.5 * d
     kk0, kk1 = k0 * lam, k1 * lam
-    if not ops.all(valid):  # replace invalid problems by a harmless one (finite iterations)
-        lam = ops.where(valid, lam, 1.0)
-        th0 = ops.where(valid, th0, 0.0)
-        th1 = ops.where(valid, th1, 0.0)
-        kk0 = ops.where(valid, kk0, 0.0)
-        kk1 = ops.where(valid, kk1, 0.0)
+    if not valid.all():  # replace invalid problems by a harmless one (finite iterations)
+        lam = np.where(valid, lam, 1.0)
+        th0, th1 = np.where(valid, th0, 0.0), np.where(valid, th1, 0.0)
+        kk0, kk1 = np.where(valid, kk0, 0.0), np.where(valid, kk1, 0.0)
 
-    s0, s1, start, fallback = _initial_guess(ops, th0, th1, kk0, kk1)
+    s0, s1, start, fallback = _initial_guess(th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
-    # Newton by quadrature, then the check (the closed-form fallback where needed)
-    sm, u, conv, m0, iters = ops.newton(p, start, fallback)
+    sm, u, conv, m0, evals = _newton_checked(p, *start)
+    bad = np.flatnonzero(~conv)
+    if bad.size:  # again from the fallback start, on those problems only
+        smb, ub, cb, m0b, eb = _newton_checked(p.take(bad), fallback[0][bad], fallback[1][bad])
+        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
+        evals[bad] += eb
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     arcs, _ = _arcs(p, sm, u)
-    rot = lam * (ops.cos(phi) + 1j * ops.sin(phi))  # normalized -> world displacement
+    rot = lam * (np.cos(phi) + 1j * np.sin(phi))  # normalized -> world displacement
     pos = x0 + 1j * y0
     segs = []
     for (c, b, a), ln, mi in zip(arcs, (s0, sm, s1), m0):
         big = lam * ln
         segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
         pos = pos + rot * (ln * mi)
-    # end conditions, re-checked in the world frame (position by the closed-form evaluation)
+    # end conditions, re-checked in the world frame (position from the checked M_0)
     _, _, c2, kap2, dk2, l2 = segs[2]
     th_end = c2 + l2 * (kap2 + 0.5 * dk2 * l2)
     k_end = kap2 + dk2 * l2
-    ok = valid & conv & (abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale)
-    ok = ok & (ops.abs(wrap_angle(th_end - t1)) <= 1e-9)
-    ok = ok & (ops.abs(k_end - k1) * d <= 1e-9 * (1.0 + ops.abs(k1) * d))
+    ok = valid & conv & (np.abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale)
+    ok = ok & (np.abs(wrap_angle(th_end - t1)) <= 1e-9)
+    ok = ok & (np.abs(k_end - k1) * d <= 1e-9 * (1.0 + np.abs(k1) * d))
     total = s0 + sm + s1
     ok = ok & (s0 > 0.0) & (sm > 0.0) & (s1 > 0.0) & (total <= 2.0 * MAX_LENGTH_RATIO)
-    return ok, segs, lam * total, iters
+    return ok, segs, lam * total, evals
 
 
 # --------------------------------------------------------------------------------------------
@@ -756,20 +547,14 @@ class G2Result:
         segments: (S0, SM, S1), each a :class:`Clothoid` of the batch shape.
         ok: bool (array) - True where a verified solution was found; elsewhere all fields are NaN.
         length: total length (m), NaN where not ok.
-        iterations: Newton iterations used (the batch's maximum).
+        iterations: residual evaluations of the problem that needed the most (Newton's from
+            both starts and the closed-form fallback's).
     """
 
     segments: tuple[Clothoid, Clothoid, Clothoid]
     ok: bool | np.ndarray
     length: float | np.ndarray
     iterations: int = 0
-
-    @classmethod
-    def _unchecked(cls, segments, ok, length, iterations) -> "G2Result":
-        """Build without the dataclass's frozen __init__ (internal; the single-problem path)."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(segments=segments, ok=ok, length=length, iterations=iterations)
-        return obj
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -790,7 +575,7 @@ class G2Result:
         s broadcasts against the batch shape like :meth:`Clothoid.evaluate`; s < 0 extrapolates
         S0, s > length extrapolates S1.
         """
-        s = np.asarray(s, dtype=float)
+        s = as_real_array("s", s)
         s0, sm, s1 = self.segments
         l0 = np.asarray(s0.length)
         l01 = l0 + np.asarray(sm.length)
@@ -810,115 +595,42 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
 
     Args:
         x0, y0, theta0, kappa0: start point (m), heading (rad), curvature (1/m).
-        x1, y1, theta1, kappa1: end point, heading, curvature.  Floats or arrays; all eight
-            broadcast to one batch shape B (e.g. a shared start state against N end points).
+        x1, y1, theta1, kappa1: end point, heading, curvature.  Real numbers or arrays of them;
+            all eight broadcast to one batch shape B (e.g. a shared start state against N end
+            points).
     Returns:
-        :class:`G2Result` of shape B.  ``ok`` is False, with NaN fields, where there is no valid
-        solution: coincident end points, both headings pointing straight back along the chord,
-        Newton not converged, a length over ``MAX_LENGTH_RATIO`` chords, or end conditions not
-        met at the check (see the module docstring).
-        Where several G2 curves fit (near-reversed headings, curvatures that make the curve loop),
-        which one is found can depend on the path taken: one problem on floats, a batch of fewer
-        than ``SMALL_BATCH`` problems, or a larger one.  Every one reported ok meets the end
-        conditions.  Headings in the result are reduced to one turn.
+        :class:`G2Result` of shape B (for eight scalars: ``ok`` a bool, the fields floats).
+        ``ok`` is False, with NaN fields, where there is no valid solution: coincident end points,
+        both headings pointing straight back along the chord, Newton not converged, a length over
+        ``MAX_LENGTH_RATIO`` chords, or end conditions not met at the check (see the module
+        docstring).  Every one reported ok meets the end conditions.  A problem's result is the
+        same, to the last bit, alone or in any batch.  Headings in the result are reduced to
+        one turn.
     Raises:
-        ValueError: a non-finite argument, a heading beyond +-``MAX_ANGLE`` rad (1e9), or shapes
-            that do not broadcast (the message names the argument).
+        ValueError: an argument that is not a real number or array of them (complex numbers and
+            strings included), a non-finite argument, a heading beyond +-``MAX_ANGLE`` rad (1e9),
+            or shapes that do not broadcast (the message names the argument).
     """
-    args = (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1)
-    if (type(x0) is float and type(y0) is float and type(theta0) is float and type(kappa0) is float
-            and type(x1) is float and type(y1) is float and type(theta1) is float and type(kappa1) is float):
-        s = x0 + y0 + theta0 + kappa0 + x1 + y1 + theta1 + kappa1
-        fl = args if s - s == 0.0 else check_scalars(_NAMES, args)  # NaN, inf: named (overflow: passes)
-        if abs(theta0) > MAX_ANGLE or abs(theta1) > MAX_ANGLE:
-            check_angles(("theta0", "theta1"), (theta0, theta1))
-        return _fit_g2_scalar(*fl)
-    if all_python_scalars(args) or all(np.ndim(v) == 0 and not isinstance(v, (str, bytes)) for v in args):
-        try:  # ints, numpy scalars, 0-d arrays: as floats
-            fl = [float(v) for v in args]
-            s = sum(fl)  # inf or NaN if any is (or on overflow: then check_scalars passes them)
-        except (TypeError, ValueError, OverflowError):
-            fl, s = None, math.nan
-        if not s - s == 0.0:  # NaN, inf, overflow, not a number: named
-            fl = check_scalars(_NAMES, args)
-        if abs(fl[2]) > MAX_ANGLE or abs(fl[6]) > MAX_ANGLE:
-            check_angles(("theta0", "theta1"), (fl[2], fl[6]))
-        return _fit_g2_scalar(*fl)
-    arrs, shape = check_arrays(_NAMES, args, broadcast=False)
-    big_angle = max(np.abs(arrs[2]).max(initial=0.0), np.abs(arrs[6]).max(initial=0.0))
-    if big_angle > MAX_ANGLE:
+    arrs, shape = check_arrays(_NAMES, (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1), broadcast=False)
+    if max(np.abs(arrs[2]).max(initial=0.0), np.abs(arrs[6]).max(initial=0.0)) > MAX_ANGLE:
         check_angles(("theta0", "theta1"), (arrs[2], arrs[6]))
-    flat = flat_args(arrs, shape)
     if math.prod(shape) == 0:
         nan = np.full(shape, np.nan)
         seg = Clothoid._unchecked(*(nan.copy() for _ in range(6)))
         return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ok, segs, total, iters = _solve(_ARRAY, *flat, reduce_first=big_angle > 64.0)
+        ok, segs, total, evals = _solve(*flat_args(arrs, shape))
         fields = np.empty((19, ok.size))  # 3 x 6 segment fields, total length
         for i, f in enumerate([f for sg in segs for f in sg] + [total]):
             fields[i] = f  # (a shared start state broadcasts)
         ok = ok & np.isfinite(fields).all(axis=0)
     fields[:, ~ok] = np.nan
+    iterations = int(evals.max())
+    if shape == ():  # eight scalars: Python floats and a bool
+        vals = fields[:, 0].tolist()
+        out = tuple(Clothoid._unchecked(*vals[6 * i : 6 * i + 6]) for i in range(3))
+        return G2Result(out, bool(ok[0]), vals[18], iterations)
     fields = fields.reshape((19,) + shape)
     fields.flags.writeable = False  # and with it every row handed out below
     out = tuple(Clothoid._unchecked(*fields[6 * i : 6 * i + 6], readonly=True) for i in range(3))
-    return G2Result(out, ok.reshape(shape), fields[18], iters)
-
-
-def _fit_g2_scalar(x0, y0, t0, k0, x1, y1, t1, k1) -> G2Result:
-    """One problem on Python floats (the guess, Newton and check of the batch path on
-    ``_SCALAR`` operations)."""
-    try:
-        ok, segs, total, iters = _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1)
-        ok = ok and math.isfinite(sum(segs[0]) + sum(segs[1]) + sum(segs[2]))  # NaN or inf: not ok
-    except (ZeroDivisionError, OverflowError, ValueError):
-        ok, iters = False, 0
-    if not ok:
-        nan = math.nan
-        seg = Clothoid._unchecked(nan, nan, nan, nan, nan, nan)
-        return G2Result((seg, seg, seg), False, nan, iters)
-    make = Clothoid._floats
-    return G2Result._unchecked((make(*segs[0]), make(*segs[1]), make(*segs[2])), True, total, iters)
-
-
-def _solve_floats(x0, y0, t0, k0, x1, y1, t1, k1):
-    """``_solve`` for one problem, its normalization and world-frame steps written out for
-    floats (through ``ops`` they would cost as much as a Newton iteration)."""
-    dx, dy = x1 - x0, y1 - y0
-    d = math.hypot(dx, dy)
-    scale = max(abs(x0), abs(y0), abs(x1), abs(y1))
-    phi = math.atan2(dy, dx)
-    if abs(t0) > 64.0 or abs(t1) > 64.0:  # reduced first, so that t - phi loses nothing
-        t0, t1 = wrap_angle(t0), wrap_angle(t1)
-    th0 = t0 - phi
-    th0 -= TWO_PI * math.ceil((th0 - math.pi) / TWO_PI)  # (-pi, pi]
-    th1 = t1 - phi
-    th1 -= TWO_PI * math.ceil((th1 - math.pi) / TWO_PI)
-    if not d > 64.0 * 2.2e-16 * scale or (abs(th0) >= math.pi - 1e-12 and abs(th1) >= math.pi - 1e-12):
-        return False, None, math.nan, 0  # coincident points, or both headings straight back
-    lam = 0.5 * d
-    kk0, kk1 = k0 * lam, k1 * lam
-    s0, s1, start, fallback = _initial_guess_floats(th0, th1, kk0, kk1)
-    p = _Problem(th0, th1, kk0, kk1, s0, s1)
-    sm, u, conv, m0, iters, arcs = _newton_scalar(p, start, fallback)
-    if not conv:
-        return False, None, math.nan, iters
-    # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
-    rot = complex(lam * math.cos(phi), lam * math.sin(phi))  # normalized -> world displacement
-    (c0, b0, a0), (c1, b1, a1), (c2, b2, a2) = arcs
-    l0, lm, l2 = lam * s0, lam * sm, lam * s1
-    pos1 = complex(x0, y0) + rot * (s0 * m0[0])
-    pos2 = pos1 + rot * (sm * m0[1])
-    pos = pos2 + rot * (s1 * m0[2])
-    kap2, dk2 = b2 / l2, a2 / (l2 * l2)
-    segs = ((x0, y0, c0 + phi, b0 / l0, a0 / (l0 * l0), l0), (pos1.real, pos1.imag, c1 + phi, b1 / lm, a1 / (lm * lm), lm),
-            (pos2.real, pos2.imag, c2 + phi, kap2, dk2, l2))
-    # end conditions, re-checked in the world frame
-    th_err = c2 + phi + l2 * (kap2 + 0.5 * dk2 * l2) - t1
-    th_err -= TWO_PI * math.ceil((th_err - math.pi) / TWO_PI)
-    total = s0 + sm + s1
-    ok = (abs(pos - complex(x1, y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale and abs(th_err) <= 1e-9
-          and abs(kap2 + dk2 * l2 - k1) * d <= 1e-9 * (1.0 + abs(k1) * d)
-          and s0 > 0.0 and sm > 0.0 and s1 > 0.0 and total <= 2.0 * MAX_LENGTH_RATIO)
-    return ok, segs, lam * total, iters
+    return G2Result(out, ok.reshape(shape), fields[18], iterations)
