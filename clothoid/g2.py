@@ -85,7 +85,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
-from clothoid._quad import QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, nodes_each, rule
+from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, nodes_each, rule
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _closed_moments
 from clothoid.g1 import guess_a
@@ -102,6 +102,10 @@ QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / QUAD_ERR
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CLOSED_ITER = 6  #: evaluations of the closed-form fallback
+CHEB_EVALS = 2  #: Chebyshev's step in a run's first evaluations only (then Newton's)
+#: below this many runs, finished runs stay in place (frozen) until they are a quarter of them
+COMPACT_MIN = 64
+FALLBACK_AT = 8  #: after this many evaluations a still-iterating problem also runs from the fallback start
 CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
@@ -137,6 +141,10 @@ class _Problem:
         """The problems idx (an index array)."""
         return _Problem(*(getattr(self, f)[idx] for f in self._FIELDS))
 
+    def join(self, other: "_Problem") -> "_Problem":
+        """These problems followed by ``other``'s."""
+        return _Problem(*(np.concatenate([getattr(self, f), getattr(other, f)]) for f in self._FIELDS))
+
 
 _Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
 
@@ -164,56 +172,87 @@ def _arc_slopes(arcs: _Arcs) -> np.ndarray:
     return np.array([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
 
 
-class _Nodes:
-    """The quadrature node count of each arc of each problem, and the arcs sorted by it.
+# Gauss-Legendre rules of GL_TABLE padded to its largest node count (node t = 0, weight 0 beyond
+# a rule's own nodes): column r holds row r's rule; _ROW[n] is the row of node count n.
+_NMAX = GL_TABLE[-1][0]
+_ROW = np.zeros(_NMAX + 1, np.intp)
+_PAD_T, _PAD_T2, _PAD_W = np.zeros((_NMAX, len(GL_TABLE))), np.zeros((_NMAX, len(GL_TABLE))), np.zeros((_NMAX, 5, len(GL_TABLE)))
+for _r, (_n, _) in enumerate(GL_TABLE):
+    _ROW[_n] = _r
+    _PAD_T[:_n, _r], _PAD_T2[:_n, _r], _PAD_W[:_n, :, _r] = rule(_n, 5)[0], rule(_n, 5)[1], rule(_n, 5)[2].T
+#: while padding every arc to the largest node count adds at most this many node evaluations,
+#: the arcs are integrated in one padded pass (else grouped by node count)
+PAD_WASTE = 1024
 
-    ``count`` (arc, M) int; the 3M arcs are handled flat (arc-major: index arc * M + problem),
-    sorted by node count (``order``), so that each count's arcs form one slice (``groups``:
-    [(n, lo, hi)] in the sorted order).
+
+class _Nodes:
+    """The quadrature node count of each arc of each problem.
+
+    ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
+    Where padding costs little (PAD_WASTE) the arcs are integrated in one pass, each padded to the
+    largest count (``rows``: each arc's row of the padded tables); else they are sorted by node
+    count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)] in the
+    sorted order).
     """
 
-    __slots__ = ("count", "order", "groups")
+    __slots__ = ("count", "nmax", "rows", "order", "groups")
 
     def __init__(self, count: np.ndarray) -> None:
         self.count = count
         flat = count.ravel()
-        self.order = np.argsort(flat, kind="stable")
-        ordered = flat[self.order]
-        counts = np.unique(ordered)
-        ends = np.searchsorted(ordered, counts, side="right").tolist()
-        self.groups = list(zip(counts.tolist(), [0] + ends[:-1], ends))
-
-    def take(self, idx: np.ndarray) -> "_Nodes":
-        """The node counts of the problems idx."""
-        return _Nodes(self.count[:, idx])
+        nmax = int(flat.max()) if flat.size else 0
+        if nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
+            self.nmax, self.rows = nmax, _ROW[flat]
+            return
+        rows = _ROW[flat].astype(np.int8)
+        self.order = np.argsort(rows, kind="stable")  # (a radix sort, for 8-bit keys)
+        ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
+        self.rows = None
+        self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
 
 
 def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int) -> np.ndarray:
     """Gauss-Legendre moments M_0..M_{nk-1} of the three arcs: complex (arc, k, M).
 
     Each arc is integrated with its own node count (``nodes``).  The phase at the nodes is formed
-    elementwise and each moment is accumulated node by node (a reduction along the leading axis:
-    a sequential sum for every element), so an arc's moments do not depend on the other arcs or
-    problems of the batch, nor on how many there are.
+    elementwise, and each moment is accumulated node by node (a reduction along the leading,
+    node axis: a sequential sum for every arc), so that an arc's moments do not depend on the
+    other arcs or problems of the batch, nor on how many there are.  The padded pass (few arcs)
+    adds, after an arc's own nodes, terms of weight 0, which leave its sums unchanged: both
+    passes give the same bits.
     """
     size = arcs[0][0].size
-    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)[:, nodes.order]  # (c|b|a, sorted arcs)
-    res = np.empty((nk, 3 * size), complex)
-    for n, lo, hi in nodes.groups:
-        t, t2h, w = rule(n, nk)
-        c, b, a = coef[:, lo:hi]
-        ph = t[:, None] * b  # (node, arc)
-        ph += c
-        ph += t2h[:, None] * a
-        cs = np.empty((2,) + ph.shape)
-        np.cos(ph, out=cs[0])
-        np.sin(ph, out=cs[1])
-        r = np.add.reduce(cs[:, :, None, :] * w.T[:, :, None], axis=1)  # (re|im, k, arc)
-        res.real[:, lo:hi] = r[0]
-        res.imag[:, lo:hi] = r[1]
-    out = np.empty_like(res)
-    out[:, nodes.order] = res
-    return out.reshape(nk, 3, size).transpose(1, 0, 2)
+    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
+    if nodes.rows is not None:  # one padded pass
+        n, rows = nodes.nmax, nodes.rows
+        res = _gl_sum(coef, _PAD_T[:n, rows], _PAD_T2[:n, rows], _PAD_W[:n, :nk, rows])
+    else:  # by node count, in sorted order
+        coef = coef[:, nodes.order]
+        sorted_res = np.empty((nk, 3 * size), complex)
+        for n, lo, hi in nodes.groups:
+            t, t2h, w = rule(n, nk)
+            sorted_res[:, lo:hi] = _gl_sum(coef[:, lo:hi], t[:, None], t2h[:, None], w.T[:, :, None])
+        res = np.empty_like(sorted_res)
+        res[:, nodes.order] = sorted_res
+    return res.reshape(nk, 3, size).transpose(1, 0, 2)
+
+
+def _gl_sum(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """sum_j w[j, k] e^{i (c + b t_j + a t_j^2 / 2)} for arcs coef = (c, b, a) (3, K): complex (k, K).
+
+    t, t2h: nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K) or (n, k, 1).
+    """
+    c, b, a = coef
+    ph = t * b  # (node, arc)
+    ph += c
+    ph += t2h * a
+    cs = np.empty((2,) + ph.shape)
+    np.cos(ph, out=cs[0])
+    np.sin(ph, out=cs[1])
+    r = np.add.reduce(cs[:, :, None, :] * w, axis=1)  # (re|im, k, arc)
+    out = np.empty(r.shape[1:], complex)
+    out.real, out.imag = r[0], r[1]
+    return out
 
 
 def _closed_m0(arcs: _Arcs) -> np.ndarray:
@@ -330,40 +369,66 @@ def _step(p: _Problem, sm, u, aux, m, f, cheb: np.ndarray | None) -> tuple[np.nd
 # --------------------------------------------------------------------------------------------
 
 
-def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, nodes: _Nodes, max_iter: int):
-    """Newton (Chebyshev while far) on (sM, u), each arc with its own quadrature node count.
+def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None):
+    """Newton on (sM, u) by quadrature, each arc with its own node count ``count`` (arc, M).
 
-    Each iteration evaluates F at the current point and then steps; a problem stops on an
-    evaluation with |F| <= NEWTON_TOL (or a non-finite F: it never recovers), or after max_iter
-    evaluations, and leaves the active set, so F and M_0 returned belong to the returned point.
+    A run is one problem iterated from one start.  Each iteration evaluates F at the current
+    point and then steps: Chebyshev's step in a run's first CHEB_EVALS evaluations where
+    |F| > CHEB_MIN, Newton's otherwise.  A run stops on an evaluation with |F| <= NEWTON_TOL (or
+    a non-finite F: it never recovers), or after MAX_ITER evaluations, so F and M_0 returned
+    belong to the returned point.  ``launch`` = (at, (sM, u) fallback start, its node counts):
+    each run still iterating after its evaluation ``at`` gets a companion run, the same problem
+    from the fallback start, which iterates alongside it (runs do not interact, so this only
+    saves time: see ``_newton_both``).
 
-    Returns (sM, u, F, M_0 (arc, M), evaluations per problem (M,)).
+    Returns, per run (0..M-1 from the start, M + j the fallback run of problem j), sM, u, F,
+    M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
     """
     size = sm.size
-    out_sm, out_u, out_f = np.empty(size), np.empty(size), np.empty(size, complex)
-    out_m0, out_it = np.empty((3, size), complex), np.zeros(size, np.intp)
-    idx = np.arange(size)  # the active problems' places in the output
-    far_before = np.ones(size, bool)  # |F| > CHEB_MIN at the previous evaluation (the start: yes)
-    for it in range(1, max_iter + 1):
+    runs = 2 * size if launch is not None else size
+    out_sm, out_u, out_f = np.full(runs, np.nan), np.full(runs, np.nan), np.full(runs, np.nan, complex)
+    out_m0, out_it = np.full((3, runs), np.nan, complex), np.zeros(runs, np.intp)
+    launched = np.zeros(size, bool)
+    run = np.arange(size)  # each active run's id
+    run_it = np.zeros(size, np.intp)  # its evaluations so far
+    live = np.ones(size, bool)
+    far_before = np.ones(size, bool)  # |F| > CHEB_MIN at its previous evaluation (the start: yes)
+    nodes = _Nodes(count)
+    for it in range(1, 2 * MAX_ITER + 1):
+        run_it += 1
         arcs, aux = _arcs(p, sm, u)
-        m = _quad_moments(arcs, nodes, 5 if far_before.any() else 3)
+        cheb = far_before & (run_it <= CHEB_EVALS)
+        m = _quad_moments(arcs, nodes, 5 if cheb.any() else 3)
         f = _residual(p, sm, m[:, 0])
         absf = np.abs(f)
-        done = ~(absf > NEWTON_TOL) if it < max_iter else np.ones(sm.size, bool)
+        done = live & (~(absf > NEWTON_TOL) | (run_it >= MAX_ITER))
         if done.any():
             fin = np.flatnonzero(done)
-            k = idx[fin]
-            out_sm[k], out_u[k], out_f[k], out_m0[:, k], out_it[k] = sm[fin], u[fin], f[fin], m[:, 0, fin], it
-            if fin.size == sm.size:
+            r = run[fin]
+            out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], run_it[fin]
+            live = live & ~done
+            if not live.any():
                 break
-            keep = np.flatnonzero(~done)
-            idx, p, sm, u, nodes = idx[keep], p.take(keep), sm[keep], u[keep], nodes.take(keep)
-            f, absf, m, far_before = f[keep], absf[keep], m[:, :, keep], far_before[keep]
-            aux = tuple(x[keep] for x in aux)
-        far = absf > CHEB_MIN
-        sm, u = _step(p, sm, u, aux, m, f, far & far_before if m.shape[1] == 5 else None)
-        far_before = far
-    return out_sm, out_u, out_f, out_m0, out_it
+        step_sm, step_u = _step(p, sm, u, aux, m, f, cheb & (absf > CHEB_MIN) if m.shape[1] == 5 else None)
+        sm, u = (step_sm, step_u) if live.all() else (np.where(live, step_sm, sm), np.where(live, step_u, u))
+        far_before = absf > CHEB_MIN
+        if launch is not None and it == launch[0]:  # companion runs from the fallback start
+            loc = np.flatnonzero(live)
+            j = run[loc]  # their problems (all runs are still from the start)
+            launched[j] = True
+            fb_sm, fb_u = launch[1]
+            p, sm, u = p.join(p.take(loc)), np.concatenate([sm, fb_sm[j]]), np.concatenate([u, fb_u[j]])
+            count = np.concatenate([count, launch[2][:, j]], axis=1)
+            run, run_it = np.concatenate([run, size + j]), np.concatenate([run_it, np.zeros(j.size, np.intp)])
+            live, far_before = np.concatenate([live, np.ones(j.size, bool)]), np.concatenate([far_before, np.ones(j.size, bool)])
+            nodes = _Nodes(count)
+        dead = live.size - np.count_nonzero(live)
+        if dead and (live.size > COMPACT_MIN or 4 * dead >= live.size):  # compact: drop the finished runs
+            keep = np.flatnonzero(live)
+            p, sm, u, count, run, run_it = p.take(keep), sm[keep], u[keep], count[:, keep], run[keep], run_it[keep]
+            live, far_before = live[keep], far_before[keep]
+            nodes = _Nodes(count)
+    return out_sm, out_u, out_f, out_m0, out_it, launched
 
 
 def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
@@ -407,29 +472,63 @@ def _m0_valid(p: _Problem, sm: np.ndarray, u: np.ndarray, slopes: np.ndarray, cl
     return out
 
 
-def _newton_checked(p: _Problem, sm: np.ndarray, u: np.ndarray):
-    """Quadrature Newton from (sM, u), then the check, then the closed-form fallback.
+def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.ndarray, count: np.ndarray):
+    """The check after Newton (each run with its node counts ``count``), in place: F by a rule
+    valid for the final arcs (GL_TABLE), the closed form beyond it, and where |F| then misses
+    CHECK_TOL although it is within NEAR_TOL, Newton on the closed-form residual.
 
-    Returns (sM, u, converged, M_0 (arc, M), evaluations per problem).
+    Returns (converged, extra evaluations) per run; sm, u, m0 are updated in place.
     """
-    nodes = _Nodes(nodes_each(_arc_slopes(_arcs(p, sm, u)[0])))
-    sm, u, f, m0, evals = _newton(p, sm, u, nodes, MAX_ITER)
-    # the check: F by a rule valid for the final arcs (GL_TABLE), the closed form beyond it
     slopes = _arc_slopes(_arcs(p, sm, u)[0])
     too_long = p.s0 + sm + p.s1 > QUAD_LENGTH_MAX
-    redo = np.flatnonzero(np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[nodes.count]).any(axis=0)))
+    redo = np.flatnonzero(np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[count]).any(axis=0)))
     if redo.size:
         pr = p.take(redo)
         closed = too_long[redo] | (slopes[:, redo] > SLOPE_MAX).any(axis=0)
         m0[:, redo] = _m0_valid(pr, sm[redo], u[redo], slopes[:, redo], closed)
         f[redo] = _residual(pr, sm[redo], m0[:, redo])
     conv = np.abs(f) <= CHECK_TOL
+    extra = np.zeros(sm.size, np.intp)
     near = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
-    if near.size:  # nearly there: Newton on the closed-form residual, on those problems only
+    if near.size:  # nearly there: Newton on the closed-form residual, on those runs only
         smn, un, fn, m0n, itn = _newton_closed(p.take(near), sm[near], u[near], CLOSED_ITER)
-        sm[near], u[near], conv[near], m0[:, near] = smn, un, np.abs(fn) <= CHECK_TOL, m0n
-        evals[near] += itn
-    return sm, u, conv, m0, evals
+        sm[near], u[near], conv[near], m0[:, near], extra[near] = smn, un, np.abs(fn) <= CHECK_TOL, m0n, itn
+    return conv, extra
+
+
+def _newton_both(p: _Problem, start: tuple, fallback: tuple):
+    """Newton from the start and, where that fails (after the check), from the fallback start.
+
+    The result is that of running the two one after the other; to keep a few slow problems from
+    iterating alone twice in a row, a problem still iterating after FALLBACK_AT evaluations gets
+    its fallback run at once, beside the first (``_newton``'s launch), and the other failures
+    theirs afterwards.  Returns (sM, u, converged, M_0 (arc, M), evaluations per problem: both
+    runs' where the fallback's result is used).
+    """
+    size = p.th0.size
+    count = nodes_each(_arc_slopes(_arcs(p, *start)[0]))
+    count_fb = nodes_each(_arc_slopes(_arcs(p, *fallback)[0]))
+    sm, u, f, m0, evals, launched = _newton(p, *start, count, (FALLBACK_AT, fallback, count_fb))
+    sm_s, u_s, f_s, m0_s, ev_s = sm[:size], u[:size], f[:size], m0[:, :size], evals[:size]
+    conv_s, extra = _check(p, sm_s, u_s, f_s, m0_s, count)
+    ev_s += extra
+    # the fallback runs' results where the start's failed
+    j = np.flatnonzero(~conv_s & launched)
+    if j.size:
+        pj, r = p.take(j), size + j
+        smj, uj, fj, m0j = sm[r], u[r], f[r], m0[:, r]
+        convj, extraj = _check(pj, smj, uj, fj, m0j, count_fb[:, j])
+        sm_s[j], u_s[j], conv_s[j], m0_s[:, j] = smj, uj, convj, m0j
+        ev_s[j] += evals[r] + extraj
+    # failures without a fallback run yet: theirs now
+    late = np.flatnonzero(~conv_s & ~launched)
+    if late.size:
+        pl = p.take(late)
+        sml, ul, fl, m0l, evl, _ = _newton(pl, fallback[0][late], fallback[1][late], count_fb[:, late])
+        convl, extral = _check(pl, sml, ul, fl, m0l, count_fb[:, late])
+        sm_s[late], u_s[late], conv_s[late], m0_s[:, late] = sml, ul, convl, m0l
+        ev_s[late] += evl + extral
+    return sm_s, u_s, conv_s, m0_s, ev_s
 
 
 def _initial_guess(th0, th1, k0, k1):
@@ -506,12 +605,7 @@ def _solve(x0, y0, t0, k0, x1, y1, t1, k1):
 
     s0, s1, start, fallback = _initial_guess(th0, th1, kk0, kk1)
     p = _Problem(th0, th1, kk0, kk1, s0, s1)
-    sm, u, conv, m0, evals = _newton_checked(p, *start)
-    bad = np.flatnonzero(~conv)
-    if bad.size:  # again from the fallback start, on those problems only
-        smb, ub, cb, m0b, eb = _newton_checked(p.take(bad), fallback[0][bad], fallback[1][bad])
-        sm[bad], u[bad], conv[bad], m0[:, bad] = smb, ub, cb, m0b
-        evals[bad] += eb
+    sm, u, conv, m0, evals = _newton_both(p, start, fallback)
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     arcs, _ = _arcs(p, sm, u)
