@@ -11,6 +11,8 @@ form; the G2 fit relies on the table for its check, and uses the closed form bey
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: (node count, largest phase slope max |phi'(t)| for which the error of M_0..M_2 is < 5e-13)
@@ -39,16 +41,27 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return _CACHE[key]
 
 
-def rule(n: int, nk: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t, t^2/2, W) for n nodes on [0, 1]: nodes t (n,), and W (nk, n), W[k] = weights * t^k.
+#: (1/2 + tau)^k = sum_l MID_TO_END[k, l] tau^l: moments about t = 0 from moments about the middle
+MID_TO_END = np.array([[math.comb(k, l) * 0.5 ** (k - l) if l <= k else 0.0 for l in range(5)] for k in range(5)])
 
-    The phase at the nodes is c + b t + a t^2/2, and (e^{i phase} * W[k]).sum(-1) = M_k.  The rows
-    of W are the columns of :func:`gl`'s W (for any nk, row k is the same array).
+
+def pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The n-node rule (n even) as n/2 pairs of nodes t = 1/2 -+ tau about the middle of [0, 1].
+
+    Returns (tau, tau^2, W_even, W_odd): tau > 0 (n/2,), and the weights of the moments about the
+    middle, N_l = int_0^1 (t - 1/2)^l f(t) dt, l = 0..4: for each pair, the Legendre weight w (the
+    two nodes' weights w/2 summed) times tau^l, W_even (n/2, 3) for l = 0, 2, 4 and W_odd (n/2, 2)
+    for l = 1, 3.  Then N_l = sum over the pairs of W[., l] (f(1/2 + tau) + (-1)^l f(1/2 - tau)) / 2.
     """
-    key = (-n, nk)
+    key = (-n, 0)
     if key not in _CACHE:
-        tt, ww = gl(n, nk)
-        _CACHE[key] = (tt[1], tt[2], np.ascontiguousarray(ww.T))
+        x, w = np.polynomial.legendre.leggauss(n)
+        h = n // 2
+        tau = 0.5 * x[h:]
+        wp = 0.5 * (w[h:] + w[h - 1 :: -1])  # the pair's weight (the two agree to rounding)
+        even = np.stack([wp * tau ** (2 * i) for i in range(3)], axis=1)
+        odd = np.stack([wp * tau ** (2 * i + 1) for i in range(2)], axis=1)
+        _CACHE[key] = (tau, tau * tau, even, odd)
     return _CACHE[key]
 
 

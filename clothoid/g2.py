@@ -85,7 +85,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
-from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, nodes_each, rule
+from clothoid._quad import GL_TABLE, MID_TO_END, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each, pairs
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _closed_moments
 from clothoid.g1 import guess_a
@@ -110,7 +110,7 @@ CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton:
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 
-_G1_T, _G1_W = rule(6, 1)[0], rule(6, 1)[2][0]  # the fixed 6-node rule of the start's X_0
+_G1_T, _G1_W = gl(6, 1)[0][1], gl(6, 1)[1][:, 0]  # the fixed 6-node rule of the start's X_0
 
 
 # --------------------------------------------------------------------------------------------
@@ -172,17 +172,21 @@ def _arc_slopes(arcs: _Arcs) -> np.ndarray:
     return np.array([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
 
 
-# Gauss-Legendre rules of GL_TABLE padded to its largest node count (node t = 0, weight 0 beyond
-# a rule's own nodes): column r holds row r's rule; _ROW[n] is the row of node count n.
-_NMAX = GL_TABLE[-1][0]
-_ROW = np.zeros(_NMAX + 1, np.intp)
-_PAD_T, _PAD_T2, _PAD_W = np.zeros((_NMAX, len(GL_TABLE))), np.zeros((_NMAX, len(GL_TABLE))), np.zeros((_NMAX, 5, len(GL_TABLE)))
+# The rules of GL_TABLE as pairs about the middle (clothoid._quad.pairs), padded to the largest
+# rule's pair count (tau = 0, weight 0 beyond a rule's own pairs): column r holds row r's rule;
+# _ROW[n] is the row of node count n.
+_ROW = np.zeros(GL_TABLE[-1][0] + 1, np.intp)
+_HMAX = GL_TABLE[-1][0] // 2
+_PAD_TAU, _PAD_TAU2 = np.zeros((_HMAX, len(GL_TABLE))), np.zeros((_HMAX, len(GL_TABLE)))
+_PAD_EVEN, _PAD_ODD = np.zeros((_HMAX, 3, len(GL_TABLE))), np.zeros((_HMAX, 2, len(GL_TABLE)))
 for _r, (_n, _) in enumerate(GL_TABLE):
     _ROW[_n] = _r
-    _PAD_T[:_n, _r], _PAD_T2[:_n, _r], _PAD_W[:_n, :, _r] = rule(_n, 5)[0], rule(_n, 5)[1], rule(_n, 5)[2].T
+    _PAD_TAU[: _n // 2, _r], _PAD_TAU2[: _n // 2, _r], _PAD_EVEN[: _n // 2, :, _r], _PAD_ODD[: _n // 2, :, _r] = pairs(_n)
+_ODD_SIGN = np.array([-1.0, 1.0])[:, None, None, None]  # i sin(B) e^{iA}: its real part is -sin(B) sin(A)
 #: while padding every arc to the largest node count adds at most this many node evaluations,
 #: the arcs are integrated in one padded pass (else grouped by node count)
 PAD_WASTE = 1024
+CHUNK = 100000  #: arcs per quadrature call (keeps the temporaries small)
 
 
 class _Nodes:
@@ -212,46 +216,73 @@ class _Nodes:
 
 
 def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int) -> np.ndarray:
-    """Gauss-Legendre moments M_0..M_{nk-1} of the three arcs: complex (arc, k, M).
+    """Gauss-Legendre moments M_0..M_{nk-1} of the three arcs: complex (arc, k, M), nk <= 5.
 
-    Each arc is integrated with its own node count (``nodes``).  The phase at the nodes is formed
-    elementwise, and each moment is accumulated node by node (a reduction along the leading,
-    node axis: a sequential sum for every arc), so that an arc's moments do not depend on the
-    other arcs or problems of the batch, nor on how many there are.  The padded pass (few arcs)
-    adds, after an arc's own nodes, terms of weight 0, which leave its sums unchanged: both
-    passes give the same bits.
+    Each arc is integrated with its own node count (``nodes``), by :func:`_gl_sum`.  The padded
+    pass (few arcs) adds, after an arc's own nodes, terms of weight 0, which leave its sums
+    unchanged, so both passes give the same bits, and an arc's moments depend on nothing but
+    its own phase and node count.
     """
     size = arcs[0][0].size
     coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
+    ne, no = (nk + 1) // 2, nk // 2
     if nodes.rows is not None:  # one padded pass
-        n, rows = nodes.nmax, nodes.rows
-        res = _gl_sum(coef, _PAD_T[:n, rows], _PAD_T2[:n, rows], _PAD_W[:n, :nk, rows])
+        h, rows = nodes.nmax // 2, nodes.rows
+        res = _gl_sum(coef, _PAD_TAU[:h, rows], _PAD_TAU2[:h, rows], _PAD_EVEN[:h, :ne, rows],
+                      _PAD_ODD[:h, :no, rows], nk)
     else:  # by node count, in sorted order
         coef = coef[:, nodes.order]
         sorted_res = np.empty((nk, 3 * size), complex)
         for n, lo, hi in nodes.groups:
-            t, t2h, w = rule(n, nk)
-            sorted_res[:, lo:hi] = _gl_sum(coef[:, lo:hi], t[:, None], t2h[:, None], w.T[:, :, None])
+            tau, tau2, even, odd = pairs(n)
+            for start in range(lo, hi, CHUNK):  # (small temporaries)
+                part = slice(start, min(start + CHUNK, hi))
+                sorted_res[:, part] = _gl_sum(coef[:, part], tau[:, None], tau2[:, None], even[:, :ne, None],
+                                              odd[:, :no, None], nk)
         res = np.empty_like(sorted_res)
         res[:, nodes.order] = sorted_res
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
-def _gl_sum(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """sum_j w[j, k] e^{i (c + b t_j + a t_j^2 / 2)} for arcs coef = (c, b, a) (3, K): complex (k, K).
+def _gl_sum(coef: np.ndarray, tau, tau2, even, odd, nk: int) -> np.ndarray:
+    """M_k = sum_j w_j t_j^k e^{i phi(t_j)}, phi = c + b t + a t^2/2, for arcs coef = (c, b, a) (3, K):
+    complex (k, K).
 
-    t, t2h: nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K) or (n, k, 1).
+    About the middle, t = 1/2 + s, the phase is phi_m + B s + A s^2 with phi_m = c + b/2 + a/8
+    (the heading there), B = b + a/2, A = a/2.  For a pair of nodes s = -+tau the factor
+    e^{i phi_m} e^{i A tau^2} is common and e^{-+ i B tau} differ, so the moments about the middle
+    N_l = e^{i phi_m} sum_pairs W_l e^{i A tau^2} (cos(B tau) for l even, i sin(B tau) for l odd)
+    need per pair the cos and sin of the small angles A tau^2 and B tau only (clothoid._quad.pairs:
+    tau, tau^2, W_even, W_odd); then M_k = sum_l MID_TO_END[k, l] N_l.  The sums over pairs run
+    along the leading axis (a sequential sum for each arc and moment).
+
+    tau, tau2: (pairs, K) or (pairs, 1); even, odd: (pairs, l, K) or (pairs, l, 1).
     """
     c, b, a = coef
-    ph = t * b  # (node, arc)
-    ph += c
-    ph += t2h * a
-    cs = np.empty((2,) + ph.shape)
-    np.cos(ph, out=cs[0])
-    np.sin(ph, out=cs[1])
-    r = np.add.reduce(cs[:, :, None, :] * w, axis=1)  # (re|im, k, arc)
-    out = np.empty(r.shape[1:], complex)
-    out.real, out.imag = r[0], r[1]
+    half_a = 0.5 * a
+    ang = tau2 * half_a  # A tau^2 (pairs, arcs)
+    trig = np.empty((4,) + ang.shape)  # cos, sin of A tau^2; cos, sin of B tau
+    np.cos(ang, out=trig[0])
+    np.sin(ang, out=trig[1])
+    np.multiply(tau, b + half_a, out=ang)  # B tau
+    np.cos(ang, out=trig[2])
+    np.sin(ang, out=trig[3])
+    # e^{iA tau^2} times cos(B tau) (even l) and sin(B tau) (odd l: times i), as re|im
+    parts = np.empty((2, 2) + ang.shape)
+    np.multiply(trig[2], trig[0], out=parts[0, 0])
+    np.multiply(trig[2], trig[1], out=parts[0, 1])
+    np.multiply(trig[3], trig[1], out=parts[1, 0])  # (the real part is minus this)
+    np.multiply(trig[3], trig[0], out=parts[1, 1])
+    mid = np.empty((2, nk, c.size))  # re|im of e^{-i phi_m} N_l
+    mid[:, 0::2] = np.add.reduce(parts[0][:, :, None] * even, axis=1)
+    mid[:, 1::2] = np.add.reduce(parts[1][:, :, None] * (_ODD_SIGN * odd), axis=1)
+    end = np.add.reduce(MID_TO_END[:nk, :nk, None] * mid[:, None], axis=2)  # (re|im, k, arc)
+    rot = np.exp(1j * (c + 0.5 * b + 0.125 * a))  # e^{i phi_m}
+    out = np.empty((nk, c.size), complex)
+    np.multiply(end[0], rot.real, out=out.real)
+    out.real -= end[1] * rot.imag
+    np.multiply(end[0], rot.imag, out=out.imag)
+    out.imag += end[1] * rot.real
     return out
 
 

@@ -184,12 +184,12 @@ def check_g2(r: G2Result, x0, y0, t0, k0, x1, y1, t1, k1):
 @SETTINGS
 @given(g2_problems())
 def test_g2_meets_end_conditions_and_joints(p):
-    r = fit_g2(*p)  # single problem: the scalar path
-    assert r.ok
+    r = fit_g2(*p)  # eight floats: a batch of one, with Python floats out
+    assert r.ok and isinstance(r.ok, bool) and isinstance(r.length, float)
     check_g2(r, *p)
-    rb = fit_g2(*(np.array([v]) for v in p))  # the same problem through the batch path
+    rb = fit_g2(*(np.array([v]) for v in p))  # the same problem as arrays
     assert rb.ok.shape == (1,) and rb.ok[0]
-    assert abs(rb.length[0] - r.length) <= 1e-9 * r.length
+    assert rb.length[0] == r.length
 
 
 def test_g2_batch_and_pyclothoids_meet_same_conditions():
@@ -302,53 +302,88 @@ def test_bad_input_names_the_argument(fit):
 
 
 # ------------------------------------------------------------------------------------------------
-# the machinery behind G2's speed: the quadrature table, the float path, the fallback
+# the machinery behind G2: the quadrature table, one path for every batch, the fallback
 # ------------------------------------------------------------------------------------------------
 def test_quadrature_table_meets_its_error_bound():
-    """Each GL_TABLE row integrates M_0..M_2 to < 1e-12 up to its phase slope (the check relies on it)."""
-    from clothoid._quad import GL_TABLE, gl
+    """Each GL_TABLE row integrates M_0..M_4 to < 1e-12 up to its phase slope (the check relies on it),
+    as the G2 fit evaluates them (pairs of nodes about the middle, clothoid.g2._quad_moments)."""
+    from clothoid import g2
+    from clothoid._quad import GL_TABLE
     from clothoid.fresnel import moments
 
     rng = np.random.default_rng(11)
+    m = 1200
     for n, slope in GL_TABLE:
         # phases c + b t + a t^2/2 with max(|b|, |a + b|) <= slope, the bound itself included
-        b = rng.uniform(-slope, slope, 4000)
-        e = rng.uniform(-slope, slope, 4000)  # the slope at t = 1
+        b = rng.uniform(-slope, slope, 3 * m)
+        e = rng.uniform(-slope, slope, 3 * m)  # the slope at t = 1
         b[:4], e[:4] = [slope, -slope, slope, 0.0], [slope, slope, -slope, slope]
-        a, c = e - b, rng.uniform(-math.pi, math.pi, 4000)
-        tt, ww = gl(n)
-        quad_m = np.exp(1j * (np.stack([c, b, a], axis=1) @ tt)) @ ww  # (4000, 3)
-        exact = moments(3, np.array([c, b, a])).T
-        assert np.abs(quad_m - exact).max() < 1e-12, (n, slope)
+        a, c = e - b, rng.uniform(-math.pi, math.pi, 3 * m)
+        arcs = [(c[i::3], b[i::3], a[i::3]) for i in range(3)]
+        quad = g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)), 5)  # (arc, k, problem)
+        exact = moments(5, np.array([c, b, a])).reshape(5, m, 3).transpose(2, 0, 1)
+        assert np.abs(quad[:, :3] - exact[:, :3]).max() < 1e-12, (n, slope)
+        # M_3, M_4 serve only the Chebyshev correction (and the closed form itself loses digits there)
+        assert np.abs(quad[:, 3:] - exact[:, 3:]).max() < 1e-8, (n, slope)
 
 
-def test_g2_float_path_gives_the_batch_paths_iterates():
-    """The written-out float steps repeat the shared ones exactly, and all paths find one solution."""
+def _bits(r: G2Result) -> np.ndarray:
+    """Every float field of a G2 result (segments' six, the length) as raw bits, one column a problem."""
+    fields = [np.ravel(getattr(seg, f)) for seg in r.segments for f in ("x0", "y0", "theta0", "kappa0", "dkappa", "length")]
+    return np.array(fields + [np.ravel(r.length)]).view(np.uint64)
+
+
+def _mixed_problems(n: int, seed: int) -> tuple[np.ndarray, ...]:
+    """Well-posed, general and near-reversed problems (a third each): most converge in three or four
+    evaluations, some wander for tens (and get the fallback start beside them), some fail from both
+    starts, and some are loops long enough for the closed-form check."""
+    rng = np.random.default_rng(seed)
+    d = rng.uniform(0.5, 30.0, n)
+    ang = rng.uniform(-math.pi, math.pi, n)
+    x0, y0 = rng.uniform(-100, 100, (2, n))
+    kind = rng.integers(0, 3, n)
+    spread = np.where(kind == 0, 0.5, 1.0) * math.pi
+    rel0, rel1 = rng.uniform(-1, 1, (2, n)) * spread
+    rev = kind == 2
+    rel0 = np.where(rev, math.pi - rng.uniform(0, 0.5, n) * rng.choice([-1, 1], n), rel0)
+    rel1 = np.where(rev, -math.pi + rng.uniform(0, 0.5, n) * rng.choice([-1, 1], n), rel1)
+    k0, k1 = rng.uniform(-0.3, 0.3, (2, n))
+    return x0, y0, ang + rel0, k0, x0 + d * np.cos(ang), y0 + d * np.sin(ang), ang + rel1, k1
+
+
+@pytest.mark.parametrize("closed_fallback", [False, True])
+def test_g2_same_bits_alone_and_in_any_batch(closed_fallback, monkeypatch):
+    """A problem solved alone (eight floats), as an array of one, and inside batches of several sizes
+    and neighbours gives bit-identical results: one path, and nothing in it depends on the batch.
+    (With ``closed_fallback`` Newton stops early, so that the closed-form fallback finishes.)"""
     from clothoid import g2
-    from clothoid._args import wrap_angle
 
-    p = random_problems(200, seed=7)
-    for row in zip(*(v.tolist() for v in p)):
-        x0, y0, t0, k0, x1, y1, t1, k1 = row
-        lam = 0.5 * math.hypot(x1 - x0, y1 - y0)
-        phi = math.atan2(y1 - y0, x1 - x0)
-        th0, th1 = wrap_angle(t0 - phi), wrap_angle(t1 - phi)
-        guess = g2._initial_guess(g2._SCALAR, th0, th1, k0 * lam, k1 * lam)
-        assert g2._initial_guess_floats(th0, th1, k0 * lam, k1 * lam) == guess
-        prob = g2._Problem(th0, th1, k0 * lam, k1 * lam, guess[0], guess[1])
-        a = g2._newton(g2._SCALAR, prob, *guess[2], None, g2.MAX_ITER)
-        b = g2._newton_floats(prob, *guess[2], None, g2.MAX_ITER)
-        assert a[:2] == b[:2] and a[4] == b[4]  # the same iterate after the same count
-    # one by one on floats, a large batch (Chebyshev's steps) and a small one (Newton's)
-    p = random_problems(400, seed=8)
-    big = fit_g2(*p)
-    small = fit_g2(*(v[:60] for v in p))
-    assert big.ok.all() and small.ok.all()
-    for i in range(0, 400, 7):
+    p = _mixed_problems(300 if not closed_fallback else 90, seed=21)
+    if closed_fallback:
+        monkeypatch.setattr(g2, "NEWTON_TOL", 1e-4)
+    size = p[0].size
+    whole = fit_g2(*p)
+    assert 0.9 < whole.ok.mean() < 1.0 and whole.iterations > 2 * g2.FALLBACK_AT  # slow and failing ones too
+    ref = _bits(whole)
+    for i in range(0, size, 3):  # alone
         one = fit_g2(*(float(v[i]) for v in p))
-        assert one.ok and abs(one.length - big.length[i]) <= 1e-9 * one.length
-        if i < 60:
-            assert abs(one.length - small.length[i]) <= 1e-9 * one.length
+        assert np.array_equal(_bits(one)[:, 0], ref[:, i]) and one.ok == whole.ok[i], i
+        arr = fit_g2(*(v[i : i + 1] for v in p))
+        assert np.array_equal(_bits(arr)[:, 0], ref[:, i])
+    rng = np.random.default_rng(22)
+    for batch in [b for b in (2, 3, 7, 30, 64, 65, 128, 257) if b < size]:  # consecutive slices, random draws
+        for lo in range(0, size - batch + 1, max(batch, size // 4)):
+            r = fit_g2(*(v[lo : lo + batch] for v in p))
+            assert np.array_equal(_bits(r), ref[:, lo : lo + batch]) and np.array_equal(r.ok, whole.ok[lo : lo + batch])
+        pick = rng.choice(size, batch, replace=False)
+        r = fit_g2(*(v[pick] for v in p))
+        assert np.array_equal(_bits(r), ref[:, pick]), batch
+    # a shared start state broadcast against the end points, as the controller calls it
+    ends = tuple(v[:40] for v in p[4:])
+    shared = fit_g2(p[0][0], p[1][0], p[2][0], p[3][0], *ends)
+    for j in range(0, 40, 7):
+        one = fit_g2(p[0][0], p[1][0], p[2][0], p[3][0], *(float(v[j]) for v in ends))
+        assert np.array_equal(_bits(one)[:, 0], _bits(shared)[:, j])
 
 
 def test_g2_closed_form_fallback_still_meets_the_conditions(monkeypatch):
@@ -415,12 +450,70 @@ def test_g2_odd_scalars_and_scales():
         fit_g2(np.zeros(2), 0, 0, 0, 10**400, 0, 0, 0)
     p = (0.0, 0.0, 0.1, 0.02, 5.0, 1.0, 0.2, -0.01)
     ref = fit_g2(*p)
-    for conv in (np.float64, np.array, int):  # numpy scalars and 0-d arrays take the float path
+    for conv in (np.float64, np.float32, np.array, int):  # numpy scalars, 0-d arrays, ints: as floats
         vals = [conv(v) if conv is not int else (int(v) if v == int(v) else v) for v in p]
         r = fit_g2(*vals)
         assert isinstance(r.ok, bool) and isinstance(r.length, float) and isinstance(r.segments[0].x0, float)
-        assert r.ok and abs(r.length - ref.length) <= 1e-12 * ref.length
+        assert r.ok and abs(r.length - ref.length) <= (1e-7 if conv is np.float32 else 1e-12) * ref.length
     # the same shape at any scale: no absolute floor on what counts as coincident
     for scale in (1e-15, 1e-6, 1e6):
         r = fit_g2(*(v * scale if i in (0, 1, 4, 5) else (v / scale if i in (3, 7) else v) for i, v in enumerate(p)))
         assert r.ok and abs(r.length / scale - ref.length) <= 1e-9 * ref.length
+
+
+# ------------------------------------------------------------------------------------------------
+# bad input: one class of value a test, through every entry point, each a ValueError naming the argument
+# ------------------------------------------------------------------------------------------------
+_GOOD_G1 = (0.0, 0.0, 0.1, 5.0, 1.0, 0.2)
+_GOOD_G2 = (0.0, 0.0, 0.1, 0.0, 5.0, 1.0, 0.2, 0.0)
+
+
+def _entry_points():
+    """(argument name, call with that argument replaced) for every argument of every entry point."""
+    out = []
+    for i, name in enumerate(("x0", "y0", "theta0", "x1", "y1", "theta1")):
+        out.append((name, lambda v, i=i: fit_g1(*_GOOD_G1[:i], v, *_GOOD_G1[i + 1 :])))
+    for i, name in enumerate(("x0", "y0", "theta0", "kappa0", "x1", "y1", "theta1", "kappa1")):
+        out.append((name, lambda v, i=i: fit_g2(*_GOOD_G2[:i], v, *_GOOD_G2[i + 1 :])))
+        out.append((name, lambda v, i=i: fit_g2(*(np.full(3, g) for g in _GOOD_G2[:i]), v, *_GOOD_G2[i + 1 :])))
+    good_c = (0.0, 0.0, 0.1, 0.05, 0.01, 3.0)
+    for i, name in enumerate(("x0", "y0", "theta0", "kappa0", "dkappa", "length")):
+        out.append((name, lambda v, i=i: Clothoid(*good_c[:i], v, *good_c[i + 1 :])))
+    out.append(("s", lambda v: Clothoid(*good_c).evaluate(v)))
+    out.append(("s", lambda v: fit_g2(*_GOOD_G2).evaluate(v)))
+    return out
+
+
+@pytest.mark.parametrize("bad", [1j, 0.5 + 0j, np.complex64(1.0), np.array([1.0, 2.0 + 1e-9j]), [0.1, 1j]])
+def test_complex_input_is_refused_everywhere(bad):
+    for name, call in _entry_points():
+        with pytest.raises(ValueError, match=rf"^{name} must be real"):
+            call(bad)
+
+
+@pytest.mark.parametrize("bad", ["0", "0.5", b"1", np.array(["0.5", "1"]), ["0.1", 2.0]])
+def test_string_input_is_refused_everywhere(bad):
+    for name, call in _entry_points():
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call(bad)
+
+
+def test_huge_integers_and_odd_objects_are_refused_everywhere():
+    for name, call in _entry_points():
+        with pytest.raises(ValueError, match=rf"^{name} must be finite, got an integer too large"):
+            call(10**400)
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call([[1.0, 2.0], [3.0]])  # ragged
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call(None)
+
+
+def test_numeric_types_are_accepted_as_floats():
+    ref1, ref2 = fit_g1(*_GOOD_G1), fit_g2(*_GOOD_G2)
+    for conv in (lambda v: v, np.float64, np.array, lambda v: np.array([v])):
+        g1, g2 = fit_g1(*map(conv, _GOOD_G1)), fit_g2(*map(conv, _GOOD_G2))
+        assert np.ravel(g1.length)[0] == ref1.length and np.ravel(g2.length)[0] == ref2.length
+    ints = (0, 0, 1, 0, 5, 1, 1, 0)
+    assert fit_g2(*ints).length == fit_g2(*map(float, ints)).length
+    assert fit_g2(*map(np.int64, ints)).length == fit_g2(*map(float, ints)).length
+    assert fit_g1(0, 0, 0, 5, np.int32(1), 0).length == fit_g1(0.0, 0.0, 0.0, 5.0, 1.0, 0.0).length

@@ -147,3 +147,52 @@ def test_generalized_fresnel_symmetry_and_broadcast():
     assert x.shape == (1, 4, 5)
     with pytest.raises(ValueError):
         generalized_fresnel(1.0, 1.0, 1.0, nk=0)
+
+
+# ------------------------------------------------------------------------------------------------
+# bad input: a named ValueError for each class, never a silent real part or a bare TypeError
+# ------------------------------------------------------------------------------------------------
+def _calls():
+    """(name of the argument, the call with that argument set to a value) for each entry point."""
+    return [("t", lambda v: fresnel_cs(v)),
+            ("a", lambda v: generalized_fresnel(v, 0.1, 0.2)),
+            ("b", lambda v: generalized_fresnel(0.3, v, 0.2)),
+            ("c", lambda v: generalized_fresnel(0.3, 0.1, v, nk=2))]
+
+
+@pytest.mark.parametrize("bad", [1j, 0.5 + 0j, np.complex128(2.0), np.array([1.0, 2.0 + 1e-9j]), [0.1, 1j]])
+def test_complex_input_is_refused(bad):
+    for name, call in _calls():
+        with pytest.raises(ValueError, match=rf"^{name} must be real"):
+            call(bad)
+
+
+@pytest.mark.parametrize("bad", ["0", b"0", np.array(["0.5", "1"]), [0.1, "2"]])
+def test_string_input_is_refused(bad):
+    for name, call in _calls():
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call(bad)
+
+
+def test_integers_beyond_float_range_and_odd_objects_are_refused():
+    for name, call in _calls():
+        with pytest.raises(ValueError, match=rf"^{name} must be finite, got an integer too large"):
+            call(10**400)
+        with pytest.raises(ValueError, match=rf"^{name} must be finite, got an integer too large"):
+            call([1, 10**400])
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call([[0.1, 0.2], [0.3]])  # ragged
+        with pytest.raises(ValueError, match=rf"^{name} must be a real number"):
+            call(object())
+
+
+def test_real_numbers_of_any_type_give_the_float_answer():
+    ref_c, ref_s = fresnel_cs(np.array([0.0, 1.0, 2.0]))
+    for v in ([0, 1, 2], np.array([0, 1, 2], np.int64), np.array([0.0, 1.0, 2.0], np.float32),
+              [np.float64(0.0), 1, np.int32(2)], np.array([False, True, True]) * np.array([0, 1, 2])):
+        c, s = fresnel_cs(v)
+        assert np.array_equal(c, ref_c) and np.array_equal(s, ref_s)
+    assert fresnel_cs(True)[0] == fresnel_cs(1.0)[0]
+    x, y = generalized_fresnel(1, np.int64(2), np.float32(0.5))
+    xr, yr = generalized_fresnel(1.0, 2.0, 0.5)
+    assert np.array_equal(x, xr) and np.array_equal(y, yr)
