@@ -3,6 +3,7 @@ broadcast-compatible shapes, each refusal a ValueError that names the argument."
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
@@ -13,10 +14,11 @@ TWO_PI = 2.0 * math.pi
 def as_real_array(name: str, value) -> np.ndarray:
     """``value`` as a float64 array (a 0-d array for a scalar), refusing what is not a real number.
 
-    Accepted: Python ints and floats, numpy integer, boolean and float scalars and arrays, and
-    (nested) sequences of them.  Refused, with a ValueError naming ``name``: complex numbers (numpy
-    would drop the imaginary part with only a ComplexWarning), strings (numpy would parse them),
-    other objects, ragged sequences, and integers beyond the float range.  Finiteness is not
+    Accepted: Python ints and floats, numpy integer, boolean and float scalars and arrays, other
+    real numbers (fractions, decimals), and (nested) sequences of them.  Refused, with a ValueError
+    naming ``name``: complex numbers (numpy would drop the imaginary part with only a
+    ComplexWarning), strings (numpy would parse them), None and other objects, ragged sequences,
+    and integers beyond the float range.  Finiteness is not
     checked here (see :func:`check_arrays`).
     """
     if type(value) is np.ndarray and value.dtype == np.float64:
@@ -36,14 +38,12 @@ def as_real_array(name: str, value) -> np.ndarray:
         for v in arr.flat:
             if isinstance(v, (complex, np.complexfloating)):
                 raise ValueError(f"{name} must be real, got a complex value")
-            if isinstance(v, (str, bytes)):
-                raise ValueError(f"{name} must be a real number or an array of them, got a string")
+            if not isinstance(v, numbers.Number):  # None, strings, other objects
+                raise ValueError(f"{name} must be a real number or an array of them, got {type(v).__name__}")
         try:
             return arr.astype(np.float64)
         except OverflowError:
             raise ValueError(f"{name} must be finite, got an integer too large for a float") from None
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name} must be a real number or an array of them ({exc})") from None
     raise ValueError(f"{name} must be a real number or an array of them, got dtype {arr.dtype}")
 
 

@@ -1,17 +1,14 @@
-"""Fixed-node Gauss-Legendre quadrature of the moments int_0^1 t^k e^{i phi(t)} dt, k = 0..4.
+"""Fixed-node Gauss-Legendre quadrature of the moments M_k = int_0^1 t^k e^{i phi(t)} dt.
 
-Used inside the Newton iterations of the G1 and G2 fits, where a batch of moments costs one cos,
-one sin and one product with the weights.  For phi(t) = c + b t + a t^2/2 the integrand is entire, and n
-nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope max |phi'(t)| = max(|b|, |a + b|)
-stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
+Used inside the Newton iterations of the G1 and G2 fits.  For phi(t) = c + b t + a t^2/2 the
+integrand is entire, and n nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope
+max |phi'(t)| = max(|b|, |a + b|) stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
 twice the bound: the worst case is a phase slope running from +bound to -bound).  The bounds
 were found by bisection against the closed form (clothoid.fresnel, itself checked against
 mpmath); tests/test_clothoid_fit.py checks each row.  The G1 fit checks its result in closed
 form; the G2 fit relies on the table for its check, and uses the closed form beyond its last row.
 """
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -25,7 +22,7 @@ SLOPE_MAX = GL_TABLE[-1][1]  #: beyond this phase slope no node count of the tab
 #: SLOPE_BOUND[n]: the largest phase slope n nodes integrate to < QUAD_ERR (0 for counts not in the table)
 SLOPE_BOUND = np.zeros(GL_TABLE[-1][0] + 1)
 SLOPE_BOUND[GL_NODES] = GL_SLOPES
-_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+_CACHE: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
 
 
 def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -41,36 +38,31 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return _CACHE[key]
 
 
-#: (1/2 + tau)^k = sum_l MID_TO_END[k, l] tau^l: moments about t = 0 from moments about the middle
-MID_TO_END = np.array([[math.comb(k, l) * 0.5 ** (k - l) if l <= k else 0.0 for l in range(5)] for k in range(5)])
+def pair_rule(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The n-node rule (n even) as n/2 pairs of nodes t = 1/2 -+ tau, for the moments M_0..M_2.
 
+    About the middle, s = t - 1/2, a phase is phi = phi_m + B s + A s^2, and at a pair of nodes
+    e^{i phi} = e^{i phi_m} (E +- O) with E = cos(B tau) e^{i A tau^2}, O = i sin(B tau) e^{i A tau^2}.
+    The rule's sum of t^k e^{i phi} is then e^{i phi_m} sum over the pairs of W_E[., k] E + W_O[., k] O,
+    with (w the Legendre weight of the pair's node 2 tau on [-1, 1])
 
-def pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The n-node rule (n even) as n/2 pairs of nodes t = 1/2 -+ tau about the middle of [0, 1].
+        W_E = w (1, 1/2, 1/4 + tau^2),        W_O = w (0, tau, tau)        for k = 0, 1, 2.
 
-    Returns (tau, tau^2, W_even, W_odd): tau > 0 (n/2,), and the weights of the moments about the
-    middle, N_l = int_0^1 (t - 1/2)^l f(t) dt, l = 0..4: for each pair, the Legendre weight w (the
-    two nodes' weights w/2 summed) times tau^l, W_even (n/2, 3) for l = 0, 2, 4 and W_odd (n/2, 2)
-    for l = 1, 3.  Then N_l = sum over the pairs of W[., l] (f(1/2 + tau) + (-1)^l f(1/2 - tau)) / 2.
+    Returns (tau (n/2,), tau^2, W): W (re|im, 2 n/2, k) holds, for the pairs' E then O, the weights
+    of the real and the imaginary parts of E (cos(B tau) cos, cos(B tau) sin of A tau^2) and of
+    O (sin(B tau) sin, sin(B tau) cos of A tau^2: O's real part is minus the first).
     """
     key = (-n, 0)
     if key not in _CACHE:
         x, w = np.polynomial.legendre.leggauss(n)
         h = n // 2
         tau = 0.5 * x[h:]
-        wp = 0.5 * (w[h:] + w[h - 1 :: -1])  # the pair's weight (the two agree to rounding)
-        even = np.stack([wp * tau ** (2 * i) for i in range(3)], axis=1)
-        odd = np.stack([wp * tau ** (2 * i + 1) for i in range(2)], axis=1)
-        _CACHE[key] = (tau, tau * tau, even, odd)
+        wp = 0.5 * (w[h:] + w[h - 1 :: -1])  # the pair's weight (its two nodes' agree to rounding)
+        w_e = np.stack([wp, 0.5 * wp, wp * (0.25 + tau * tau)], axis=1)
+        w_o = np.stack([0.0 * wp, wp * tau, wp * tau], axis=1)
+        weights = np.stack([np.concatenate([w_e, -w_o]), np.concatenate([w_e, w_o])])
+        _CACHE[key] = (tau, tau * tau, weights)
     return _CACHE[key]
-
-
-def nodes_for(slope: float) -> int:
-    """Node count for the largest phase slope (the last row's count beyond the table)."""
-    for n, s in GL_TABLE:
-        if slope <= s:
-            return n
-    return GL_TABLE[-1][0]
 
 
 def nodes_each(slope: np.ndarray) -> np.ndarray:

@@ -7,8 +7,8 @@ are those of E. Bertolazzi, M. Frego, "G1 fitting with clothoids", Math. Methods
 
 Problem: join (x0, y0, theta0, kappa0) to (x1, y1, theta1, kappa1) by three clothoids
 S0, SM, S1 (lengths s0, sM, s1) so that position, heading and curvature match at both ends
-and at the two joints (G2).  The plan is B&F 2018's (three arcs, the outer lengths fixed from a
-G1 fit, Newton on the two remaining equations); the derivation below is ours.
+and at the two joints (G2).  The plan is B&F 2018's: three arcs, the outer lengths fixed from a
+G1 fit, and Newton's method on the two equations that remain; the derivation below is ours.
 
 Normalization.  Map the chord to [-1, 1] on the x axis: lambda = |P1 - P0| / 2, phi = chord
 angle; th0 = theta0 - phi, th1 = theta1 - phi reduced to (-pi, pi]; K0 = kappa0 lambda,
@@ -46,36 +46,33 @@ Equations.  The two remaining conditions say the arcs reach P1:
 
     F(sM, u) = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 = 0         (complex: x and y)
 
-solved by Newton's method, started from sM = L - s0 - s1 and the u that gives the three arcs
-the G1 curve's mean heading (the small-deflection linearization, see ``_initial_guess``).  Where
-Newton fails from there it is restarted from the G1 curve cut at s0 and L - s1.
-
-With q in {sM, u}, d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q,
-b_q, a_q from the table above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM)
-(see ``_jacobian``).  While |F| > CHEB_MIN the step is Chebyshev's (Newton's plus the
-second-order correction -J^-1 F''[d, d] / 2, from M_0..M_4: ``_second_derivative``), which
-converges cubically; nearer the root it is Newton's.  Typically three or four evaluations.
+solved by Newton's method (B&F 2018 solve their pair of equations the same way), started from
+sM = L - s0 - s1 and the u that gives the three arcs the G1 curve's mean heading (the
+small-deflection linearization, see ``_initial_guess``).  Where Newton fails from there it is
+restarted from the G1 curve cut at s0 and L - s1.  With q in {sM, u},
+d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q, b_q, a_q from the table
+above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM) (see ``_jacobian``).
+Typically three or four evaluations of F.
 
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
-(clothoid/_quad.py).  Each problem's node count follows the largest phase slope
-max(|b|, |a + b|) of its start, so that each moment's error is below 5e-13 (``GL_TABLE``,
-checked against the closed form in the tests).  Only the problems not yet converged go on
-iterating; Newton stops for a problem on an evaluation with |F| <= NEWTON_TOL.
+(clothoid/_quad.py), each arc with the node count its start phase slope max(|b|, |a + b|)
+needs for an error below 5e-13 in M_0..M_2 (``GL_TABLE``, checked against the closed form in the
+tests).  A problem stops iterating on an evaluation with |F| <= NEWTON_TOL.
 
-The check.  At the returned point F is taken from that last evaluation where its node count is
-valid for the final arcs, and re-evaluated where it is not: with more nodes, or in closed form
-(clothoid.fresnel) beyond the table or for a curve longer than ``QUAD_LENGTH_MAX``; |F| <=
-CHECK_TOL must hold.  Where it fails although Newton nearly converged (|F| <= NEAR_TOL), Newton
-goes on with the closed-form residual.  A solution is reported ok only when the end point is
-within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths are
-positive and at most ``MAX_LENGTH_RATIO`` chords in total.
+The check.  At the returned point F is taken from that last evaluation where its node counts
+are valid for the final arcs, and re-evaluated where they are not: with more nodes, or in
+closed form (clothoid.fresnel) beyond the table or for a curve longer than ``QUAD_LENGTH_MAX``;
+|F| <= CHECK_TOL must hold.  Where it fails although Newton nearly converged (|F| <= NEAR_TOL),
+Newton goes on with the closed-form residual.  A solution is reported ok only when the end
+point is within ``POS_TOL`` * chord of P1, heading and curvature match there, and all lengths
+are positive and at most ``MAX_LENGTH_RATIO`` chords in total.
 
 One problem, any batch.  A single problem is a batch of one, and a problem's answer does not
-depend on the batch around it, to the last bit: every choice (node count, Chebyshev or Newton,
-when to stop) is made per problem; the arithmetic is elementwise; the quadrature sums each
-problem's nodes along its own row (no matrix product, whose rounding can depend on the number of
-rows); and the closed form, whose series lengths follow the largest argument of a call, is
-evaluated one problem per call.
+depend on the batch around it, to the last bit: every choice (node counts, when to stop, when
+to restart) is made per problem; the arithmetic is elementwise; the quadrature sums each arc's
+nodes in a fixed order (no matrix product, whose rounding can depend on the number of rows);
+and the closed form, whose series lengths follow the largest argument of a call, is evaluated
+one problem per call.
 """
 from __future__ import annotations
 
@@ -85,7 +82,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
-from clothoid._quad import GL_TABLE, MID_TO_END, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each, pairs
+from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each, pair_rule
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _closed_moments
 from clothoid.g1 import guess_a
@@ -102,19 +99,138 @@ QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / QUAD_ERR
 MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CLOSED_ITER = 6  #: evaluations of the closed-form fallback
-CHEB_EVALS = 2  #: Chebyshev's step in a run's first evaluations only (then Newton's)
-#: below this many runs, finished runs stay in place (frozen) until they are a quarter of them
-COMPACT_MIN = 64
-FALLBACK_AT = 8  #: after this many evaluations a still-iterating problem also runs from the fallback start
-CHEB_MIN = 1e-5  #: |F| below which the Chebyshev correction is skipped (Newton: |F|^2 < NEWTON_TOL)
+FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also runs from the fallback start
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
+# Evaluation strategy only (no effect on any result): below COMPACT_MIN runs, finished runs stay
+# in the arrays until they are a quarter of them; while padding every arc to the largest node
+# count adds at most PAD_WASTE node evaluations, the arcs are integrated in one padded pass
+# (else grouped by node count, CHUNK arcs a call).
+COMPACT_MIN = 64
+PAD_WASTE = 1024
+CHUNK = 1024
 
 _G1_T, _G1_W = gl(6, 1)[0][1], gl(6, 1)[1][:, 0]  # the fixed 6-node rule of the start's X_0
 
+# --------------------------------------------------------------------------------------------
+# Gauss-Legendre moments M_0..M_2 of the arcs (clothoid/_quad.py), each arc its own node count
+# --------------------------------------------------------------------------------------------
+
+_Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
+
+# The rules of GL_TABLE as pairs (clothoid._quad.pair_rule), padded to the largest rule's pair
+# count (tau = 0 and weight 0 beyond a rule's own pairs, in its E block and in its O block):
+# column r holds GL_TABLE row r; _ROW[n] is the row of node count n.
+_ROW = np.zeros(GL_TABLE[-1][0] + 1, np.intp)
+_HMAX = GL_TABLE[-1][0] // 2
+_PAD_TAU, _PAD_TAU2 = np.zeros((_HMAX, len(GL_TABLE))), np.zeros((_HMAX, len(GL_TABLE)))
+_PAD_W = np.zeros((2, 2 * _HMAX, 3, len(GL_TABLE)))
+for _r, (_n, _) in enumerate(GL_TABLE):
+    _ROW[_n], _h = _r, _n // 2
+    _tau, _tau2, _w = pair_rule(_n)
+    _PAD_TAU[:_h, _r], _PAD_TAU2[:_h, _r] = _tau, _tau2
+    _PAD_W[:, :_h, :, _r], _PAD_W[:, _HMAX : _HMAX + _h, :, _r] = _w[:, :_h], _w[:, _h:]
+
+
+class _Nodes:
+    """The quadrature node count of each arc of each problem, and how the arcs are integrated.
+
+    ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
+    Where padding costs little (PAD_WASTE) they are integrated in one pass, each padded to the
+    largest count (``rows``: each arc's column of the padded tables); else they are sorted by
+    node count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)]).
+    """
+
+    __slots__ = ("count", "nmax", "rows", "order", "groups")
+
+    def __init__(self, count: np.ndarray) -> None:
+        self.count = count
+        flat = count.ravel()
+        self.nmax = int(flat.max()) if flat.size else 0
+        if self.nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
+            self.rows = _ROW[flat]
+            return
+        rows = _ROW[flat].astype(np.int8)
+        self.rows, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
+        ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
+        self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
+
+
+def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int = 3) -> np.ndarray:
+    """Gauss-Legendre moments M_0..M_{nk-1} (nk = 1 or 3) of the three arcs: complex (arc, k, M).
+
+    The padded pass adds, after each block of an arc's own terms, terms of weight 0, which leave
+    its sums unchanged: both passes give the same bits, and an arc's moments depend on nothing but
+    its own phase and node count.
+    """
+    size = arcs[0][0].size
+    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
+    if nodes.rows is not None:  # one padded pass
+        h, rows = nodes.nmax // 2, nodes.rows
+        w = np.concatenate([_PAD_W[:, :h], _PAD_W[:, _HMAX : _HMAX + h]], axis=1)[:, :, :nk, rows]
+        res = _pair_sums(coef, _PAD_TAU[:h, rows], _PAD_TAU2[:h, rows], w, nk)
+    else:  # by node count, in sorted order, a chunk of arcs a call
+        coef = coef[:, nodes.order]
+        res_sorted = np.empty((nk, 3 * size), complex)
+        for n, lo, hi in nodes.groups:
+            tau, tau2, w = pair_rule(n)
+            for start in range(lo, hi, CHUNK):
+                part = slice(start, min(start + CHUNK, hi))
+                res_sorted[:, part] = _pair_sums(coef[:, part], tau[:, None], tau2[:, None], w[:, :, :nk, None], nk)
+        res = np.empty_like(res_sorted)
+        res[:, nodes.order] = res_sorted
+    return res.reshape(nk, 3, size).transpose(1, 0, 2)
+
+
+def _pair_sums(coef: np.ndarray, tau, tau2, w, nk: int) -> np.ndarray:
+    """The rule's M_k = sum_j w_j t_j^k e^{i phi(t_j)}, phi = c + b t + a t^2/2, for arcs coef
+    (c|b|a, K), by pairs of nodes about the middle (clothoid._quad.pair_rule): complex (k, K).
+
+    About the middle the phase is phi_m + B s + A s^2 with phi_m = c + b/2 + a/8 (the heading
+    there), B = b + a/2 and A = a/2, so per pair only the cos and sin of the small angles A tau^2
+    and B tau are needed, and e^{i phi_m} multiplies the sums.  Each sum runs over the arc's pairs
+    in a fixed order (a reduction along the leading axis: sequential, for every arc alike).
+
+    tau, tau2: (pairs, K) or (pairs, 1); w: (re|im, E and O pairs, k, K) or (.., 1).
+    """
+    c, b, a = coef
+    h = tau.shape[0]
+    half_a = 0.5 * a
+    ang = tau2 * half_a  # A tau^2: (pair, arc)
+    parts = np.empty((2, 2 * h, c.size))  # re|im of the pairs' E, then O (up to O's sign of re)
+    cos_a, sin_a = np.cos(ang), np.sin(ang)
+    np.multiply(tau, b + half_a, out=ang)  # B tau
+    cos_b = np.cos(ang)
+    np.multiply(cos_b, cos_a, out=parts[0, :h])
+    np.multiply(cos_b, sin_a, out=parts[1, :h])
+    if nk > 1:  # (M_0 has no O term)
+        sin_b = np.sin(ang)
+        np.multiply(sin_b, sin_a, out=parts[0, h:])
+        np.multiply(sin_b, cos_a, out=parts[1, h:])
+        r = np.add.reduce(parts[:, :, None] * w, axis=1)  # (re|im, k, arc)
+    else:
+        r = np.add.reduce(parts[:, :h, None] * w[:, :h], axis=1)
+    out = np.empty((nk, c.size), complex)
+    out.real, out.imag = r[0], r[1]
+    out *= np.exp(1j * (c + 0.5 * b + 0.125 * a))  # e^{i phi_m}
+    return out
+
+
+def _closed_m0(arcs: _Arcs) -> np.ndarray:
+    """M_0 of the three arcs in closed form (clothoid.fresnel): complex (arc, M).
+
+    One problem per call: the closed form's series lengths follow the largest argument of a call,
+    so a batched call would make a problem's last bits depend on the others.
+    """
+    coef = np.array(arcs)  # (arc, c|b|a, M)
+    out = np.empty((3, coef.shape[2]), complex)
+    for j in range(coef.shape[2]):
+        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j].T))[0]
+    return out
+
 
 # --------------------------------------------------------------------------------------------
-# The normalized problem and the residual
+# The normalized problem, the residual and Newton's step
 # --------------------------------------------------------------------------------------------
 
 
@@ -146,9 +262,6 @@ class _Problem:
         return _Problem(*(np.concatenate([getattr(self, f), getattr(other, f)]) for f in self._FIELDS))
 
 
-_Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
-
-
 def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray) -> tuple[_Arcs, tuple]:
     """v from the heading balance (1) and the arcs' phase coefficients (c, b, a).
 
@@ -172,141 +285,9 @@ def _arc_slopes(arcs: _Arcs) -> np.ndarray:
     return np.array([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
 
 
-# The rules of GL_TABLE as pairs about the middle (clothoid._quad.pairs), padded to the largest
-# rule's pair count (tau = 0, weight 0 beyond a rule's own pairs): column r holds row r's rule;
-# _ROW[n] is the row of node count n.
-_ROW = np.zeros(GL_TABLE[-1][0] + 1, np.intp)
-_HMAX = GL_TABLE[-1][0] // 2
-_PAD_TAU, _PAD_TAU2 = np.zeros((_HMAX, len(GL_TABLE))), np.zeros((_HMAX, len(GL_TABLE)))
-_PAD_EVEN, _PAD_ODD = np.zeros((_HMAX, 3, len(GL_TABLE))), np.zeros((_HMAX, 2, len(GL_TABLE)))
-for _r, (_n, _) in enumerate(GL_TABLE):
-    _ROW[_n] = _r
-    _PAD_TAU[: _n // 2, _r], _PAD_TAU2[: _n // 2, _r], _PAD_EVEN[: _n // 2, :, _r], _PAD_ODD[: _n // 2, :, _r] = pairs(_n)
-_ODD_SIGN = np.array([-1.0, 1.0])[:, None, None, None]  # i sin(B) e^{iA}: its real part is -sin(B) sin(A)
-#: while padding every arc to the largest node count adds at most this many node evaluations,
-#: the arcs are integrated in one padded pass (else grouped by node count)
-PAD_WASTE = 1024
-CHUNK = 100000  #: arcs per quadrature call (keeps the temporaries small)
-
-
-class _Nodes:
-    """The quadrature node count of each arc of each problem.
-
-    ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
-    Where padding costs little (PAD_WASTE) the arcs are integrated in one pass, each padded to the
-    largest count (``rows``: each arc's row of the padded tables); else they are sorted by node
-    count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)] in the
-    sorted order).
-    """
-
-    __slots__ = ("count", "nmax", "rows", "order", "groups")
-
-    def __init__(self, count: np.ndarray) -> None:
-        self.count = count
-        flat = count.ravel()
-        nmax = int(flat.max()) if flat.size else 0
-        if nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
-            self.nmax, self.rows = nmax, _ROW[flat]
-            return
-        rows = _ROW[flat].astype(np.int8)
-        self.order = np.argsort(rows, kind="stable")  # (a radix sort, for 8-bit keys)
-        ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
-        self.rows = None
-        self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
-
-
-def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int) -> np.ndarray:
-    """Gauss-Legendre moments M_0..M_{nk-1} of the three arcs: complex (arc, k, M), nk <= 5.
-
-    Each arc is integrated with its own node count (``nodes``), by :func:`_gl_sum`.  The padded
-    pass (few arcs) adds, after an arc's own nodes, terms of weight 0, which leave its sums
-    unchanged, so both passes give the same bits, and an arc's moments depend on nothing but
-    its own phase and node count.
-    """
-    size = arcs[0][0].size
-    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
-    ne, no = (nk + 1) // 2, nk // 2
-    if nodes.rows is not None:  # one padded pass
-        h, rows = nodes.nmax // 2, nodes.rows
-        res = _gl_sum(coef, _PAD_TAU[:h, rows], _PAD_TAU2[:h, rows], _PAD_EVEN[:h, :ne, rows],
-                      _PAD_ODD[:h, :no, rows], nk)
-    else:  # by node count, in sorted order
-        coef = coef[:, nodes.order]
-        sorted_res = np.empty((nk, 3 * size), complex)
-        for n, lo, hi in nodes.groups:
-            tau, tau2, even, odd = pairs(n)
-            for start in range(lo, hi, CHUNK):  # (small temporaries)
-                part = slice(start, min(start + CHUNK, hi))
-                sorted_res[:, part] = _gl_sum(coef[:, part], tau[:, None], tau2[:, None], even[:, :ne, None],
-                                              odd[:, :no, None], nk)
-        res = np.empty_like(sorted_res)
-        res[:, nodes.order] = sorted_res
-    return res.reshape(nk, 3, size).transpose(1, 0, 2)
-
-
-def _gl_sum(coef: np.ndarray, tau, tau2, even, odd, nk: int) -> np.ndarray:
-    """M_k = sum_j w_j t_j^k e^{i phi(t_j)}, phi = c + b t + a t^2/2, for arcs coef = (c, b, a) (3, K):
-    complex (k, K).
-
-    About the middle, t = 1/2 + s, the phase is phi_m + B s + A s^2 with phi_m = c + b/2 + a/8
-    (the heading there), B = b + a/2, A = a/2.  For a pair of nodes s = -+tau the factor
-    e^{i phi_m} e^{i A tau^2} is common and e^{-+ i B tau} differ, so the moments about the middle
-    N_l = e^{i phi_m} sum_pairs W_l e^{i A tau^2} (cos(B tau) for l even, i sin(B tau) for l odd)
-    need per pair the cos and sin of the small angles A tau^2 and B tau only (clothoid._quad.pairs:
-    tau, tau^2, W_even, W_odd); then M_k = sum_l MID_TO_END[k, l] N_l.  The sums over pairs run
-    along the leading axis (a sequential sum for each arc and moment).
-
-    tau, tau2: (pairs, K) or (pairs, 1); even, odd: (pairs, l, K) or (pairs, l, 1).
-    """
-    c, b, a = coef
-    half_a = 0.5 * a
-    ang = tau2 * half_a  # A tau^2 (pairs, arcs)
-    trig = np.empty((4,) + ang.shape)  # cos, sin of A tau^2; cos, sin of B tau
-    np.cos(ang, out=trig[0])
-    np.sin(ang, out=trig[1])
-    np.multiply(tau, b + half_a, out=ang)  # B tau
-    np.cos(ang, out=trig[2])
-    np.sin(ang, out=trig[3])
-    # e^{iA tau^2} times cos(B tau) (even l) and sin(B tau) (odd l: times i), as re|im
-    parts = np.empty((2, 2) + ang.shape)
-    np.multiply(trig[2], trig[0], out=parts[0, 0])
-    np.multiply(trig[2], trig[1], out=parts[0, 1])
-    np.multiply(trig[3], trig[1], out=parts[1, 0])  # (the real part is minus this)
-    np.multiply(trig[3], trig[0], out=parts[1, 1])
-    mid = np.empty((2, nk, c.size))  # re|im of e^{-i phi_m} N_l
-    mid[:, 0::2] = np.add.reduce(parts[0][:, :, None] * even, axis=1)
-    mid[:, 1::2] = np.add.reduce(parts[1][:, :, None] * (_ODD_SIGN * odd), axis=1)
-    end = np.add.reduce(MID_TO_END[:nk, :nk, None] * mid[:, None], axis=2)  # (re|im, k, arc)
-    rot = np.exp(1j * (c + 0.5 * b + 0.125 * a))  # e^{i phi_m}
-    out = np.empty((nk, c.size), complex)
-    np.multiply(end[0], rot.real, out=out.real)
-    out.real -= end[1] * rot.imag
-    np.multiply(end[0], rot.imag, out=out.imag)
-    out.imag += end[1] * rot.real
-    return out
-
-
-def _closed_m0(arcs: _Arcs) -> np.ndarray:
-    """M_0 of the three arcs in closed form (clothoid.fresnel): complex (arc, M).
-
-    One problem per call: the closed form's series lengths follow the largest argument of a call,
-    so a batched call would make a problem's last bits depend on the others.
-    """
-    coef = np.array(arcs)  # (arc, c|b|a, M)
-    out = np.empty((3, coef.shape[2]), complex)
-    for j in range(coef.shape[2]):
-        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j].T))[0]
-    return out
-
-
 def _residual(p: _Problem, sm: np.ndarray, m0: np.ndarray) -> np.ndarray:
     """F = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 (complex; zero when the arcs reach P1)."""
     return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
-
-
-# --------------------------------------------------------------------------------------------
-# Newton's (Chebyshev's) step
-# --------------------------------------------------------------------------------------------
 
 
 def _jacobian(p: _Problem, sm, u, aux, m) -> tuple[np.ndarray, np.ndarray]:
@@ -339,64 +320,16 @@ def _solve_2x2(js, su, r) -> tuple[np.ndarray, np.ndarray]:
     return -(su.conjugate() * r).real / det, -(js.conjugate() * r).imag / det
 
 
-def _second_derivative(p: _Problem, sm, u, aux, m, ds, du) -> np.ndarray:
-    """F'' = d^2/dt^2 F(sM + t ds, u + t du) at t = 0, from the moments M_0..M_4.
-
-    For an arc of length L(t) and phase phi = c(t) + b(t) tau + a(t) tau^2/2, with
-    P1 = c' + b' tau + a' tau^2/2 and P2 = c'' + b'' tau + a'' tau^2/2 (t-derivatives),
-
-        d^2/dt^2 [L M_0] = L'' M_0 + 2 L' i int P1 e^{i phi} + L int (i P2 - P1^2) e^{i phi},
-
-    where int tau^k e^{i phi} = M_k.  Along the line, v(t) = N / (s1 + sM) with
-    N = 2D - (s0 + sM) u gives v' = (N' - v ds) / (s1 + sM), v'' = (N'' - 2 v' ds) / (s1 + sM);
-    the arcs' (c, b, a) are those of ``_arcs`` (only L = sM varies, linearly).
-    """
-    den, v, s0m = aux
-    ma, mm, mb = m
-    v1 = (-(ds * u + s0m * du) - v * ds) / den
-    v2 = (-2.0 * ds * du - 2.0 * v1 * ds) / den
-    # S0: only a = s0 (u - K0) varies, a' = s0 du, a'' = 0; P1 = a' tau^2/2: -s0 (a'^2 / 4) M_4
-    f2 = (-0.5 * p.q0 * du * du * p.s0) * ma[4]
-    # SM: c = thA = e0 + h0 u, b = sM u, a = sM (v - u), L = sM
-    c1 = p.h0 * du
-    b1 = ds * u + sm * du
-    a1 = ds * (v - u) + sm * (v1 - du)
-    a2 = 2.0 * ds * (v1 - du) + sm * v2
-    p1 = c1 * mm[0] + b1 * mm[1] + 0.5 * a1 * mm[2]
-    p2 = 2.0 * ds * du * mm[1] + 0.5 * a2 * mm[2]
-    p1sq = (c1 * c1 * mm[0] + 2.0 * c1 * b1 * mm[1] + (b1 * b1 + c1 * a1) * mm[2] + a1 * b1 * mm[3]
-            + 0.25 * a1 * a1 * mm[4])
-    f2 = f2 + 2j * ds * p1 + sm * (1j * p2 - p1sq)
-    # S1: (c, b, a)' = v' Q, (c, b, a)'' = v'' Q with Q = (-s1/2, s1, -s1): phi_t = v' Q(tau),
-    # Q(tau) = s1 (tau - (1 + tau^2)/2), Q^2 = s1^2 (1/4 - tau + 3/2 tau^2 - tau^3 + tau^4/4)
-    q = mb[1] - 0.5 * (mb[0] + mb[2])  # int Q e^{i phi} / s1
-    qq = 0.25 * (mb[0] + mb[4]) - mb[1] - mb[3] + 1.5 * mb[2]  # int Q^2 e^{i phi} / s1^2
-    return f2 + p.q1 * (1j * v2 * q - (v1 * v1 * p.s1) * qq)
-
-
-def _step(p: _Problem, sm, u, aux, m, f, cheb: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """One safeguarded step of Newton's method, or Chebyshev's where ``cheb`` (a mask) allows.
-
-    Newton: J d = -F.  Chebyshev: q+ = q + d + c with J c = -F''[d, d] / 2 (cubic convergence;
-    needs M_3, M_4 in m); the correction is taken only where it is small against d (near the
-    root; elsewhere plain Newton).  Safeguards: sM at most halves per step; u moves the joint
-    heading by <= ~pi/4.
-    """
-    js, su = _jacobian(p, sm, u, aux, m)
-    ds, du = _solve_2x2(js, su, f)
-    s0m = aux[2]
-    if cheb is not None and cheb.any():
-        cs, cu = _solve_2x2(js, su, 0.5 * _second_derivative(p, sm, u, aux, m, ds, du))
-        small = np.abs(cs) / sm + np.abs(cu) * s0m <= 0.5 * (np.abs(ds) / sm + np.abs(du) * s0m)
-        take = cheb & small
-        ds = ds + np.where(take, cs, 0.0)
-        du = du + np.where(take, cu, 0.0)
-    du_max = (0.5 * math.pi) / s0m  # / (s0 + sM)
+def _step(p: _Problem, sm, u, aux, m, f) -> tuple[np.ndarray, np.ndarray]:
+    """One safeguarded Newton step, J d = -F: sM at most halves, and u moves the joint heading by
+    at most ~pi/4."""
+    ds, du = _solve_2x2(*_jacobian(p, sm, u, aux, m), f)
+    du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
     return np.maximum(sm + ds, 0.5 * sm), u + np.minimum(np.maximum(du, -du_max), du_max)
 
 
 # --------------------------------------------------------------------------------------------
-# Newton's method, the check and the fallbacks
+# Newton's method from both starts, the check, the closed-form fallback
 # --------------------------------------------------------------------------------------------
 
 
@@ -404,16 +337,14 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     """Newton on (sM, u) by quadrature, each arc with its own node count ``count`` (arc, M).
 
     A run is one problem iterated from one start.  Each iteration evaluates F at the current
-    point and then steps: Chebyshev's step in a run's first CHEB_EVALS evaluations where
-    |F| > CHEB_MIN, Newton's otherwise.  A run stops on an evaluation with |F| <= NEWTON_TOL (or
-    a non-finite F: it never recovers), or after MAX_ITER evaluations, so F and M_0 returned
-    belong to the returned point.  ``launch`` = (at, (sM, u) fallback start, its node counts):
-    each run still iterating after its evaluation ``at`` gets a companion run, the same problem
-    from the fallback start, which iterates alongside it (runs do not interact, so this only
-    saves time: see ``_newton_both``).
+    point and then steps; a run stops on an evaluation with |F| <= NEWTON_TOL (or a non-finite
+    F: it never recovers), or after MAX_ITER evaluations, so F and M_0 returned belong to the
+    returned point.  ``launch`` = (at, fallback start (sM, u), its node counts): each run still
+    iterating after its evaluation ``at`` gets a companion run, the same problem from the
+    fallback start, which then iterates alongside (runs do not interact: see ``_newton_both``).
 
-    Returns, per run (0..M-1 from the start, M + j the fallback run of problem j), sM, u, F,
-    M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
+    Returns, per run (0..M-1 from the start, M + j the fallback run of problem j where launched),
+    sM, u, F, M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
     """
     size = sm.size
     runs = 2 * size if launch is not None else size
@@ -422,42 +353,37 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     launched = np.zeros(size, bool)
     run = np.arange(size)  # each active run's id
     run_it = np.zeros(size, np.intp)  # its evaluations so far
-    live = np.ones(size, bool)
-    far_before = np.ones(size, bool)  # |F| > CHEB_MIN at its previous evaluation (the start: yes)
+    live = np.ones(size, bool)  # not finished
     nodes = _Nodes(count)
     for it in range(1, 2 * MAX_ITER + 1):
         run_it += 1
         arcs, aux = _arcs(p, sm, u)
-        cheb = far_before & (run_it <= CHEB_EVALS)
-        m = _quad_moments(arcs, nodes, 5 if cheb.any() else 3)
+        m = _quad_moments(arcs, nodes)
         f = _residual(p, sm, m[:, 0])
-        absf = np.abs(f)
-        done = live & (~(absf > NEWTON_TOL) | (run_it >= MAX_ITER))
+        done = live & (~(np.abs(f) > NEWTON_TOL) | (run_it >= MAX_ITER))
         if done.any():
             fin = np.flatnonzero(done)
             r = run[fin]
             out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], run_it[fin]
-            live = live & ~done
+            live &= ~done
             if not live.any():
                 break
-        step_sm, step_u = _step(p, sm, u, aux, m, f, cheb & (absf > CHEB_MIN) if m.shape[1] == 5 else None)
+        step_sm, step_u = _step(p, sm, u, aux, m, f)
         sm, u = (step_sm, step_u) if live.all() else (np.where(live, step_sm, sm), np.where(live, step_u, u))
-        far_before = absf > CHEB_MIN
         if launch is not None and it == launch[0]:  # companion runs from the fallback start
             loc = np.flatnonzero(live)
             j = run[loc]  # their problems (all runs are still from the start)
             launched[j] = True
-            fb_sm, fb_u = launch[1]
-            p, sm, u = p.join(p.take(loc)), np.concatenate([sm, fb_sm[j]]), np.concatenate([u, fb_u[j]])
+            p = p.join(p.take(loc))
+            sm, u = np.concatenate([sm, launch[1][0][j]]), np.concatenate([u, launch[1][1][j]])
             count = np.concatenate([count, launch[2][:, j]], axis=1)
             run, run_it = np.concatenate([run, size + j]), np.concatenate([run_it, np.zeros(j.size, np.intp)])
-            live, far_before = np.concatenate([live, np.ones(j.size, bool)]), np.concatenate([far_before, np.ones(j.size, bool)])
+            live = np.concatenate([live, np.ones(j.size, bool)])
             nodes = _Nodes(count)
         dead = live.size - np.count_nonzero(live)
-        if dead and (live.size > COMPACT_MIN or 4 * dead >= live.size):  # compact: drop the finished runs
+        if dead and (live.size > COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
             keep = np.flatnonzero(live)
-            p, sm, u, count, run, run_it = p.take(keep), sm[keep], u[keep], count[:, keep], run[keep], run_it[keep]
-            live, far_before = live[keep], far_before[keep]
+            p, sm, u, count, run, run_it, live = p.take(keep), sm[keep], u[keep], count[:, keep], run[keep], run_it[keep], live[keep]
             nodes = _Nodes(count)
     return out_sm, out_u, out_f, out_m0, out_it, launched
 
@@ -467,8 +393,8 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
     the few problems whose quadrature residual fails the check.  A problem stops on an evaluation
     with |F| <= CHECK_TOL.  Returns (sM, u, F, M_0 (arc, M), evaluations per problem)."""
     done = np.zeros(sm.size, bool)
-    f = m0 = None
     evals = np.zeros(sm.size, np.intp)
+    f = m0 = None
     for it in range(1, max_iter + 1):
         arcs, aux = _arcs(p, sm, u)
         m0_new = _closed_m0(arcs)
@@ -481,85 +407,75 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
         done = done | (np.abs(f) <= CHECK_TOL)
         if it == max_iter or done.all():
             break
-        m = _quad_moments(arcs, _Nodes(nodes_each(_arc_slopes(arcs))), 3)
-        step_sm, step_u = _step(p, sm, u, aux, m, f, None)
+        m = _quad_moments(arcs, _Nodes(nodes_each(_arc_slopes(arcs))))
+        step_sm, step_u = _step(p, sm, u, aux, m, f)
         sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
     return sm, u, f, m0, evals
 
 
-def _m0_valid(p: _Problem, sm: np.ndarray, u: np.ndarray, slopes: np.ndarray, closed: np.ndarray) -> np.ndarray:
-    """M_0 of the arcs by enough quadrature nodes for each arc's phase slope, or in closed form
-    where ``closed`` (a slope beyond the table, or a curve too long for the quadrature's error
-    bound).  slopes: (arc, M); returns complex (arc, M)."""
-    arcs = _arcs(p, sm, u)[0]
-    out = np.empty((3, sm.size), complex)
-    quad = np.flatnonzero(~closed)
-    if quad.size:
-        sub = [tuple(x[quad] for x in arc) for arc in arcs]
-        out[:, quad] = _quad_moments(sub, _Nodes(nodes_each(slopes[:, quad])), 1)[:, 0]
-    exact = np.flatnonzero(closed)
-    if exact.size:
-        out[:, exact] = _closed_m0([tuple(x[exact] for x in arc) for arc in arcs])
-    return out
-
-
 def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.ndarray, count: np.ndarray):
-    """The check after Newton (each run with its node counts ``count``), in place: F by a rule
-    valid for the final arcs (GL_TABLE), the closed form beyond it, and where |F| then misses
+    """The check after Newton (each run with its node counts ``count``), in place: F by rules valid
+    for the final arcs (GL_TABLE), the closed form beyond them, and, where |F| then misses
     CHECK_TOL although it is within NEAR_TOL, Newton on the closed-form residual.
 
-    Returns (converged, extra evaluations) per run; sm, u, m0 are updated in place.
+    Returns (converged, extra evaluations) per run; sm, u, f and m0 are updated in place.
     """
-    slopes = _arc_slopes(_arcs(p, sm, u)[0])
+    arcs = _arcs(p, sm, u)[0]
+    slopes = _arc_slopes(arcs)
     too_long = p.s0 + sm + p.s1 > QUAD_LENGTH_MAX
-    redo = np.flatnonzero(np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[count]).any(axis=0)))
-    if redo.size:
-        pr = p.take(redo)
-        closed = too_long[redo] | (slopes[:, redo] > SLOPE_MAX).any(axis=0)
-        m0[:, redo] = _m0_valid(pr, sm[redo], u[redo], slopes[:, redo], closed)
-        f[redo] = _residual(pr, sm[redo], m0[:, redo])
+    redo = np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[count]).any(axis=0))
+    if redo.any():
+        closed = redo & (too_long | (slopes > SLOPE_MAX).any(axis=0))
+        quad = np.flatnonzero(redo & ~closed)
+        if quad.size:  # more nodes
+            sub = [tuple(x[quad] for x in arc) for arc in arcs]
+            m0[:, quad] = _quad_moments(sub, _Nodes(nodes_each(slopes[:, quad])), 1)[:, 0]
+        closed = np.flatnonzero(closed)
+        if closed.size:  # beyond the table, or too long for the quadrature's error bound
+            m0[:, closed] = _closed_m0([tuple(x[closed] for x in arc) for arc in arcs])
+        redo = np.flatnonzero(redo)
+        f[redo] = _residual(p.take(redo), sm[redo], m0[:, redo])
     conv = np.abs(f) <= CHECK_TOL
     extra = np.zeros(sm.size, np.intp)
     near = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
     if near.size:  # nearly there: Newton on the closed-form residual, on those runs only
         smn, un, fn, m0n, itn = _newton_closed(p.take(near), sm[near], u[near], CLOSED_ITER)
-        sm[near], u[near], conv[near], m0[:, near], extra[near] = smn, un, np.abs(fn) <= CHECK_TOL, m0n, itn
+        sm[near], u[near], f[near], m0[:, near], extra[near] = smn, un, fn, m0n, itn
+        conv[near] = np.abs(fn) <= CHECK_TOL
     return conv, extra
 
 
 def _newton_both(p: _Problem, start: tuple, fallback: tuple):
-    """Newton from the start and, where that fails (after the check), from the fallback start.
+    """Newton (with the check) from the start and, where that fails, from the fallback start.
 
-    The result is that of running the two one after the other; to keep a few slow problems from
-    iterating alone twice in a row, a problem still iterating after FALLBACK_AT evaluations gets
-    its fallback run at once, beside the first (``_newton``'s launch), and the other failures
-    theirs afterwards.  Returns (sM, u, converged, M_0 (arc, M), evaluations per problem: both
-    runs' where the fallback's result is used).
+    The result is that of running the two one after the other.  So that a few slow problems do
+    not iterate alone twice in a row, a problem still iterating after FALLBACK_AT evaluations
+    gets its fallback run at once, beside the first (``_newton``'s launch); the other failures
+    get theirs afterwards.  Returns (sM, u, converged, M_0 (arc, M), evaluations per problem:
+    both runs' where the fallback's result is used).
     """
     size = p.th0.size
     count = nodes_each(_arc_slopes(_arcs(p, *start)[0]))
     count_fb = nodes_each(_arc_slopes(_arcs(p, *fallback)[0]))
     sm, u, f, m0, evals, launched = _newton(p, *start, count, (FALLBACK_AT, fallback, count_fb))
-    sm_s, u_s, f_s, m0_s, ev_s = sm[:size], u[:size], f[:size], m0[:, :size], evals[:size]
-    conv_s, extra = _check(p, sm_s, u_s, f_s, m0_s, count)
+    sm_s, u_s, f_s, m0_s, ev_s = sm[:size], u[:size], f[:size], m0[:, :size], evals[:size]  # (views)
+    conv, extra = _check(p, sm_s, u_s, f_s, m0_s, count)
     ev_s += extra
-    # the fallback runs' results where the start's failed
-    j = np.flatnonzero(~conv_s & launched)
+    j = np.flatnonzero(~conv & launched)  # the launched fallback runs' results where the start's failed
     if j.size:
-        pj, r = p.take(j), size + j
+        r = size + j
         smj, uj, fj, m0j = sm[r], u[r], f[r], m0[:, r]
-        convj, extraj = _check(pj, smj, uj, fj, m0j, count_fb[:, j])
-        sm_s[j], u_s[j], conv_s[j], m0_s[:, j] = smj, uj, convj, m0j
+        convj, extraj = _check(p.take(j), smj, uj, fj, m0j, count_fb[:, j])
+        sm_s[j], u_s[j], conv[j], m0_s[:, j] = smj, uj, convj, m0j
         ev_s[j] += evals[r] + extraj
-    # failures without a fallback run yet: theirs now
-    late = np.flatnonzero(~conv_s & ~launched)
+    late = np.flatnonzero(~conv & ~launched)  # failures without a fallback run yet: theirs now
     if late.size:
         pl = p.take(late)
         sml, ul, fl, m0l, evl, _ = _newton(pl, fallback[0][late], fallback[1][late], count_fb[:, late])
         convl, extral = _check(pl, sml, ul, fl, m0l, count_fb[:, late])
-        sm_s[late], u_s[late], conv_s[late], m0_s[:, late] = sml, ul, convl, m0l
+        sm_s[late], u_s[late], conv[late], m0_s[:, late] = sml, ul, convl, m0l
         ev_s[late] += evl + extral
-    return sm_s, u_s, conv_s, m0_s, ev_s
+    return sm_s, u_s, conv, m0_s, ev_s
 
 
 def _initial_guess(th0, th1, k0, k1):
@@ -577,7 +493,7 @@ def _initial_guess(th0, th1, k0, k1):
     delta = th1 - th0
     a = guess_a(th0, th1)
     phase = th0[:, None] + _G1_T * ((delta - a)[:, None] + _G1_T * a[:, None])
-    x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)
+    x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)  # (each row by itself)
     length = 2.0 / np.maximum(x0, 1e-3)  # chord 2
     ka = (delta - a) / length  # G1 curvature at the start and at the end
     kb = (delta + a) / length
@@ -605,7 +521,7 @@ def _initial_guess(th0, th1, k0, k1):
 
 def _solve(x0, y0, t0, k0, x1, y1, t1, k1):
     """The algorithm on 1-D arrays (each of length M, or 1 for a value shared by all problems):
-    normalize, start, Newton (again from the fallback start where it fails), check, world frame.
+    normalize, start, Newton from both starts with the check, the world frame.
 
     Returns (ok (M,), segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length (M,),
     evaluations per problem (M,)).

@@ -305,8 +305,9 @@ def test_bad_input_names_the_argument(fit):
 # the machinery behind G2: the quadrature table, one path for every batch, the fallback
 # ------------------------------------------------------------------------------------------------
 def test_quadrature_table_meets_its_error_bound():
-    """Each GL_TABLE row integrates M_0..M_4 to < 1e-12 up to its phase slope (the check relies on it),
-    as the G2 fit evaluates them (pairs of nodes about the middle, clothoid.g2._quad_moments)."""
+    """Each GL_TABLE row integrates M_0..M_2 to < 1e-12 up to its phase slope (the check relies on it),
+    as the G2 fit evaluates them (pairs of nodes about the middle, clothoid.g2._quad_moments), grouped
+    by node count or padded, with M_0 alone (the check's) the same bits as with M_1, M_2."""
     from clothoid import g2
     from clothoid._quad import GL_TABLE
     from clothoid.fresnel import moments
@@ -320,11 +321,16 @@ def test_quadrature_table_meets_its_error_bound():
         b[:4], e[:4] = [slope, -slope, slope, 0.0], [slope, slope, -slope, slope]
         a, c = e - b, rng.uniform(-math.pi, math.pi, 3 * m)
         arcs = [(c[i::3], b[i::3], a[i::3]) for i in range(3)]
-        quad = g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)), 5)  # (arc, k, problem)
-        exact = moments(5, np.array([c, b, a])).reshape(5, m, 3).transpose(2, 0, 1)
-        assert np.abs(quad[:, :3] - exact[:, :3]).max() < 1e-12, (n, slope)
-        # M_3, M_4 serve only the Chebyshev correction (and the closed form itself loses digits there)
-        assert np.abs(quad[:, 3:] - exact[:, 3:]).max() < 1e-8, (n, slope)
+        quad = g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)))  # (arc, k, problem)
+        exact = moments(3, np.array([c, b, a])).reshape(3, m, 3).transpose(2, 0, 1)
+        assert np.abs(quad - exact).max() < 1e-12, (n, slope)
+        assert np.array_equal(g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)), 1)[:, 0], quad[:, 0])
+        few = [tuple(v[:5] for v in arc) for arc in arcs]  # the padded pass (5 problems, counts 6 and n)
+        count = np.full((3, 5), n)
+        count[0] = 6
+        padded = g2._quad_moments(few, g2._Nodes(count))
+        assert g2._Nodes(count).rows is not None
+        assert np.array_equal(padded[1:], quad[1:, :, :5])
 
 
 def _bits(r: G2Result) -> np.ndarray:
