@@ -38,33 +38,6 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return _CACHE[key]
 
 
-def pair_rule(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The n-node rule (n even) as n/2 pairs of nodes t = 1/2 -+ tau, for the moments M_0..M_2.
-
-    About the middle, s = t - 1/2, a phase is phi = phi_m + B s + A s^2, and at a pair of nodes
-    e^{i phi} = e^{i phi_m} (E +- O) with E = cos(B tau) e^{i A tau^2}, O = i sin(B tau) e^{i A tau^2}.
-    The rule's sum of t^k e^{i phi} is then e^{i phi_m} sum over the pairs of W_E[., k] E + W_O[., k] O,
-    with (w the Legendre weight of the pair's node 2 tau on [-1, 1])
-
-        W_E = w (1, 1/2, 1/4 + tau^2),        W_O = w (0, tau, tau)        for k = 0, 1, 2.
-
-    Returns (tau (n/2,), tau^2, W): W (re|im, 2 n/2, k) holds, for the pairs' E then O, the weights
-    of the real and the imaginary parts of E (cos(B tau) cos, cos(B tau) sin of A tau^2) and of
-    O (sin(B tau) sin, sin(B tau) cos of A tau^2: O's real part is minus the first).
-    """
-    key = (-n, 0)
-    if key not in _CACHE:
-        x, w = np.polynomial.legendre.leggauss(n)
-        h = n // 2
-        tau = 0.5 * x[h:]
-        wp = 0.5 * (w[h:] + w[h - 1 :: -1])  # the pair's weight (its two nodes' agree to rounding)
-        w_e = np.stack([wp, 0.5 * wp, wp * (0.25 + tau * tau)], axis=1)
-        w_o = np.stack([0.0 * wp, wp * tau, wp * tau], axis=1)
-        weights = np.stack([np.concatenate([w_e, -w_o]), np.concatenate([w_e, w_o])])
-        _CACHE[key] = (tau, tau * tau, weights)
-    return _CACHE[key]
-
-
 def nodes_each(slope: np.ndarray) -> np.ndarray:
     """Node count per problem for an array of phase slopes."""
     return GL_NODES[np.minimum(np.searchsorted(GL_SLOPES, slope), len(GL_TABLE) - 1)]

@@ -82,7 +82,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
-from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each, pair_rule
+from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each
 from clothoid.curve import Clothoid
 from clothoid.fresnel import moments as _closed_moments
 from clothoid.g1 import guess_a
@@ -118,18 +118,16 @@ _G1_T, _G1_W = gl(6, 1)[0][1], gl(6, 1)[1][:, 0]  # the fixed 6-node rule of the
 
 _Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
 
-# The rules of GL_TABLE as pairs (clothoid._quad.pair_rule), padded to the largest rule's pair
-# count (tau = 0 and weight 0 beyond a rule's own pairs, in its E block and in its O block):
-# column r holds GL_TABLE row r; _ROW[n] is the row of node count n.
+# The rules of GL_TABLE padded to its largest node count (node 0, weight 0 beyond a rule's own
+# nodes): column r holds GL_TABLE row r, _ROW[n] is the row of node count n.
 _ROW = np.zeros(GL_TABLE[-1][0] + 1, np.intp)
-_HMAX = GL_TABLE[-1][0] // 2
-_PAD_TAU, _PAD_TAU2 = np.zeros((_HMAX, len(GL_TABLE))), np.zeros((_HMAX, len(GL_TABLE)))
-_PAD_W = np.zeros((2, 2 * _HMAX, 3, len(GL_TABLE)))
+_PAD_T = np.zeros((GL_TABLE[-1][0], len(GL_TABLE)))  # nodes t
+_PAD_T2 = np.zeros_like(_PAD_T)  # t^2 / 2
+_PAD_W = np.zeros((GL_TABLE[-1][0], 3, len(GL_TABLE)))  # weights times t^k, k = 0, 1, 2
 for _r, (_n, _) in enumerate(GL_TABLE):
-    _ROW[_n], _h = _r, _n // 2
-    _tau, _tau2, _w = pair_rule(_n)
-    _PAD_TAU[:_h, _r], _PAD_TAU2[:_h, _r] = _tau, _tau2
-    _PAD_W[:, :_h, :, _r], _PAD_W[:, _HMAX : _HMAX + _h, :, _r] = _w[:, :_h], _w[:, _h:]
+    _ROW[_n] = _r
+    _PAD_T[:_n, _r], _PAD_T2[:_n, _r] = gl(_n)[0][1:]
+    _PAD_W[:_n, :, _r] = gl(_n)[1]
 
 
 class _Nodes:
@@ -137,82 +135,69 @@ class _Nodes:
 
     ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
     Where padding costs little (PAD_WASTE) they are integrated in one pass, each padded to the
-    largest count (``rows``: each arc's column of the padded tables); else they are sorted by
-    node count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)]).
+    largest count (``padded``: the arcs' nodes, t^2/2 and weights from the padded tables); else
+    they are sorted by node count (``order``), so that each count's arcs form one slice
+    (``groups``: [(n, lo, hi)] in the sorted order).
     """
 
-    __slots__ = ("count", "nmax", "rows", "order", "groups")
+    __slots__ = ("count", "padded", "order", "groups")
 
     def __init__(self, count: np.ndarray) -> None:
         self.count = count
         flat = count.ravel()
-        self.nmax = int(flat.max()) if flat.size else 0
-        if self.nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
-            self.rows = _ROW[flat]
+        nmax = int(flat.max()) if flat.size else 0
+        if nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
+            rows = _ROW[flat]
+            self.padded = (_PAD_T[:nmax, rows], _PAD_T2[:nmax, rows], _PAD_W[:nmax, :, rows])
             return
         rows = _ROW[flat].astype(np.int8)
-        self.rows, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
+        self.padded, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
         ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
         self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
 
 
 def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int = 3) -> np.ndarray:
-    """Gauss-Legendre moments M_0..M_{nk-1} (nk = 1 or 3) of the three arcs: complex (arc, k, M).
+    """Gauss-Legendre moments M_0..M_{nk-1} (nk <= 3) of the three arcs: complex (arc, k, M).
 
-    The padded pass adds, after each block of an arc's own terms, terms of weight 0, which leave
-    its sums unchanged: both passes give the same bits, and an arc's moments depend on nothing but
-    its own phase and node count.
+    The padded pass adds, after an arc's own terms, terms of weight 0, which leave its sums
+    unchanged: both passes give the same bits, and an arc's moments depend on nothing but its own
+    phase and node count.
     """
     size = arcs[0][0].size
     coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
-    if nodes.rows is not None:  # one padded pass
-        h, rows = nodes.nmax // 2, nodes.rows
-        w = np.concatenate([_PAD_W[:, :h], _PAD_W[:, _HMAX : _HMAX + h]], axis=1)[:, :, :nk, rows]
-        res = _pair_sums(coef, _PAD_TAU[:h, rows], _PAD_TAU2[:h, rows], w, nk)
+    if nodes.padded is not None:  # one padded pass
+        t, t2h, w = nodes.padded
+        res = _gl_sums(coef, t, t2h, w[:, :nk])
     else:  # by node count, in sorted order, a chunk of arcs a call
         coef = coef[:, nodes.order]
         res_sorted = np.empty((nk, 3 * size), complex)
         for n, lo, hi in nodes.groups:
-            tau, tau2, w = pair_rule(n)
+            (_, t, t2h), w = gl(n)
             for start in range(lo, hi, CHUNK):
                 part = slice(start, min(start + CHUNK, hi))
-                res_sorted[:, part] = _pair_sums(coef[:, part], tau[:, None], tau2[:, None], w[:, :, :nk, None], nk)
+                res_sorted[:, part] = _gl_sums(coef[:, part], t[:, None], t2h[:, None], w[:, :nk, None])
         res = np.empty_like(res_sorted)
         res[:, nodes.order] = res_sorted
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
-def _pair_sums(coef: np.ndarray, tau, tau2, w, nk: int) -> np.ndarray:
-    """The rule's M_k = sum_j w_j t_j^k e^{i phi(t_j)}, phi = c + b t + a t^2/2, for arcs coef
-    (c|b|a, K), by pairs of nodes about the middle (clothoid._quad.pair_rule): complex (k, K).
+def _gl_sums(coef: np.ndarray, t, t2h, w) -> np.ndarray:
+    """sum_j w[j, k] e^{i (c + b t_j + a t_j^2/2)} for arcs coef = (c|b|a, K): complex (k, K).
 
-    About the middle the phase is phi_m + B s + A s^2 with phi_m = c + b/2 + a/8 (the heading
-    there), B = b + a/2 and A = a/2, so per pair only the cos and sin of the small angles A tau^2
-    and B tau are needed, and e^{i phi_m} multiplies the sums.  Each sum runs over the arc's pairs
-    in a fixed order (a reduction along the leading axis: sequential, for every arc alike).
-
-    tau, tau2: (pairs, K) or (pairs, 1); w: (re|im, E and O pairs, k, K) or (.., 1).
+    t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K) or
+    (n, k, 1).  The sum over the nodes runs along the leading axis: sequentially, in the order of
+    the nodes, for every arc alike.
     """
     c, b, a = coef
-    h = tau.shape[0]
-    half_a = 0.5 * a
-    ang = tau2 * half_a  # A tau^2: (pair, arc)
-    parts = np.empty((2, 2 * h, c.size))  # re|im of the pairs' E, then O (up to O's sign of re)
-    cos_a, sin_a = np.cos(ang), np.sin(ang)
-    np.multiply(tau, b + half_a, out=ang)  # B tau
-    cos_b = np.cos(ang)
-    np.multiply(cos_b, cos_a, out=parts[0, :h])
-    np.multiply(cos_b, sin_a, out=parts[1, :h])
-    if nk > 1:  # (M_0 has no O term)
-        sin_b = np.sin(ang)
-        np.multiply(sin_b, sin_a, out=parts[0, h:])
-        np.multiply(sin_b, cos_a, out=parts[1, h:])
-        r = np.add.reduce(parts[:, :, None] * w, axis=1)  # (re|im, k, arc)
-    else:
-        r = np.add.reduce(parts[:, :h, None] * w[:, :h], axis=1)
-    out = np.empty((nk, c.size), complex)
+    phase = t * b  # (node, arc)
+    phase += c
+    phase += t2h * a
+    e = np.empty((2,) + phase.shape)
+    np.cos(phase, out=e[0])
+    np.sin(phase, out=e[1])
+    r = np.add.reduce(e[:, :, None] * w, axis=1)  # (re|im, k, arc)
+    out = np.empty(r.shape[1:], complex)
     out.real, out.imag = r[0], r[1]
-    out *= np.exp(1j * (c + 0.5 * b + 0.125 * a))  # e^{i phi_m}
     return out
 
 

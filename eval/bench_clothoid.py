@@ -5,10 +5,11 @@
 (one problem per call, as a user would) through both of its Python bindings when installed:
 ``pyclothoids`` (``Clothoid.G1Hermite``, ``SolveG2``) and the ``Clothoids`` wheel
 (``ClothoidCurve.build_G1``, ``G2solve3arc.build``), and reports microseconds per solve and the
-ratio ours / C++.  It also times the single-problem ``fit_g2`` call on Python floats (ours and
-each binding, interleaved problem by problem; each problem's time is the fastest of several
-rounds, and the figure is the median over 500 different problems of each set) and the
-controller's call: one batch of candidate end points sharing the start state.  Timings use
+ratio ours / C++.  It also times one problem per call, ``fit_g2`` on eight Python floats (for
+ours a batch of one: the library has one path), against each binding, interleaved problem by
+problem; each problem's time is the fastest of several rounds, and the figure is the median over
+500 different problems of each set.  And the controller's call: one batch of candidate end points
+sharing the start state.  Timings use
 ``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2, C++ G2) are
 interleaved and repeated; the table shows the fastest repeat of each (the machine's cores are
 shared, so slow repeats are load, not code), the JSON also the medians.  The controller call
@@ -155,7 +156,7 @@ def run(quick: bool = False) -> dict:
     well_posed = _well_posed(n, rng)
     sets = [_time_set("general", general, rep, anchors), _time_set("well-posed", well_posed, rep, anchors)]
 
-    # one problem per call, Python floats (the single-problem path), on many different problems
+    # one problem per call, Python floats (a batch of one), on many different problems
     single = {"general": general, "well-posed": well_posed}
     n_single = 50 if quick else 500
     single_us = {name: _single_call_us(probs, n_single, 2 if quick else 25, anchors) for name, probs in single.items()}
@@ -199,7 +200,7 @@ def format_table(result: dict) -> str:
             lines.append(f"| {st['set']} ({st['problems']}) | {fit.upper()} | {us['ours'][fit]:.2f} | {cells} | "
                          f"{st[fit + '_ok_fraction']:.3f} |")
     lines.append(f"G2 single-problem call (floats), us: median over {r['g2_single_call_problems']} different problems "
-                 "(each the fastest of its interleaved rounds); goal < 50 us")
+                 "(each the fastest of its interleaved rounds)")
     for name, us in r["g2_single_call_us"].items():
         cells = ", ".join(f"{a} {us[a]:.1f}" for a in anchors)
         lines.append(f"  {name}: ours {us['ours']:.1f} ({cells})")

@@ -329,7 +329,7 @@ def test_quadrature_table_meets_its_error_bound():
         count = np.full((3, 5), n)
         count[0] = 6
         padded = g2._quad_moments(few, g2._Nodes(count))
-        assert g2._Nodes(count).rows is not None
+        assert g2._Nodes(count).padded is not None
         assert np.array_equal(padded[1:], quad[1:, :, :5])
 
 
