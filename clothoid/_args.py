@@ -18,8 +18,8 @@ def as_real_array(name: str, value) -> np.ndarray:
     real numbers (fractions, decimals), and (nested) sequences of them.  Refused, with a ValueError
     naming ``name``: complex numbers (numpy would drop the imaginary part with only a
     ComplexWarning), strings (numpy would parse them), None and other objects, ragged sequences,
-    and integers beyond the float range.  Finiteness is not
-    checked here (see :func:`check_arrays`).
+    and integers beyond the float range.  Finiteness is not checked here (see
+    :func:`check_arrays`).
     """
     if type(value) is np.ndarray and value.dtype == np.float64:
         return value
@@ -81,7 +81,7 @@ def check_arrays(
     return [a if a.shape == shape else np.broadcast_to(a, shape) for a in arrs], shape
 
 
-def flat_args(arrs, shape) -> list[np.ndarray]:
+def flat_args(arrs: Sequence[np.ndarray], shape: tuple[int, ...]) -> list[np.ndarray]:
     """1-D views for the batch code: full-shape arrays raveled, single values as shape (1,)."""
     out = []
     for a in arrs:

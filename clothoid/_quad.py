@@ -2,8 +2,9 @@
 
 Used inside the Newton iterations of the G1 and G2 fits.  For phi(t) = c + b t + a t^2/2 the
 integrand is entire, and n nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope
-max |phi'(t)| = max(|b|, |a + b|) stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
-twice the bound: the worst case is a phase slope running from +bound to -bound).  The bounds
+max |phi'(t)| = max(|b|, |a + b|) stays within the bound in ``GL_TABLE``, whatever the
+curvature a within that slope (|a| up to twice the bound: the worst case is a phase slope
+running from +bound to -bound).  The bounds
 were found by bisection against the closed form (clothoid.fresnel, itself checked against
 mpmath); tests/test_clothoid_fit.py checks each row.  The G1 fit checks its result in closed
 form; the G2 fit relies on the table for its check, and uses the closed form beyond its last row.
@@ -22,7 +23,7 @@ SLOPE_MAX = GL_TABLE[-1][1]  #: beyond this phase slope no node count of the tab
 #: SLOPE_BOUND[n]: the largest phase slope n nodes integrate to < QUAD_ERR (0 for counts not in the table)
 SLOPE_BOUND = np.zeros(GL_TABLE[-1][0] + 1)
 SLOPE_BOUND[GL_NODES] = GL_SLOPES
-_CACHE: dict[tuple[int, int], tuple[np.ndarray, ...]] = {}
+_CACHE: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
 
 def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:

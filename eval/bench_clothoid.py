@@ -8,12 +8,11 @@
 ratio ours / C++.  It also times one problem per call, ``fit_g2`` on eight Python floats (for
 ours a batch of one: the library has one path), against each binding, interleaved problem by
 problem; each problem's time is the fastest of several rounds, and the figure is the median over
-500 different problems of each set.  And the controller's call: one batch of candidate end points
-sharing the start state.  Timings use
-``time.perf_counter``.  The four 2000-problem runs (ours G1, C++ G1, ours G2, C++ G2) are
-interleaved and repeated; the table shows the fastest repeat of each (the machine's cores are
-shared, so slow repeats are load, not code), the JSON also the medians.  The controller call
-reports the median of many calls.
+500 different problems of each set.  And the controller's call: one batch of candidate end
+points sharing the start state.  Timings use ``time.perf_counter``.  The four 2000-problem runs
+(ours G1, C++ G1, ours G2, C++ G2) are interleaved and repeated; the table shows the fastest
+repeat of each (the machine's cores are shared, so slow repeats are load, not code), the JSON
+also the medians.  The controller call reports the median of many calls.
 
 Problems: "general": chord 1-20 m in a random direction, headings relative to the chord uniform
 in (-pi, pi), curvatures uniform in [-0.3, 0.3] 1/m; "well-posed" (what a path follower asks):
