@@ -52,7 +52,6 @@ small-deflection linearization, see ``_initial_guess``).  Where Newton fails fro
 restarted from the G1 curve cut at s0 and L - s1.  With q in {sM, u},
 d M_0 / dq = i (c_q M_0 + b_q M_1 + a_q M_2 / 2) (B&F 2015, Eq. 14), c_q, b_q, a_q from the table
 above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM) (see ``_jacobian``).
-Typically three or four evaluations of F.
 
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
 (clothoid/_quad.py), each arc with the node count its start phase slope max(|b|, |a + b|)
@@ -96,7 +95,7 @@ CHECK_TOL = 1e-10  #: the check on |F| at the returned point (its end error is <
 #: the quadrature's error in F is at most QUAD_ERR per unit length (normalized: the chord is 2);
 #: beyond this total length it could reach CHECK_TOL / 10, and the check uses the closed form
 QUAD_LENGTH_MAX = 0.1 * CHECK_TOL / QUAD_ERR
-MAX_ITER = 40  #: quadrature Newton evaluations from one start (typically 3-4)
+MAX_ITER = 40  #: quadrature Newton evaluations from one start, at most
 NEAR_TOL = 1e-3  #: |F| from which the closed-form fallback is tried when the check fails
 CLOSED_ITER = 6  #: evaluations of the closed-form fallback
 FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also runs from the fallback start
@@ -181,7 +180,7 @@ def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int = 3) -> np.ndarray:
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
-def _gl_sums(coef: np.ndarray, t, t2h, w) -> np.ndarray:
+def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray) -> np.ndarray:
     """sum_j w[j, k] e^{i (c + b t_j + a t_j^2/2)} for arcs coef = (c|b|a, K): complex (k, K).
 
     t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K) or
@@ -275,7 +274,7 @@ def _residual(p: _Problem, sm: np.ndarray, m0: np.ndarray) -> np.ndarray:
     return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
 
 
-def _jacobian(p: _Problem, sm, u, aux, m) -> tuple[np.ndarray, np.ndarray]:
+def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """dF/dsM and dF/du from the quadrature moments m[arc][k], as (js, su): dF/dsM = js, dF/du = i su.
 
     Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 (B&F 2015, Eq. 14) over
@@ -295,7 +294,7 @@ def _jacobian(p: _Problem, sm, u, aux, m) -> tuple[np.ndarray, np.ndarray]:
     return mm[0] + 1j * ss, su
 
 
-def _solve_2x2(js, su, r) -> tuple[np.ndarray, np.ndarray]:
+def _solve_2x2(js: np.ndarray, su: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The real (ds, du) with ds js + du (i su) = -r (r complex: two real equations).
 
     Cross with conj(i su) and conj(js), using Im(i z) = Re(z): with D = Re(conj(js) su),
@@ -305,7 +304,8 @@ def _solve_2x2(js, su, r) -> tuple[np.ndarray, np.ndarray]:
     return -(su.conjugate() * r).real / det, -(js.conjugate() * r).imag / det
 
 
-def _step(p: _Problem, sm, u, aux, m, f) -> tuple[np.ndarray, np.ndarray]:
+def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
+          f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One safeguarded Newton step, J d = -F: sM at most halves, and u moves the joint heading by
     at most ~pi/4."""
     ds, du = _solve_2x2(*_jacobian(p, sm, u, aux, m), f)
@@ -318,7 +318,7 @@ def _step(p: _Problem, sm, u, aux, m, f) -> tuple[np.ndarray, np.ndarray]:
 # --------------------------------------------------------------------------------------------
 
 
-def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None):
+def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None) -> tuple:
     """Newton on (sM, u) by quadrature, each arc with its own node count ``count`` (arc, M).
 
     A run is one problem iterated from one start.  Each iteration evaluates F at the current
@@ -368,12 +368,13 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
         dead = live.size - np.count_nonzero(live)
         if dead and (live.size > COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
             keep = np.flatnonzero(live)
-            p, sm, u, count, run, run_it, live = p.take(keep), sm[keep], u[keep], count[:, keep], run[keep], run_it[keep], live[keep]
+            p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
+            run, run_it, live = run[keep], run_it[keep], live[keep]
             nodes = _Nodes(count)
     return out_sm, out_u, out_f, out_m0, out_it, launched
 
 
-def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
+def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int) -> tuple:
     """The fallback: Newton with the closed-form residual (the Jacobian still by quadrature), for
     the few problems whose quadrature residual fails the check.  A problem stops on an evaluation
     with |F| <= CHECK_TOL.  Returns (sM, u, F, M_0 (arc, M), evaluations per problem)."""
@@ -398,7 +399,8 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int):
     return sm, u, f, m0, evals
 
 
-def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.ndarray, count: np.ndarray):
+def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.ndarray,
+           count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The check after Newton (each run with its node counts ``count``), in place: F by rules valid
     for the final arcs (GL_TABLE), the closed form beyond them, and, where |F| then misses
     CHECK_TOL although it is within NEAR_TOL, Newton on the closed-form residual.
@@ -430,7 +432,7 @@ def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.nda
     return conv, extra
 
 
-def _newton_both(p: _Problem, start: tuple, fallback: tuple):
+def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
     """Newton (with the check) from the start and, where that fails, from the fallback start.
 
     The result is that of running the two one after the other.  So that a few slow problems do
@@ -463,7 +465,7 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple):
     return sm_s, u_s, conv, m0_s, ev_s
 
 
-def _initial_guess(th0, th1, k0, k1):
+def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndarray) -> tuple:
     """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
@@ -504,7 +506,8 @@ def _initial_guess(th0, th1, k0, k1):
     return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
 
 
-def _solve(x0, y0, t0, k0, x1, y1, t1, k1):
+def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
+           x1: np.ndarray, y1: np.ndarray, t1: np.ndarray, k1: np.ndarray) -> tuple:
     """The algorithm on 1-D arrays (each of length M, or 1 for a value shared by all problems):
     normalize, start, Newton from both starts with the check, the world frame.
 
@@ -595,7 +598,7 @@ class G2Result:
             ok, length = bool(ok), float(length)
         return G2Result(segs, ok, length, self.iterations)
 
-    def evaluate(self, s):
+    def evaluate(self, s) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(x, y, theta, kappa) at arc length s (m) along the whole curve S0 + SM + S1.
 
         s broadcasts against the batch shape like :meth:`Clothoid.evaluate`; s < 0 extrapolates
