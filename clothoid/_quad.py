@@ -1,10 +1,10 @@
-"""Fixed-node Gauss-Legendre quadrature of the moments int_0^1 t^k e^{i phi(t)} dt, k = 0..4.
+"""Fixed-node Gauss-Legendre quadrature of the moments M_k = int_0^1 t^k e^{i phi(t)} dt.
 
-Used inside the Newton iterations of the G1 and G2 fits, where a batch of moments costs one cos,
-one sin and one matrix product.  For phi(t) = c + b t + a t^2/2 the integrand is entire, and n
-nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope max |phi'(t)| = max(|b|, |a + b|)
-stays within the bound in ``GL_TABLE``, whatever the curvature a within that slope (|a| up to
-twice the bound: the worst case is a phase slope running from +bound to -bound).  The bounds
+Used inside the Newton iterations of the G1 and G2 fits.  For phi(t) = c + b t + a t^2/2 the
+integrand is entire, and n nodes integrate M_0, M_1, M_2 to < 5e-13 while the phase slope
+max |phi'(t)| = max(|b|, |a + b|) stays within the bound in ``GL_TABLE``, whatever the
+curvature a within that slope (|a| up to twice the bound: the worst case is a phase slope
+running from +bound to -bound).  The bounds
 were found by bisection against the closed form (clothoid.fresnel, itself checked against
 mpmath); tests/test_clothoid_fit.py checks each row.  The G1 fit checks its result in closed
 form; the G2 fit relies on the table for its check, and uses the closed form beyond its last row.
@@ -37,36 +37,6 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
         t, w = 0.5 * (x + 1.0), 0.5 * w
         _CACHE[key] = (np.stack([np.ones(n), t, 0.5 * t * t]), np.stack([w * t**k for k in range(nk)], axis=1))
     return _CACHE[key]
-
-
-def gl_three_arcs(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """(T, W) for the moments of three arcs at once, one problem (the single-problem path).
-
-    With x = (c0, b0, a0, c1, b1, a1, c2, b2, a2, 1), cos(x @ T) holds, for each arc and node,
-    cos(phase) and cos(phase - pi/2) = sin(phase) side by side: the float view of e^{i phase}.
-    Then ``(cos(x @ T) @ W).view(complex)`` = (M_0..M_{nk-1} of arc 0, of arc 1, of arc 2):
-    two small real matrix products and one cos, against numpy's per-call overhead.
-    """
-    key = (-n, nk)
-    if key not in _CACHE:
-        tt, ww = gl(n, nk)
-        t_big = np.zeros((10, 6 * n))
-        w_big = np.zeros((6 * n, 6 * nk))
-        for arc in range(3):
-            cols = slice(2 * n * arc, 2 * n * (arc + 1))
-            t_big[3 * arc : 3 * arc + 3, cols] = np.repeat(tt, 2, axis=1)  # phase, twice per node
-            w_big[cols, 2 * nk * arc : 2 * nk * (arc + 1)] = np.kron(ww, np.eye(2))  # re, im kept apart
-        t_big[9, 1 : 6 * n : 2] = -0.5 * np.pi  # the second copy: cos(phase - pi/2) = sin(phase)
-        _CACHE[key] = (t_big, w_big)
-    return _CACHE[key]
-
-
-def nodes_for(slope: float) -> int:
-    """Node count for the largest phase slope (the last row's count beyond the table)."""
-    for n, s in GL_TABLE:
-        if slope <= s:
-            return n
-    return GL_TABLE[-1][0]
 
 
 def nodes_each(slope: np.ndarray) -> np.ndarray:
