@@ -25,6 +25,7 @@ from envs.vehicle import VehicleParams, VehicleState
 
 if TYPE_CHECKING:  # only for annotations: keeps ``import agents`` free of the path module
     from envs.path import ReferencePath
+    from envs.speed_profile import SpeedProfile
 
 
 class Controller(ABC):
@@ -39,19 +40,30 @@ class Controller(ABC):
         self.dt: float = 0.01
         #: The command returned by the last :meth:`act` (rad at the steering wheel).
         self.last_command: float = 0.0
+        self.speed_profile: Optional[SpeedProfile] = None
         self._s_hint: Optional[float] = None
 
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01, *,
+              speed_profile: Optional[SpeedProfile] = None) -> None:
         """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s).
 
         A ``path`` of ``None`` (or one with fewer than two points) makes every controller hold its
         previous command (the paper's Algorithm 1, first step).
+
+        ``speed_profile`` is the env's planned speed along the path (``env.unwrapped.speed_profile``,
+        an :class:`envs.speed_profile.SpeedProfile`: ``profile(s)`` is v_ref in m/s at arc length
+        ``s`` in m, ``profile.next_speed(v, s, dt)`` the env's speed update). It is stored as
+        ``self.speed_profile``; ``None`` (the default) means the controller is not told the speed
+        plan and must work from the measured speed alone. Only controllers that predict the speed
+        ahead read it (``"mpc"``).
         """
         if dt <= 0:
             raise ValueError(f"control period dt must be > 0, got {dt!r}")
         self.path = path
         self.params = params
         self.dt = float(dt)
+        #: The env's speed plan along the path, or None when it is not given (see :meth:`reset`).
+        self.speed_profile: Optional[SpeedProfile] = speed_profile
         self.last_command = 0.0
         self._s_hint = None
 
@@ -80,6 +92,7 @@ _REGISTRY: Dict[str, Union[str, Callable[..., Controller]]] = {
     "clothoid": "agents.clothoid_tracking:ClothoidTrackingController",
     "pure-pursuit": "agents.pure_pursuit:PurePursuitController",
     "stanley": "agents.stanley:StanleyController",
+    "mpc": "agents.mpc:MPCController",
     "ppo": "agents.ppo:PPOController",
 }
 

@@ -197,8 +197,9 @@ class ClothoidTrackingController(Controller):
         self.fallback_count = 0
         self.cycle_count = 0
 
-    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01) -> None:
-        super().reset(path, params, dt)
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01, *,
+              speed_profile=None) -> None:
+        super().reset(path, params, dt, speed_profile=speed_profile)
         self.t1 = params.comm_delay_s if self.t1_param is None else self.t1_param
         self.filter.reset()
         self.cycle = ClothoidCycle()

@@ -1,4 +1,5 @@
-"""Command line: ``python -m eval compare ...`` and ``python -m eval bench [clothoid|controllers|env|all]``."""
+"""Command line: ``python -m eval compare ...``, ``python -m eval bound ...`` and
+``python -m eval bench [clothoid|controllers|env|all]``."""
 from __future__ import annotations
 
 import argparse
@@ -50,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
         compare_mod = None
     if compare_mod is not None:
         compare_mod.add_arguments(sub.add_parser("compare", help="compare controllers (the paper's Table 1)"))
+
+    from eval import bound as bound_mod  # casadi is imported only when a bound is solved
+    bound_mod.add_arguments(sub.add_parser("bound", help="the physical limit: an offline optimal-control bound"))
 
     args = parser.parse_args(argv)
     return args.func(args)

@@ -294,7 +294,7 @@ def run_episode(controller: str, track: TrackSpec, speed_kph: float, seed: int =
         base = env.unwrapped
         control_rate_hz = float(getattr(base, "config", {}).get("policy_frequency", config.get("policy_frequency", 100)))
         ctrl = make_controller(controller, **dict(controller_kwargs or {}))
-        ctrl.reset(base.path, base.vehicle_params, dt=1.0 / control_rate_hz)
+        ctrl.reset(base.path, base.vehicle_params, dt=1.0 / control_rate_hz, speed_profile=base.speed_profile)
 
         cols: Dict[str, list] = {c: [] for c in TRACE_COLUMNS}
 

@@ -169,7 +169,7 @@ def test_delay_parameter_follows_vehicle():
 def test_registry_and_bad_parameters():
     assert {"clothoid", "pure-pursuit", "stanley"} <= set(available_controllers())
     with pytest.raises(ValueError, match="known controllers: clothoid, pure-pursuit, stanley"):
-        make_controller("mpc")
+        make_controller("lqr")
     with pytest.raises(ValueError, match="bad parameters"):
         make_controller("pure-pursuit", lookahead=3.0)
     with pytest.raises(ValueError, match="t2"):

@@ -1,0 +1,420 @@
+"""Delay-compensated linear time-varying MPC for lateral control (OSQP).
+
+The controller a practitioner would pick for a car whose steering reaches the wheels late, written
+the way the field's open implementations are (Autoware's ``mpc_lateral_controller`` is the best
+known: a kinematic bicycle with a first-order steering lag, the input delay compensated from a
+buffer of the commands already sent, a QP per cycle). One control cycle:
+
+1. **Delay compensation.** The commands sent during the last t1 (the assumed communication delay,
+   ``t1``, default the vehicle's ``comm_delay_s``) are still in the pipe; they are this
+   controller's own buffer. The measured pose and steering angle are stepped through them exactly
+   as the env steps the plant: the servo by :func:`envs.actuator.servo_step`, the car by
+   :func:`envs.dynamics.arc_step` at the curvature of the mean front-wheel angle, the speed by the
+   env's speed profile (``SpeedProfile.next_speed``) when it is given to :meth:`reset`, else held.
+   The predicted pose is projected on the path: (s_0, e_0, psi_0), theta_0. The plan starts there.
+
+2. **Prediction model** (rear-axle kinematic bicycle in path coordinates, paper Eq. 2, with the
+   servo as the env has it)::
+
+       ds/dt     = v cos(psi) / (1 - kappa_r(s) e)
+       de/dt     = v sin(psi)
+       dpsi/dt   = v tan(theta / K) / L - kappa_r(s) ds/dt
+       dtheta/dt = (w - theta) / tau,      |w - theta| <= tau omega,   |w| <= K delta_max
+
+   e: lateral error (left positive), psi: heading error, theta: steering-wheel angle, w: the command
+   (the servo's target), K the steering ratio, L the wheelbase, kappa_r the path curvature. The
+   servo of the env is d theta/dt = clip((w - theta)/tau, +-omega) (:mod:`envs.actuator`): with
+   the rate constraint the clip never binds, so this linear lag is the env's servo exactly, and
+   the constraint costs only the last few per cent of slew inside a 10 ms step. The command clip is
+   the env's action clip.
+
+   Discretisation over n model steps h_k (``fine_steps`` steps of the control period, then
+   ``coarse_step_s`` steps to ``horizon_s``), w held over a step, a_k = exp(-h_k / tau)::
+
+       theta_{k+1} = a_k theta_k + (1 - a_k) w_k                      (exact)
+       thetabar_k  = w_k + (theta_k - w_k) tau (1 - a_k) / h_k          (mean angle over the step)
+       d_k         = vbar_k h_k                                       (distance)
+       sigma_k     = d_k cos(psi_k) / (1 - kappa_r(s_k) e_k)             (the path's arc length)
+       s_{k+1}     = s_k + sigma_k
+       dpsi_k      = d_k tan(thetabar_k / K) / L - (phi_r(s_{k+1}) - phi_r(s_k))
+       psi_{k+1}   = psi_k + dpsi_k
+       e_{k+1}     = e_k + d_k sin(psi_k + dpsi_k / 2)                 (midpoint heading)
+
+   phi_r is the path's heading, so the path's turn over a step is exact even where its curvature
+   steps inside the step (the ``paper`` track's turns): a curvature taken at the step's start
+   would miss up to kappa d / 2 of heading there.
+
+3. **Linearisation about the previous plan** (LTV, re-linearised every cycle): the previous
+   cycle's commands, shifted by one control period, are rolled through the nonlinear model above
+   from the delayed state; A_k, b_k are the Jacobians of (e, psi)_{k+1} by (e, psi)_k, theta_k and
+   w_k along that rollout. theta is linear in the commands (no linearisation): theta = h theta_0 + H w.
+
+4. **QP** in the servo errors eps_k = w_k - theta_k (one per model step), condensed (the states
+   eliminated): theta = theta_0 + C eps with C_kj = 1 - a_j (j < k), w = theta_0 + T eps (T = C + I),
+   and e, psi the linear predictions of step 3 about the rollout::
+
+       min_eps  sum_k h_k [ (e_{k+1}/E)^2 + q_yaw (psi_{k+1}/Psi)^2 ] + T_f [ (e_n/E)^2 + q_yaw (psi_n/Psi)^2 ]
+                + r sum_k h_k ((w_k - w_{k-1}) / (omega h_k))^2              (w_{-1}: the last command sent)
+       s.t.     |eps_k| <= tau omega                                         (the servo's rate limit, exact)
+                -K delta_max - theta_bar_k <= eps_k <= K delta_max - theta_bar_k   (the command clip)
+
+   E = 1 cm, Psi = 1 crad. Every constraint is a bound on one variable (OSQP's constraint matrix is
+   the identity, so its factorisation stays small): the rate limit exactly; the command clip about
+   the rollout's steering angle theta_bar (exact for the command sent now, k = 0, where
+   theta_bar_0 = theta_0). OSQP solves it, warm-started from the previous plan shifted one
+   period, with at most ``max_iter`` iterations and ``time_limit_s`` seconds.
+
+5. **Fallback.** If OSQP does not return a solution (status other than solved; a time or
+   iteration limit included), the previous plan shifted one control period is used instead and
+   ``fallback_count`` goes up. The command sent is the plan's first, w_0 = theta_0 + eps_0.
+
+Cycle diagnostics are in :attr:`MPCController.cycle` (:class:`MPCCycle`). Units: SI and rad;
+angles named ``command`` / ``theta`` are at the steering wheel.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from agents.base import Controller
+from envs.actuator import servo_step
+from envs.dynamics import arc_step
+from envs.path import ReferencePath
+from envs.vehicle import VehicleParams, VehicleState
+
+#: Scales of the cost (m, rad): one centimetre of lateral error, one centiradian of heading error.
+LATERAL_SCALE_M = 0.01
+YAW_SCALE_RAD = 0.01
+
+
+@dataclass
+class MPCCycle:
+    """Diagnostics of the last control cycle.
+
+    Attributes:
+        delayed_pose: (x, y, heading) predicted at the end of the delay (m, m, rad).
+        s0, e0, psi0, theta0: the plan's start (m, m, rad, rad at the steering wheel).
+        status: OSQP's status string (``"fallback: ..."`` when the fallback was taken).
+        iterations: OSQP iterations. solve_time_s: OSQP's run time (s).
+        fallback: whether the previous plan (shifted) was used.
+        cost: the QP objective (NaN on a fallback).
+        command: the command sent (rad at the steering wheel).
+        predicted_max_lateral_m: max |e| of the plan over the horizon.
+    """
+
+    delayed_pose: tuple = (math.nan,) * 3
+    s0: float = math.nan
+    e0: float = math.nan
+    psi0: float = math.nan
+    theta0: float = math.nan
+    status: str = ""
+    iterations: int = 0
+    solve_time_s: float = math.nan
+    fallback: bool = False
+    cost: float = math.nan
+    command: float = math.nan
+    predicted_max_lateral_m: float = math.nan
+
+
+class MPCController(Controller):
+    """Delay-compensated LTV MPC (module docstring, steps 1-5).
+
+    Args:
+        t1: the communication delay the controller assumes (s); ``None`` takes the vehicle's
+            ``comm_delay_s`` at reset. A wrong value makes the model wrong on purpose (a sweep).
+        horizon_s: prediction horizon after the delay (s).
+        fine_steps: leading model steps one control period long (the near future, in full detail).
+        coarse_step_s: length of the later model steps (s).
+        q_yaw: weight of the heading error (per crad) against the lateral error (per cm).
+        r_rate: weight of the command change (per omega_max of rate).
+        terminal_s: terminal weight on (e, psi) at the horizon's end, in seconds of stage cost.
+        use_speed_profile: predict the speed with the env's profile when :meth:`reset` gets one
+            (``False``: hold the measured speed, as without a profile).
+        max_iter: OSQP iteration limit per cycle.
+        time_limit_s: OSQP time limit per cycle (s); 0 for none.
+        eps: OSQP's absolute and relative tolerance.
+
+    Attributes:
+        cycle: :class:`MPCCycle` of the last cycle. fallback_count: cycles that used the fallback.
+        cycle_count: cycles run since reset. plan_times_s, plan_commands, plan_lateral_m: the last
+        plan (knot times after the delay (n+1,), commands per model step (n,), predicted e (n+1,)).
+    """
+
+    name = "mpc"
+
+    def __init__(self, t1: Optional[float] = None, horizon_s: float = 2.0, fine_steps: int = 10,
+                 coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 1e-4,
+                 terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 200,
+                 time_limit_s: float = 4e-3, eps: float = 1e-4) -> None:
+        super().__init__()
+        for key, value in dict(horizon_s=horizon_s, coarse_step_s=coarse_step_s, q_yaw=q_yaw, r_rate=r_rate,
+                               terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps).items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"mpc parameter {key} must be a finite number >= 0, got {value!r}")
+        if horizon_s <= 0 or coarse_step_s <= 0 or eps <= 0:
+            raise ValueError("mpc parameters horizon_s, coarse_step_s and eps must be > 0")
+        for key, value, lo in (("fine_steps", fine_steps, 0), ("max_iter", max_iter, 1)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
+                raise ValueError(f"mpc parameter {key} must be an integer >= {lo}, got {value!r}")
+        if t1 is not None and (isinstance(t1, bool) or not isinstance(t1, (int, float)) or not math.isfinite(t1)
+                               or t1 < 0):
+            raise ValueError(f"mpc parameter t1 must be a finite number >= 0 or None, got {t1!r}")
+        self.t1_param = t1
+        self.horizon_s = float(horizon_s)
+        self.fine_steps = int(fine_steps)
+        self.coarse_step_s = float(coarse_step_s)
+        self.q_yaw = float(q_yaw)
+        self.r_rate = float(r_rate)
+        self.terminal_s = float(terminal_s)
+        self.use_speed_profile = bool(use_speed_profile)
+        self.max_iter = int(max_iter)
+        self.time_limit_s = float(time_limit_s)
+        self.eps = float(eps)
+        self.t1 = 0.1 if t1 is None else float(t1)
+        self.cycle = MPCCycle()
+        self.fallback_count = 0
+        self.cycle_count = 0
+        self._solver = None
+
+    # ------------------------------------------------------------------------------------------
+    def reset(self, path: Optional[ReferencePath], params: VehicleParams, dt: float = 0.01, *,
+              speed_profile=None) -> None:
+        import osqp
+        import scipy.sparse as sp
+
+        super().reset(path, params, dt, speed_profile=speed_profile)
+        self.t1 = params.comm_delay_s if self.t1_param is None else self.t1_param
+        self.cycle = MPCCycle()
+        self.fallback_count = 0
+        self.cycle_count = 0
+        self._n_delay = int(round(self.t1 / self.dt))
+        self._pipe: deque = deque([0.0] * self._n_delay)  # the env's delay line starts full of zeros
+        self._tau = tau = float(params.steer_time_constant_s)
+        self._omega = float(params.max_steering_wheel_rate)
+        self._K = float(params.steering_ratio)
+        self._L = float(params.wheelbase_m)
+        self._dmax = float(params.max_front_wheel_angle_rad)
+        self._wmax = float(params.max_steering_wheel_angle_rad)
+        self._profile = speed_profile if (self.use_speed_profile and speed_profile is not None) else None
+
+        # Model steps h_k (step 2).
+        n_coarse = max(1, int(math.ceil((self.horizon_s - self.fine_steps * self.dt) / self.coarse_step_s - 1e-9)))
+        h = np.r_[np.full(self.fine_steps, self.dt), np.full(n_coarse, self.coarse_step_s)]
+        self._n = n = h.size
+        self._hl = h.tolist()
+        self._t_start = np.r_[0.0, np.cumsum(h)[:-1]]         # step start times after the delay (s)
+        self.plan_times_s = np.r_[0.0, np.cumsum(h)]
+        self.plan_commands = np.zeros(n)
+        self.plan_lateral_m = np.zeros(n + 1)
+        a = np.exp(-h / tau) if tau > 0 else np.zeros(n)
+        self._al = a.tolist()
+        self._beta = (tau * (1.0 - a) / h).tolist() if tau > 0 else [0.0] * n
+        # Step 4: theta = theta_0 + C eps, w = theta_0 + T eps.
+        C = np.tril(np.tile(1.0 - a, (n + 1, 1)), k=-1)[:, :n]
+        self._C = C
+        self._T = C[:n] + np.eye(n)
+        # The servo's linear region |eps| <= tau omega (a pure rate limit when tau = 0).
+        self._knee = np.full(n, tau * self._omega) if tau > 0 else self._omega * h
+        # Cost weights of the samples k = 1..n (integral approximation) with the terminal weight.
+        wk = h.copy()
+        wk[-1] += self.terminal_s
+        self._we = wk / LATERAL_SCALE_M ** 2
+        self._wp = self.q_yaw * wk / YAW_SCALE_RAD ** 2
+        # Command change: r sum_k h_k ((w_k - w_{k-1}) / (omega h_k))^2, w_{-1} the last command sent;
+        # D w = D T eps + (theta_0 - last, 0, ...), so its P and q parts are fixed up to a scalar.
+        cr = self.r_rate / (self._omega ** 2 * h)
+        DT = (np.eye(n) - np.eye(n, k=-1)) @ self._T
+        self._P_rate = DT.T @ (cr[:, None] * DT)
+        self._q_rate = cr[0] * DT[0]
+        self._triu = np.triu_indices(n)
+        self._P_order = np.lexsort((self._triu[0], self._triu[1]))  # row-major upper -> CSC order
+        self._solver = osqp.OSQP()
+        self._solver.setup(sp.csc_matrix(np.triu(np.ones((n, n)))), np.zeros(n), sp.identity(n, format="csc"),
+                           -self._knee, self._knee, verbose=False, max_iter=self.max_iter,
+                           time_limit=self.time_limit_s, eps_abs=self.eps, eps_rel=self.eps, polishing=False,
+                           warm_starting=True, adaptive_rho=True, check_termination=5)
+        self._plan_w: Optional[np.ndarray] = None              # per model step, from the last plan
+        self._plan_y: Optional[np.ndarray] = None
+
+    # ------------------------------------------------------------------------------------------
+    def _predict_delay(self, state: VehicleState):
+        """Step 1: the pose, steering angle and speed after the commands still in the pipe."""
+        x, y, h = float(state.x), float(state.y), float(state.heading)
+        theta = float(state.steering_wheel_angle)
+        v = max(float(state.speed), 0.0)
+        dt, tau, omega, K, L, dmax = self.dt, self._tau, self._omega, self._K, self._L, self._dmax
+        prof = self._profile
+        s = None
+        if prof is not None:
+            s = self._s_hint if self._s_hint is not None else self.path.project(x, y, h).s
+        for target in self._pipe:
+            th1 = servo_step(theta, target, dt, tau, omega)
+            v1 = prof.next_speed(v, s, dt) if prof is not None else v
+            d0 = min(max(theta / K, -dmax), dmax)
+            d1 = min(max(th1 / K, -dmax), dmax)
+            ds = 0.5 * (v + v1) * dt
+            x, y, h = arc_step(x, y, h, ds, math.tan(0.5 * (d0 + d1)) / L)
+            if s is not None:
+                s += ds
+            theta, v = th1, v1
+        return x, y, h, theta, v
+
+    def _rollout(self, s: float, e: float, psi: float, theta: float, v: float, w: np.ndarray):
+        """Steps 2-3: the nonlinear rollout of the commands ``w`` (per model step) and its Jacobians.
+
+        Returns e, psi, theta (each (n+1,)) and the Jacobian rows (8, n): Aee, Aep, Ape, App (of
+        (e, psi)_{k+1} by (e, psi)_k) and ce, cp, be, bp (of (e, psi)_{k+1} by theta_k and w_k).
+        """
+        n = self._n
+        K, L = self._K, self._L
+        interp = self.path.interpolate
+        prof = self._profile
+        hl, al, bl = self._hl, self._al, self._beta
+        wl = w.tolist()
+        E, P, TH = [e], [psi], [theta]
+        rows = [[0.0] * n for _ in range(8)]
+        Aee, Aep, Ape, App, ce, cp, be, bp = rows
+        _, _, phi, kap = interp(s)
+        for k in range(n):
+            hk, wk = hl[k], wl[k]
+            if prof is not None:
+                v1 = prof.next_speed(v, s, hk)
+                d = 0.5 * (v + v1) * hk
+                v = v1
+            else:
+                d = v * hk
+            thb = wk + (theta - wk) * bl[k]
+            tb = math.tan(thb / K)
+            g1 = (1.0 + tb * tb) / (K * L)                     # d (tan(thb/K)/L) / d thb
+            inv = 1.0 / (1.0 - kap * e)
+            cpsi, spsi = math.cos(psi), math.sin(psi)
+            dsr = d * cpsi * inv                               # sigma_k: the path's arc length
+            _, _, phi1, kap1 = interp(s + dsr)
+            dphi = phi1 - phi                                  # the path's turn over the step
+            kbar = dphi / dsr if dsr > 1e-9 else kap
+            dpsi = d * tb / L - dphi
+            dps_e = -kbar * kap * dsr * inv
+            dps_p = kbar * d * spsi * inv
+            dps_t = d * g1 * bl[k]
+            dps_w = d * g1 * (1.0 - bl[k])
+            pm = psi + 0.5 * dpsi
+            cm = d * math.cos(pm)
+            Aee[k] = 1.0 + 0.5 * cm * dps_e
+            Aep[k] = cm * (1.0 + 0.5 * dps_p)
+            Ape[k] = dps_e
+            App[k] = 1.0 + dps_p
+            ce[k] = 0.5 * cm * dps_t
+            cp[k] = dps_t
+            be[k] = 0.5 * cm * dps_w
+            bp[k] = dps_w
+            s += dsr
+            phi, kap = phi1, kap1
+            e += d * math.sin(pm)
+            psi += dpsi
+            theta = al[k] * theta + (1.0 - al[k]) * wk
+            E.append(e)
+            P.append(psi)
+            TH.append(theta)
+        return np.asarray(E), np.asarray(P), np.asarray(TH), np.asarray(rows)
+
+    def _condense(self, jac: np.ndarray):
+        """G_e, G_p (n+1, n): the sensitivity of e_k, psi_k to eps (the linear model of step 3
+        condensed: G_{k+1} = A_k G_k + c_k C[k] + b_k T[k], G_0 = 0)."""
+        n = self._n
+        Aee, Aep, Ape, App, ce, cp, be, bp = jac
+        C, T = self._C[:n], self._T
+        Fe = ce[:, None] * C + be[:, None] * T
+        Fp = cp[:, None] * C + bp[:, None] * T
+        Ge = np.zeros((n + 1, n))
+        Gp = np.zeros((n + 1, n))
+        ge, gp = Ge[0], Gp[0]
+        for k in range(n):
+            ge, gp = Aee[k] * ge + Aep[k] * gp + Fe[k], Ape[k] * ge + App[k] * gp + Fp[k]
+            Ge[k + 1] = ge
+            Gp[k + 1] = gp
+        return Ge, Gp
+
+    def _shifted_plan(self) -> Optional[np.ndarray]:
+        """The last plan's commands per model step, one control period later (None without a plan)."""
+        if self._plan_w is None:
+            return None
+        idx = np.searchsorted(self._t_start, self._t_start + self.dt + 1e-12, side="right") - 1
+        return self._plan_w[np.clip(idx, 0, self._n - 1)]
+
+    def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        if not self.has_path():
+            return self.last_command
+        self.cycle_count += 1
+        n = self._n
+        # Step 1: through the delay.
+        x, y, h, theta0, v0 = self._predict_delay(state)
+        proj = self.project(x, y, h)
+        s0, e0, psi0 = float(proj.s), float(proj.lateral_error), float(proj.yaw_error)
+        # Steps 2-3: the nominal commands (the last plan shifted; the feed-forward on the first cycle).
+        w_nom = self._shifted_plan()
+        if w_nom is None:
+            kap = self.path.interpolate(s0 + v0 * (self._t_start + 0.5 * np.asarray(self._hl)))[3]
+            w_nom = np.clip(self._K * np.arctan(self._L * kap), -self._wmax, self._wmax)
+        e_bar, p_bar, th_bar, jac = self._rollout(s0, e0, psi0, theta0, v0, w_nom)
+        Ge, Gp = self._condense(jac)
+        # Step 4: e = e_bar + Ge (eps - eps_nom) at the samples k = 1..n.
+        eps_nom = w_nom - th_bar[:n]
+        Ge, Gp = Ge[1:], Gp[1:]
+        ce_ = e_bar[1:] - Ge @ eps_nom
+        cp_ = p_bar[1:] - Gp @ eps_nom
+        we, wp = self._we, self._wp
+        Pm = Ge.T @ (we[:, None] * Ge) + Gp.T @ (wp[:, None] * Gp) + self._P_rate
+        qv = Ge.T @ (we * ce_) + Gp.T @ (wp * cp_) + self._q_rate * (theta0 - self.last_command)
+        lo = np.maximum(-self._knee, -self._wmax - th_bar[:n])
+        hi = np.minimum(self._knee, self._wmax - th_bar[:n])
+        hi = np.maximum(hi, lo)
+        solver = self._solver
+        solver.update(Px=2.0 * Pm[self._triu][self._P_order], q=2.0 * qv, l=lo, u=hi)
+        x0 = np.clip(eps_nom, lo, hi)
+        if self._plan_y is not None:
+            solver.warm_start(x=x0, y=self._plan_y)
+        else:
+            solver.warm_start(x=x0)
+        res = self._solve(solver)
+        ok = res is not None and res.info.status_val in (1, 2) and bool(np.all(np.isfinite(res.x)))
+        if ok:
+            eps = np.clip(np.asarray(res.x, dtype=float), lo, hi)
+            w_plan = theta0 + self._T @ eps
+            self._plan_y = np.asarray(res.y, dtype=float)
+            status, iters, t_run = res.info.status, int(res.info.iter), float(res.info.run_time)
+            cost = float(res.info.obj_val)
+            e_pred = ce_ + Ge @ eps
+        else:
+            # Step 5: the previous plan, shifted one period (the feed-forward on the first cycle).
+            self.fallback_count += 1
+            w_plan = w_nom
+            status = "fallback: " + (res.info.status if res is not None else "solver error")
+            iters = int(res.info.iter) if res is not None else 0
+            t_run = float(res.info.run_time) if res is not None else math.nan
+            cost = math.nan
+            e_pred = e_bar[1:]
+        w_plan = np.clip(w_plan, -self._wmax, self._wmax)
+        self._plan_w = w_plan
+        self.plan_commands = w_plan
+        self.plan_lateral_m = np.r_[e0, e_pred]
+        # What the env will apply: the action is float32 and clipped to [-1, 1].
+        command = self.params.action_to_steering_wheel(self.params.steering_wheel_to_action(float(w_plan[0])))
+        if self._n_delay:
+            self._pipe.append(command)
+            self._pipe.popleft()
+        self.last_command = command
+        self.cycle = MPCCycle((x, y, h), s0, e0, psi0, theta0, status, iters, t_run, not ok, cost, command,
+                              float(np.max(np.abs(e_pred))))
+        return command
+
+    def _solve(self, solver):
+        """One OSQP solve (a method of its own so that a test can make it fail)."""
+        try:
+            return solver.solve(raise_error=False)
+        except Exception:  # noqa: BLE001 - any solver error is a fallback, counted
+            return None
