@@ -19,22 +19,27 @@ buffer of the commands already sent, a QP per cycle). One control cycle:
        ds/dt     = v cos(psi) / (1 - kappa_r(s) e)
        de/dt     = v sin(psi)
        dpsi/dt   = v tan(theta / K) / L - kappa_r(s) ds/dt
-       dtheta/dt = (w - theta) / tau,      |w - theta| <= tau omega,   |w| <= K delta_max
+       dtheta/dt = clip((w - theta) / tau, -omega, omega),   |w| <= K delta_max
 
    e: lateral error (left positive), psi: heading error, theta: steering-wheel angle, w: the command
    (the servo's target), K the steering ratio, L the wheelbase, kappa_r the path curvature. The
-   servo of the env is d theta/dt = clip((w - theta)/tau, +-omega) (:mod:`envs.actuator`): with
-   the rate constraint the clip never binds, so this linear lag is the env's servo exactly, and
-   the constraint costs only the last few per cent of slew inside a 10 ms step. The command clip is
-   the env's action clip.
+   servo line is the env's (:mod:`envs.actuator`), the command clip its action clip.
 
-   Discretisation over n model steps h_k (``fine_steps`` steps of the control period, then
-   ``coarse_step_s`` steps to ``horizon_s``), w held over a step, a_k = exp(-h_k / tau)::
+   The decision variable is the servo's lead eps = w - theta. Keeping |eps| <= tau omega keeps the
+   servo out of its rate saturation, where it is the linear lag d theta/dt = eps / tau, exactly;
+   over one control period dt (the env's step) theta then moves by (1 - a) eps, a = exp(-dt/tau)
+   (the constraint costs only the last 2.5 % of slew within a 10 ms step). A model step of m
+   control periods holds the *lead* eps_k, not the command: the command a replanning controller
+   sends is theta + eps_k at each period, so theta moves by m (1 - a) eps_k, linearly, and the
+   rate limit holds at every period. (Holding the command instead would have the model believe
+   the servo is 10 % slower over a 50 ms step than the closed loop makes it.) Over n model steps
+   h_k = m_k dt (``fine_steps`` single periods, then ``coarse_step_s`` steps to ``horizon_s``)::
 
-       theta_{k+1} = a_k theta_k + (1 - a_k) w_k                      (exact)
-       thetabar_k  = w_k + (theta_k - w_k) tau (1 - a_k) / h_k          (mean angle over the step)
-       d_k         = vbar_k h_k                                       (distance)
-       sigma_k     = d_k cos(psi_k) / (1 - kappa_r(s_k) e_k)             (the path's arc length)
+       theta_{k+1} = theta_k + g_k eps_k,  g_k = m_k (1 - a)           (exact)
+       thetabar_k  = theta_k + g_k eps_k / 2                           (mean angle over the step)
+       d_k         = vbar_k h_k                                        (distance; vbar from the
+                                                                        profile, or held)
+       sigma_k     = d_k cos(psi_k) / (1 - kappa_r(s_k) e_k)            (the path's arc length)
        s_{k+1}     = s_k + sigma_k
        dpsi_k      = d_k tan(thetabar_k / K) / L - (phi_r(s_{k+1}) - phi_r(s_k))
        psi_{k+1}   = psi_k + dpsi_k
@@ -45,28 +50,33 @@ buffer of the commands already sent, a QP per cycle). One control cycle:
    would miss up to kappa d / 2 of heading there.
 
 3. **Linearisation about the previous plan** (LTV, re-linearised every cycle): the previous
-   cycle's commands, shifted by one control period, are rolled through the nonlinear model above
-   from the delayed state; A_k, b_k are the Jacobians of (e, psi)_{k+1} by (e, psi)_k, theta_k and
-   w_k along that rollout. theta is linear in the commands (no linearisation): theta = h theta_0 + H w.
+   cycle's leads, shifted by one control period, are rolled through the nonlinear model above
+   from the delayed state; A_k, c_k, b_k are the Jacobians of (e, psi)_{k+1} by (e, psi)_k,
+   theta_k and eps_k along that rollout. theta is linear in eps (no linearisation):
+   theta = theta_0 + C eps, C_kj = g_j for j < k.
 
-4. **QP** in the servo errors eps_k = w_k - theta_k (one per model step), condensed (the states
-   eliminated): theta = theta_0 + C eps with C_kj = 1 - a_j (j < k), w = theta_0 + T eps (T = C + I),
-   and e, psi the linear predictions of step 3 about the rollout::
+4. **QP** in eps (n variables), condensed (the states eliminated: G_{k+1} = A_k G_k + c_k C_k +
+   b_k I_k, so (e, psi) = (e_bar, psi_bar) + G (eps - eps_bar))::
 
        min_eps  sum_k h_k [ (e_{k+1}/E)^2 + q_yaw (psi_{k+1}/Psi)^2 ] + T_f [ (e_n/E)^2 + q_yaw (psi_n/Psi)^2 ]
-                + r sum_k h_k ((w_k - w_{k-1}) / (omega h_k))^2              (w_{-1}: the last command sent)
-       s.t.     |eps_k| <= tau omega                                         (the servo's rate limit, exact)
-                -K delta_max - theta_bar_k <= eps_k <= K delta_max - theta_bar_k   (the command clip)
+                + r sum_k h_k ((w_k - w_{k-1}) / (omega h_k))^2       (w_k = theta_k + eps_k, the
+                                                                     step's first command; w_{-1}
+                                                                     the last command sent)
+       s.t.     |eps_k| <= tau omega                                  (the servo's rate limit, exact)
+                |theta_bar_k + c_k eps_k| <= K delta_max, c_k = 1 + (m_k - 1)(1 - a)
+                                                                     (the command clip, at the
+                                                                     step's last command)
 
-   E = 1 cm, Psi = 1 crad. Every constraint is a bound on one variable (OSQP's constraint matrix is
-   the identity, so its factorisation stays small): the rate limit exactly; the command clip about
-   the rollout's steering angle theta_bar (exact for the command sent now, k = 0, where
-   theta_bar_0 = theta_0). OSQP solves it, warm-started from the previous plan shifted one
-   period, with at most ``max_iter`` iterations and ``time_limit_s`` seconds.
+   E = 1 cm, Psi = 1 crad, theta_bar the rollout's angle. Every constraint bounds one variable, so
+   OSQP's constraint matrix is the identity and its factorisation stays small; the command clip is
+   taken about the rollout (exact for the command sent now, k = 0, where theta_bar_0 = theta_0).
+   OSQP solves it, warm-started from the previous plan shifted one period, with at most
+   ``max_iter`` iterations and ``time_limit_s`` seconds.
 
 5. **Fallback.** If OSQP does not return a solution (status other than solved; a time or
    iteration limit included), the previous plan shifted one control period is used instead and
-   ``fallback_count`` goes up. The command sent is the plan's first, w_0 = theta_0 + eps_0.
+   ``fallback_count`` goes up. The command sent is theta_0 + eps_0 (the first model step is one
+   control period), clipped to the action as the env clips it.
 
 Cycle diagnostics are in :attr:`MPCController.cycle` (:class:`MPCCycle`). Units: SI and rad;
 angles named ``command`` / ``theta`` are at the steering wheel.
@@ -148,9 +158,9 @@ class MPCController(Controller):
     name = "mpc"
 
     def __init__(self, t1: Optional[float] = None, horizon_s: float = 2.0, fine_steps: int = 10,
-                 coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 1e-4,
-                 terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 200,
-                 time_limit_s: float = 4e-3, eps: float = 1e-4) -> None:
+                 coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 0.1,
+                 terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 1000,
+                 time_limit_s: float = 4e-3, eps: float = 1e-5) -> None:
         super().__init__()
         for key, value in dict(horizon_s=horizon_s, coarse_step_s=coarse_step_s, q_yaw=q_yaw, r_rate=r_rate,
                                terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps).items():
@@ -202,24 +212,30 @@ class MPCController(Controller):
         self._wmax = float(params.max_steering_wheel_angle_rad)
         self._profile = speed_profile if (self.use_speed_profile and speed_profile is not None) else None
 
-        # Model steps h_k (step 2).
-        n_coarse = max(1, int(math.ceil((self.horizon_s - self.fine_steps * self.dt) / self.coarse_step_s - 1e-9)))
-        h = np.r_[np.full(self.fine_steps, self.dt), np.full(n_coarse, self.coarse_step_s)]
+        # Model steps h_k = m_k dt (step 2).
+        m_coarse = max(1, int(round(self.coarse_step_s / self.dt)))
+        n_coarse = max(1, int(math.ceil((self.horizon_s - self.fine_steps * self.dt) / (m_coarse * self.dt) - 1e-9)))
+        m = np.r_[np.ones(self.fine_steps), np.full(n_coarse, m_coarse)]
+        h = m * self.dt
         self._n = n = h.size
         self._hl = h.tolist()
         self._t_start = np.r_[0.0, np.cumsum(h)[:-1]]         # step start times after the delay (s)
         self.plan_times_s = np.r_[0.0, np.cumsum(h)]
         self.plan_commands = np.zeros(n)
         self.plan_lateral_m = np.zeros(n + 1)
-        a = np.exp(-h / tau) if tau > 0 else np.zeros(n)
-        self._al = a.tolist()
-        self._beta = (tau * (1.0 - a) / h).tolist() if tau > 0 else [0.0] * n
-        # Step 4: theta = theta_0 + C eps, w = theta_0 + T eps.
-        C = np.tril(np.tile(1.0 - a, (n + 1, 1)), k=-1)[:, :n]
+        # Servo: theta_{k+1} = theta_k + g_k eps_k, |eps| <= knee (a pure rate limit when tau = 0).
+        if tau > 0:
+            lag = 1.0 - math.exp(-self.dt / tau)
+            self._knee = tau * self._omega
+        else:
+            lag, self._knee = 1.0, self._omega * self.dt
+        g = m * lag
+        self._g = g
+        self._gl = g.tolist()
+        self._clip_gain = 1.0 + (m - 1.0) * lag               # c_k of the command clip
+        C = np.tril(np.tile(g, (n + 1, 1)), k=-1)             # theta = theta_0 + C eps, (n+1, n)
         self._C = C
-        self._T = C[:n] + np.eye(n)
-        # The servo's linear region |eps| <= tau omega (a pure rate limit when tau = 0).
-        self._knee = np.full(n, tau * self._omega) if tau > 0 else self._omega * h
+        T = C[:n] + np.eye(n)                                 # w_k = theta_0 + (T eps)_k
         # Cost weights of the samples k = 1..n (integral approximation) with the terminal weight.
         wk = h.copy()
         wk[-1] += self.terminal_s
@@ -228,17 +244,17 @@ class MPCController(Controller):
         # Command change: r sum_k h_k ((w_k - w_{k-1}) / (omega h_k))^2, w_{-1} the last command sent;
         # D w = D T eps + (theta_0 - last, 0, ...), so its P and q parts are fixed up to a scalar.
         cr = self.r_rate / (self._omega ** 2 * h)
-        DT = (np.eye(n) - np.eye(n, k=-1)) @ self._T
+        DT = (np.eye(n) - np.eye(n, k=-1)) @ T
         self._P_rate = DT.T @ (cr[:, None] * DT)
         self._q_rate = cr[0] * DT[0]
         self._triu = np.triu_indices(n)
         self._P_order = np.lexsort((self._triu[0], self._triu[1]))  # row-major upper -> CSC order
         self._solver = osqp.OSQP()
         self._solver.setup(sp.csc_matrix(np.triu(np.ones((n, n)))), np.zeros(n), sp.identity(n, format="csc"),
-                           -self._knee, self._knee, verbose=False, max_iter=self.max_iter,
+                           np.full(n, -self._knee), np.full(n, self._knee), verbose=False, max_iter=self.max_iter,
                            time_limit=self.time_limit_s, eps_abs=self.eps, eps_rel=self.eps, polishing=False,
                            warm_starting=True, adaptive_rho=True, check_termination=5)
-        self._plan_w: Optional[np.ndarray] = None              # per model step, from the last plan
+        self._plan_eps: Optional[np.ndarray] = None            # per model step, from the last plan
         self._plan_y: Optional[np.ndarray] = None
 
     # ------------------------------------------------------------------------------------------
@@ -264,33 +280,32 @@ class MPCController(Controller):
             theta, v = th1, v1
         return x, y, h, theta, v
 
-    def _rollout(self, s: float, e: float, psi: float, theta: float, v: float, w: np.ndarray):
-        """Steps 2-3: the nonlinear rollout of the commands ``w`` (per model step) and its Jacobians.
+    def _rollout(self, s: float, e: float, psi: float, theta: float, v: float, eps: np.ndarray):
+        """Steps 2-3: the nonlinear rollout of the leads ``eps`` (per model step) and its Jacobians.
 
-        Returns e, psi, theta (each (n+1,)) and the Jacobian rows (8, n): Aee, Aep, Ape, App (of
-        (e, psi)_{k+1} by (e, psi)_k) and ce, cp, be, bp (of (e, psi)_{k+1} by theta_k and w_k).
+        Returns e, psi, theta (each (n+1,)) and the Jacobian rows (6, n): Aee, Aep, Ape, App (of
+        (e, psi)_{k+1} by (e, psi)_k) and ce, cp (by theta_k); the sensitivities by eps_k are
+        ce g_k / 2, cp g_k / 2 (theta enters only through thetabar = theta_k + g_k eps_k / 2).
         """
         n = self._n
         K, L = self._K, self._L
         interp = self.path.interpolate
         prof = self._profile
-        hl, al, bl = self._hl, self._al, self._beta
-        wl = w.tolist()
+        hl, gl = self._hl, self._gl
+        el = eps.tolist()
         E, P, TH = [e], [psi], [theta]
-        rows = [[0.0] * n for _ in range(8)]
-        Aee, Aep, Ape, App, ce, cp, be, bp = rows
+        rows = [[0.0] * n for _ in range(6)]
+        Aee, Aep, Ape, App, ce, cp = rows
         _, _, phi, kap = interp(s)
         for k in range(n):
-            hk, wk = hl[k], wl[k]
+            hk, gk = hl[k], gl[k]
             if prof is not None:
                 v1 = prof.next_speed(v, s, hk)
                 d = 0.5 * (v + v1) * hk
                 v = v1
             else:
                 d = v * hk
-            thb = wk + (theta - wk) * bl[k]
-            tb = math.tan(thb / K)
-            g1 = (1.0 + tb * tb) / (K * L)                     # d (tan(thb/K)/L) / d thb
+            tb = math.tan((theta + 0.5 * gk * el[k]) / K)
             inv = 1.0 / (1.0 - kap * e)
             cpsi, spsi = math.cos(psi), math.sin(psi)
             dsr = d * cpsi * inv                               # sigma_k: the path's arc length
@@ -300,8 +315,7 @@ class MPCController(Controller):
             dpsi = d * tb / L - dphi
             dps_e = -kbar * kap * dsr * inv
             dps_p = kbar * d * spsi * inv
-            dps_t = d * g1 * bl[k]
-            dps_w = d * g1 * (1.0 - bl[k])
+            dps_t = d * (1.0 + tb * tb) / (K * L)              # d dpsi / d thetabar
             pm = psi + 0.5 * dpsi
             cm = d * math.cos(pm)
             Aee[k] = 1.0 + 0.5 * cm * dps_e
@@ -310,26 +324,26 @@ class MPCController(Controller):
             App[k] = 1.0 + dps_p
             ce[k] = 0.5 * cm * dps_t
             cp[k] = dps_t
-            be[k] = 0.5 * cm * dps_w
-            bp[k] = dps_w
             s += dsr
             phi, kap = phi1, kap1
             e += d * math.sin(pm)
             psi += dpsi
-            theta = al[k] * theta + (1.0 - al[k]) * wk
+            theta += gk * el[k]
             E.append(e)
             P.append(psi)
             TH.append(theta)
         return np.asarray(E), np.asarray(P), np.asarray(TH), np.asarray(rows)
 
     def _condense(self, jac: np.ndarray):
-        """G_e, G_p (n+1, n): the sensitivity of e_k, psi_k to eps (the linear model of step 3
-        condensed: G_{k+1} = A_k G_k + c_k C[k] + b_k T[k], G_0 = 0)."""
+        """G_e, G_p (n+1, n): the sensitivity of e_k, psi_k to eps (step 4:
+        G_{k+1} = A_k G_k + c_k C_k + (g_k / 2) c_k I_k, G_0 = 0)."""
         n = self._n
-        Aee, Aep, Ape, App, ce, cp, be, bp = jac
-        C, T = self._C[:n], self._T
-        Fe = ce[:, None] * C + be[:, None] * T
-        Fp = cp[:, None] * C + bp[:, None] * T
+        Aee, Aep, Ape, App, ce, cp = jac
+        Ck = self._C[:n].copy()
+        idx = np.arange(n)
+        Ck[idx, idx] += 0.5 * self._g                          # thetabar_k by eps
+        Fe = ce[:, None] * Ck
+        Fp = cp[:, None] * Ck
         Ge = np.zeros((n + 1, n))
         Gp = np.zeros((n + 1, n))
         ge, gp = Ge[0], Gp[0]
@@ -339,12 +353,20 @@ class MPCController(Controller):
             Gp[k + 1] = gp
         return Ge, Gp
 
-    def _shifted_plan(self) -> Optional[np.ndarray]:
-        """The last plan's commands per model step, one control period later (None without a plan)."""
-        if self._plan_w is None:
-            return None
-        idx = np.searchsorted(self._t_start, self._t_start + self.dt + 1e-12, side="right") - 1
-        return self._plan_w[np.clip(idx, 0, self._n - 1)]
+    def _nominal(self, s0: float, theta0: float, v0: float) -> np.ndarray:
+        """The leads to linearise about: the last plan one control period later; on the first cycle
+        the ones that follow the path's feed-forward angle K atan(L kappa) (Eq. 2), within the limit."""
+        if self._plan_eps is not None:
+            idx = np.searchsorted(self._t_start, self._t_start + self.dt + 1e-12, side="right") - 1
+            return self._plan_eps[np.clip(idx, 0, self._n - 1)]
+        t_end = np.cumsum(self._hl)
+        kap = self.path.interpolate(s0 + v0 * t_end)[3]
+        target = np.clip(self._K * np.arctan(self._L * kap), -self._wmax, self._wmax)
+        eps, theta = np.zeros(self._n), theta0
+        for k in range(self._n):
+            eps[k] = min(max((target[k] - theta) / self._gl[k], -self._knee), self._knee)
+            theta += self._gl[k] * eps[k]
+        return eps
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
         if not self.has_path():
@@ -355,27 +377,24 @@ class MPCController(Controller):
         x, y, h, theta0, v0 = self._predict_delay(state)
         proj = self.project(x, y, h)
         s0, e0, psi0 = float(proj.s), float(proj.lateral_error), float(proj.yaw_error)
-        # Steps 2-3: the nominal commands (the last plan shifted; the feed-forward on the first cycle).
-        w_nom = self._shifted_plan()
-        if w_nom is None:
-            kap = self.path.interpolate(s0 + v0 * (self._t_start + 0.5 * np.asarray(self._hl)))[3]
-            w_nom = np.clip(self._K * np.arctan(self._L * kap), -self._wmax, self._wmax)
-        e_bar, p_bar, th_bar, jac = self._rollout(s0, e0, psi0, theta0, v0, w_nom)
+        # Steps 2-3: roll out and linearise about the nominal leads.
+        eps_bar = self._nominal(s0, theta0, v0)
+        e_bar, p_bar, th_bar, jac = self._rollout(s0, e0, psi0, theta0, v0, eps_bar)
         Ge, Gp = self._condense(jac)
-        # Step 4: e = e_bar + Ge (eps - eps_nom) at the samples k = 1..n.
-        eps_nom = w_nom - th_bar[:n]
+        # Step 4: e = e_bar + Ge (eps - eps_bar) at the samples k = 1..n.
         Ge, Gp = Ge[1:], Gp[1:]
-        ce_ = e_bar[1:] - Ge @ eps_nom
-        cp_ = p_bar[1:] - Gp @ eps_nom
+        ce_ = e_bar[1:] - Ge @ eps_bar
+        cp_ = p_bar[1:] - Gp @ eps_bar
         we, wp = self._we, self._wp
         Pm = Ge.T @ (we[:, None] * Ge) + Gp.T @ (wp[:, None] * Gp) + self._P_rate
         qv = Ge.T @ (we * ce_) + Gp.T @ (wp * cp_) + self._q_rate * (theta0 - self.last_command)
-        lo = np.maximum(-self._knee, -self._wmax - th_bar[:n])
-        hi = np.minimum(self._knee, self._wmax - th_bar[:n])
+        cg = self._clip_gain
+        lo = np.maximum(-self._knee, (-self._wmax - th_bar[:n]) / cg)
+        hi = np.minimum(self._knee, (self._wmax - th_bar[:n]) / cg)
         hi = np.maximum(hi, lo)
         solver = self._solver
         solver.update(Px=2.0 * Pm[self._triu][self._P_order], q=2.0 * qv, l=lo, u=hi)
-        x0 = np.clip(eps_nom, lo, hi)
+        x0 = np.clip(eps_bar, lo, hi)
         if self._plan_y is not None:
             solver.warm_start(x=x0, y=self._plan_y)
         else:
@@ -384,7 +403,6 @@ class MPCController(Controller):
         ok = res is not None and res.info.status_val in (1, 2) and bool(np.all(np.isfinite(res.x)))
         if ok:
             eps = np.clip(np.asarray(res.x, dtype=float), lo, hi)
-            w_plan = theta0 + self._T @ eps
             self._plan_y = np.asarray(res.y, dtype=float)
             status, iters, t_run = res.info.status, int(res.info.iter), float(res.info.run_time)
             cost = float(res.info.obj_val)
@@ -392,18 +410,17 @@ class MPCController(Controller):
         else:
             # Step 5: the previous plan, shifted one period (the feed-forward on the first cycle).
             self.fallback_count += 1
-            w_plan = w_nom
+            eps = x0
             status = "fallback: " + (res.info.status if res is not None else "solver error")
             iters = int(res.info.iter) if res is not None else 0
             t_run = float(res.info.run_time) if res is not None else math.nan
             cost = math.nan
             e_pred = e_bar[1:]
-        w_plan = np.clip(w_plan, -self._wmax, self._wmax)
-        self._plan_w = w_plan
-        self.plan_commands = w_plan
+        self._plan_eps = eps
+        self.plan_commands = np.clip(theta0 + self._C[:n] @ eps + eps, -self._wmax, self._wmax)
         self.plan_lateral_m = np.r_[e0, e_pred]
         # What the env will apply: the action is float32 and clipped to [-1, 1].
-        command = self.params.action_to_steering_wheel(self.params.steering_wheel_to_action(float(w_plan[0])))
+        command = self.params.action_to_steering_wheel(self.params.steering_wheel_to_action(theta0 + float(eps[0])))
         if self._n_delay:
             self._pipe.append(command)
             self._pipe.popleft()
