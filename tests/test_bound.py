@@ -1,0 +1,133 @@
+"""The offline optimal-control bound (eval/bound.py): it replays, it caches, it fails loudly."""
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import agents.base
+from agents.base import register_controller
+from agents.replay import ReplayController
+from eval import bound
+from eval.__main__ import main as eval_main
+from eval.compare import run_episode
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# A short road: 10 m straight, a right arc of radius 8 m over 50 degrees, 10 m straight (~27 m).
+# At 15 km/h the speed profile slows for the arc, so the rounds have speeds to settle.
+_phi = np.linspace(0.0, math.radians(50.0), 30)
+_end = np.array([10.0 + 8.0 * math.sin(_phi[-1]), -8.0 * (1.0 - math.cos(_phi[-1]))])
+_dir = np.array([math.cos(_phi[-1]), -math.sin(_phi[-1])])
+SHORT = np.vstack([np.c_[np.linspace(0.0, 10.0, 21)[:-1], np.zeros(20)],
+                   np.c_[10.0 + 8.0 * np.sin(_phi), -8.0 * (1.0 - np.cos(_phi))][:-1],
+                   _end + 0.5 * np.arange(21)[:, None] * _dir])
+SPEED = 15.0
+
+
+@pytest.fixture(scope="module")
+def short_bound():
+    return bound.compute_bound("short", SHORT, SPEED, {}, "rms")
+
+
+def test_bound_replays_within_1_mm(short_bound):
+    res = short_bound
+    assert res.agreement_m <= bound.AGREEMENT_TOL_M
+    assert res.completed
+    # a fresh replay through the real env gives the bound's figures
+    rep = bound.replay(bound.full_env_config(SHORT, SPEED), res.commands)
+    assert rep.completed
+    assert rep.figures["max_lateral_m"] == pytest.approx(res.figures["max_lateral_m"], abs=1e-12)
+    assert abs(rep.figures["max_lateral_m"] - res.optimizer_figures["max_lateral_m"]) <= 1e-3
+    assert len(res.rounds) >= 2  # the speeds moved after round 0 and were re-solved
+    # it is a real bound: far below what the paper's controller reaches on the same road
+    clothoid = run_episode("clothoid", ("short", SHORT), SPEED).row
+    assert res.figures["rms_lateral_m"] < 0.5 * clothoid["rms_lateral_m"]
+
+
+def test_replay_controller_reproduces_the_figures(short_bound, monkeypatch):
+    """The bound's commands, replayed as a controller through the comparison's own run loop."""
+    monkeypatch.setattr(agents.base, "_REGISTRY", dict(agents.base._REGISTRY))
+    register_controller("replay", ReplayController)
+    row = run_episode("replay", ("short", SHORT), SPEED, controller_kwargs={"commands": short_bound.commands}).row
+    assert row["completed"]
+    for key in ("max_lateral_m", "rms_lateral_m", "max_yaw_rad", "rms_yaw_rad"):
+        assert row[key] == pytest.approx(short_bound.figures[key], rel=1e-9, abs=1e-12), key
+
+
+def test_cache_round_trip_and_key(short_bound, tmp_path):
+    path = bound.save_bound(short_bound, tmp_path)
+    assert path.exists() and not list(tmp_path.glob("*.tmp"))
+    found = bound.lookup_bound("any label", SHORT, SPEED, {}, "rms", directory=tmp_path)
+    assert found is not None and found["key"] == short_bound.key
+    assert found["figures"]["max_lateral_m"] == short_bound.figures["max_lateral_m"]
+    # another config, speed or objective is another bound
+    assert bound.lookup_bound("short", SHORT, SPEED, {"steer_time_constant_s": 0.25}, "rms", directory=tmp_path) is None
+    assert bound.lookup_bound("short", SHORT, SPEED + 1.0, {}, "rms", directory=tmp_path) is None
+    assert bound.lookup_bound("short", SHORT, SPEED, {}, "max", directory=tmp_path) is None
+    # a full config with the defaults is the same key as no overrides
+    full = bound.full_env_config(SHORT, SPEED)
+    assert bound.bound_key(SHORT, SPEED, full) == bound.bound_key(SHORT, SPEED, {})
+
+
+def test_committed_bounds_are_found_without_casadi():
+    """The comparison reads the committed cache without casadi (and without solving)."""
+    code = ("import sys; sys.modules['casadi'] = None\n"
+            "from eval.bound import lookup_bound\n"
+            "import json\n"
+            "out = {f'{t} {v}': lookup_bound(t, t, v, {}, 'rms') for t in ('paper', 'double-lane-change') "
+            "for v in (10.0, 15.0, 20.0)}\n"
+            "print(json.dumps({k: (None if r is None else r['figures']['max_lateral_m']) for k, r in out.items()}))\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    found = json.loads(proc.stdout.strip().splitlines()[-1])
+    missing = [k for k, v in found.items() if v is None]
+    assert not missing, f"no committed bound for {missing}: run python -m eval bound --track paper double-lane-change"
+    assert 0.005 < found["paper 10.0"] < 0.05
+
+
+def test_solver_failure_is_a_failure_not_a_bound(tmp_path, monkeypatch, capsys):
+    with pytest.raises(bound.BoundError, match="IPOPT did not solve"):
+        bound.compute_bound("short", SHORT, SPEED, {}, "rms", max_iter=1)
+    # and the CLI says so, exits 1 and caches nothing
+    csv = tmp_path / "short.csv"
+    np.savetxt(csv, SHORT, delimiter=",", header="x_m,y_m", comments="")
+    cache = tmp_path / "cache"
+    rc = eval_main(["bound", "--track", str(csv), "--speeds", str(SPEED), "--max-iter", "1",
+                    "--cache-dir", str(cache), "--quiet"])
+    assert rc == 1
+    assert "FAILED" in capsys.readouterr().out
+    assert not list(cache.glob("*.json"))
+
+
+@pytest.mark.parametrize("argv", [
+    ["--speeds", "0"],
+    ["--speeds", "fast"],
+    ["--track", "no-such-track"],
+    ["--objective", "mean"],
+    ["--set", "dynamics=dynamic"],
+    ["--set", "no_such_key=1"],
+    ["--set", "policy_frequency=50"],
+    ["--set", "speed_limit_kph=30"],
+    ["--max-rounds", "0"],
+])
+def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
+    def must_not_solve(*args, **kwargs):
+        raise AssertionError("a bound was solved despite a bad argument")
+
+    monkeypatch.setattr(bound, "compute_bound", must_not_solve)
+    monkeypatch.setattr(bound, "solve_ocp", must_not_solve)
+    with pytest.raises(SystemExit) as exc:
+        eval_main(["bound", *argv])
+    assert exc.value.code == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_bad_arguments_exit_2_on_the_command_line():
+    proc = subprocess.run([sys.executable, "-m", "eval", "bound", "--speeds", "-5"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "bad speed" in proc.stderr
