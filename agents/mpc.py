@@ -84,7 +84,6 @@ angles named ``command`` / ``theta`` are at the steering wheel.
 from __future__ import annotations
 
 import math
-import time
 from collections import deque
 from dataclasses import dataclass
 from typing import Optional
@@ -157,11 +156,19 @@ class MPCController(Controller):
 
     name = "mpc"
 
+    @classmethod
+    def ready(cls) -> bool:
+        """Whether OSQP is installed (the ``control`` extra): the default comparison runs "mpc" then."""
+        import importlib.util
+        return importlib.util.find_spec("osqp") is not None
+
     def __init__(self, t1: Optional[float] = None, horizon_s: float = 2.0, fine_steps: int = 10,
                  coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 0.1,
                  terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 1000,
                  time_limit_s: float = 4e-3, eps: float = 1e-5) -> None:
         super().__init__()
+        if not self.ready():
+            raise ImportError("the 'mpc' controller needs OSQP: pip install -e '.[control]'")
         for key, value in dict(horizon_s=horizon_s, coarse_step_s=coarse_step_s, q_yaw=q_yaw, r_rate=r_rate,
                                terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps).items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
@@ -335,22 +342,33 @@ class MPCController(Controller):
         return np.asarray(E), np.asarray(P), np.asarray(TH), np.asarray(rows)
 
     def _condense(self, jac: np.ndarray):
-        """G_e, G_p (n+1, n): the sensitivity of e_k, psi_k to eps (step 4:
-        G_{k+1} = A_k G_k + c_k C_k + (g_k / 2) c_k I_k, G_0 = 0)."""
+        """G_e, G_p (n+1, n): the sensitivity of e_k, psi_k to eps (step 4).
+
+        The recursion G_{k+1} = A_k G_k + F_k, F_k = c_k (C_k + (g_k / 2) I_k), G_0 = 0 is summed in
+        closed form with the transition products M_k = A_{k-1} ... A_0 (2x2, one short loop):
+        G_k = M_k sum_{j<k} M_{j+1}^{-1} F_j, so the (2, n) rows never pass through Python.
+        """
         n = self._n
         Aee, Aep, Ape, App, ce, cp = jac
         Ck = self._C[:n].copy()
         idx = np.arange(n)
         Ck[idx, idx] += 0.5 * self._g                          # thetabar_k by eps
-        Fe = ce[:, None] * Ck
-        Fp = cp[:, None] * Ck
-        Ge = np.zeros((n + 1, n))
-        Gp = np.zeros((n + 1, n))
-        ge, gp = Ge[0], Gp[0]
-        for k in range(n):
-            ge, gp = Aee[k] * ge + Aep[k] * gp + Fe[k], Ape[k] * ge + App[k] * gp + Fp[k]
-            Ge[k + 1] = ge
-            Gp[k + 1] = gp
+        m00, m01, m10, m11 = 1.0, 0.0, 0.0, 1.0
+        prods = [(1.0, 0.0, 0.0, 1.0)]
+        for a, b, c, d in zip(Aee.tolist(), Aep.tolist(), Ape.tolist(), App.tolist()):
+            m00, m01, m10, m11 = a * m00 + b * m10, a * m01 + b * m11, c * m00 + d * m10, c * m01 + d * m11
+            prods.append((m00, m01, m10, m11))
+        M = np.array(prods).reshape(n + 1, 2, 2)
+        det = M[1:, 0, 0] * M[1:, 1, 1] - M[1:, 0, 1] * M[1:, 1, 0]
+        # M_{j+1}^{-1} (ce_j, cp_j): the input direction of step j carried back to the start
+        ue = (M[1:, 1, 1] * ce - M[1:, 0, 1] * cp) / det
+        up = (-M[1:, 1, 0] * ce + M[1:, 0, 0] * cp) / det
+        Se = np.zeros((n + 1, n))
+        Sp = np.zeros((n + 1, n))
+        np.cumsum(ue[:, None] * Ck, axis=0, out=Se[1:])
+        np.cumsum(up[:, None] * Ck, axis=0, out=Sp[1:])
+        Ge = M[:, 0, 0, None] * Se + M[:, 0, 1, None] * Sp
+        Gp = M[:, 1, 0, None] * Se + M[:, 1, 1, None] * Sp
         return Ge, Gp
 
     def _nominal(self, s0: float, theta0: float, v0: float) -> np.ndarray:

@@ -2,7 +2,9 @@
 
 Each controller drives the ``"paper"`` track at 20 km/h (the most candidates per cycle for the
 clothoid controller) at the paper's 100 Hz control rate; every ``act`` call is timed with
-``time.perf_counter``. Printed beside the 10 ms budget of a 100 Hz cycle and the 1 ms goal.
+``time.perf_counter``. Printed beside the 10 ms budget of a 100 Hz cycle and the 1 ms goal, with the
+worst cycle, the cycles over the budget and the fallback count (``fallback_count``, where a
+controller has one). The controllers get the env's speed profile, as in the comparison.
 """
 from __future__ import annotations
 
@@ -24,28 +26,37 @@ def _time_controller(name: str, cycles: int, speed_kph: float) -> dict:
     ctrl = make_controller(name)
     times = []
     candidates = []
+    fallbacks = 0
     obs, info = env.reset(seed=0)
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1.0 / cfg["policy_frequency"])
+    base = env.unwrapped
+    ctrl.reset(base.path, base.vehicle_params, dt=1.0 / cfg["policy_frequency"], speed_profile=base.speed_profile)
     while len(times) < cycles:
         t0 = time.perf_counter()
         action = ctrl.action(info["state"], obs)
         times.append(time.perf_counter() - t0)
-        if hasattr(ctrl, "cycle"):
+        if hasattr(ctrl, "cycle") and hasattr(ctrl.cycle, "n_candidates"):
             candidates.append(ctrl.cycle.n_candidates)
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
+            fallbacks += int(getattr(ctrl, "fallback_count", 0))
             obs, info = env.reset(seed=0)
-            ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=1.0 / cfg["policy_frequency"])
+            ctrl.reset(base.path, base.vehicle_params, dt=1.0 / cfg["policy_frequency"], speed_profile=base.speed_profile)
+    fallbacks += int(getattr(ctrl, "fallback_count", 0))
     env.close()
     t = np.asarray(times)
+    budget = 1.0 / cfg["policy_frequency"]
     return {
         "controller": name,
         "cycles": int(t.size),
         "median_s": float(np.median(t)),
         "p99_s": float(np.percentile(t, 99)),
+        "max_s": float(t.max()),
         "mean_s": float(t.mean()),
-        "budget_s": 1.0 / cfg["policy_frequency"],
+        "budget_s": budget,
+        "over_budget": int(np.sum(t > budget)),
         "mean_candidates": float(np.mean(candidates)) if candidates else None,
+        # cycles that fell back (the clothoid controller's no-valid-curve branch, the MPC's solver fallback)
+        "fallbacks": fallbacks if hasattr(ctrl, "fallback_count") else None,
     }
 
 
@@ -61,11 +72,15 @@ def run(quick: bool = False) -> dict:
 
 def format_table(result: dict) -> str:
     lines = [f"Controller cycle time, closed loop on the {result['track']!r} track at {result['speed_kph']:g} km/h "
-             f"(100 Hz budget 10 ms; clothoid goal <= {result['goal_s'] * 1e3:g} ms median)",
-             "| controller | cycles | median (ms) | p99 (ms) | mean (ms) | budget (ms) | candidates/cycle |",
-             "|---|---|---|---|---|---|---|"]
+             f"(100 Hz budget 10 ms; goal <= {result['goal_s'] * 1e3:g} ms median; mpc also p99 <= 5 ms, "
+             "no cycle over the budget)",
+             "| controller | cycles | median (ms) | p99 (ms) | max (ms) | mean (ms) | budget (ms) | cycles over budget "
+             "| fallbacks | candidates/cycle |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         cand = "" if r["mean_candidates"] is None else f"{r['mean_candidates']:.1f}"
+        fb = "" if r.get("fallbacks") is None else str(r["fallbacks"])
         lines.append(f"| {r['controller']} | {r['cycles']} | {r['median_s'] * 1e3:.3f} | {r['p99_s'] * 1e3:.3f} | "
-                     f"{r['mean_s'] * 1e3:.3f} | {r['budget_s'] * 1e3:.1f} | {cand} |")
+                     f"{r['max_s'] * 1e3:.3f} | {r['mean_s'] * 1e3:.3f} | {r['budget_s'] * 1e3:.1f} | "
+                     f"{r['over_budget']} | {fb} | {cand} |")
     return "\n".join(lines)

@@ -754,6 +754,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="solve even when a cached bound exists")
     parser.add_argument("--no-save", action="store_true", help="do not write the cache")
     parser.add_argument("--quiet", action="store_true", help="no per-round log")
+    parser.add_argument("--multiples", metavar="RESULTS_JSON",
+                        help="solve nothing: print each row of a comparison's results.json as a multiple of its "
+                             "cached bound")
     parser.set_defaults(func=_main, _bound_parser=parser)
 
 
@@ -765,9 +768,51 @@ def _fmt_row(label: str, speed: float, res: Mapping[str, Any], cached: bool) -> 
             f"{res['solve_time_s']:.1f} | {res['wall_time_s']:.1f} | {'yes' if cached else 'no'} |")
 
 
+def multiples_table(results: Mapping[str, Any], objective: str = "rms", directory: Optional[Path] = None) -> str:
+    """Markdown: every row of a comparison's ``results.json`` with its max and RMS lateral error as a
+    multiple of the cached bound of its track, speed and env config (``–`` where none is cached)."""
+    from eval.compare import resolve_track
+    rows = list(results.get("rows", []))
+    overrides = dict(results.get("meta", {}).get("overrides", {}) or {})
+    bounds: Dict[Tuple[str, float], Optional[Dict[str, Any]]] = {}
+    lines = [f"Lateral error as a multiple of the `{objective}` bound (`python -m eval bound`), "
+             f"env overrides: {json.dumps(overrides) if overrides else 'none'}", "",
+             "| track | speed limit (km/h) | controller | seed | max lateral (m) | bound max (m) | x bound | "
+             "RMS lateral (m) | bound RMS (m) | x bound |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        key = (str(r["track"]), float(r["speed_kph"]))
+        if key not in bounds:
+            try:
+                label, spec = resolve_track(key[0])
+                bounds[key] = lookup_bound(label, spec, key[1], overrides, objective, int(r.get("seed", 0)), directory)
+            except ValueError:
+                bounds[key] = None
+        b = bounds[key]
+
+        def cell(v: Optional[float], digits: int) -> str:
+            return "–" if v is None else f"{v:.{digits}f}"
+
+        bmax = None if b is None else b["figures"]["max_lateral_m"]
+        brms = None if b is None else b["figures"]["rms_lateral_m"]
+        lines.append(f"| {key[0]} | {key[1]:g} | {r['controller']} | {r.get('seed', 0)} | {r['max_lateral_m']:.4f} | "
+                     f"{cell(bmax, 5)} | {cell(bound_multiple(r['max_lateral_m'], b, 'max_lateral_m'), 2)} | "
+                     f"{r['rms_lateral_m']:.5f} | {cell(brms, 6)} | "
+                     f"{cell(bound_multiple(r['rms_lateral_m'], b, 'rms_lateral_m'), 2)} |")
+    return "\n".join(lines)
+
+
 def _main(args: argparse.Namespace) -> int:
     from eval.compare import check_overrides, check_speeds, parse_overrides, resolve_track
     parser: argparse.ArgumentParser = args._bound_parser
+    if args.multiples:
+        try:
+            results = json.loads(Path(args.multiples).read_text())
+            if not isinstance(results, dict) or not isinstance(results.get("rows"), list):
+                raise ValueError("it has no 'rows' list")
+        except (OSError, ValueError) as exc:
+            parser.error(f"--multiples {args.multiples!r}: not a readable results.json ({exc})")
+        print(multiples_table(results, args.objective, Path(args.cache_dir) if args.cache_dir else None))
+        return 0
     try:
         if args.max_rounds < 1 or args.max_iter < 1 or not (args.max_cpu_time > 0 and math.isfinite(args.max_cpu_time)):
             raise ValueError("--max-rounds, --max-iter and --max-cpu-time must be positive")
