@@ -10,7 +10,9 @@ buffer of the commands already sent, a QP per cycle). One control cycle:
    controller's own buffer. The measured pose and steering angle are stepped through them exactly
    as the env steps the plant: the servo by :func:`envs.actuator.servo_step`, the car by
    :func:`envs.dynamics.arc_step` at the curvature of the mean front-wheel angle, the speed by the
-   env's speed profile (``SpeedProfile.next_speed``) when it is given to :meth:`reset`, else held.
+   env's speed profile (``SpeedProfile.next_speed``) when it is given to :meth:`reset`; without
+   it, at the acceleration measured over the last control period, held (a constant-acceleration
+   model; the speed never below 0).
    The predicted pose is projected on the path: (s_0, e_0, psi_0), theta_0. The plan starts there.
 
 2. **Prediction model** (rear-axle kinematic bicycle in path coordinates, paper Eq. 2, with the
@@ -37,8 +39,7 @@ buffer of the commands already sent, a QP per cycle). One control cycle:
 
        theta_{k+1} = theta_k + g_k eps_k,  g_k = m_k (1 - a)           (exact)
        thetabar_k  = theta_k + g_k eps_k / 2                           (mean angle over the step)
-       d_k         = vbar_k h_k                                        (distance; vbar from the
-                                                                        profile, or held)
+       d_k         = vbar_k h_k                                        (distance; vbar as in 1)
        sigma_k     = d_k cos(psi_k) / (1 - kappa_r(s_k) e_k)            (the path's arc length)
        s_{k+1}     = s_k + sigma_k
        dpsi_k      = d_k tan(thetabar_k / K) / L - (phi_r(s_{k+1}) - phi_r(s_k))
@@ -143,7 +144,7 @@ class MPCController(Controller):
         r_rate: weight of the command change (per omega_max of rate).
         terminal_s: terminal weight on (e, psi) at the horizon's end, in seconds of stage cost.
         use_speed_profile: predict the speed with the env's profile when :meth:`reset` gets one
-            (``False``: hold the measured speed, as without a profile).
+            (``False``: as without a profile, the measured acceleration held).
         max_iter: OSQP iteration limit per cycle.
         time_limit_s: OSQP time limit per cycle (s); 0 for none.
         eps: OSQP's absolute and relative tolerance.
@@ -261,6 +262,8 @@ class MPCController(Controller):
                            np.full(n, -self._knee), np.full(n, self._knee), verbose=False, max_iter=self.max_iter,
                            time_limit=self.time_limit_s, eps_abs=self.eps, eps_rel=self.eps, polishing=False,
                            warm_starting=True, adaptive_rho=True, check_termination=5)
+        self._accel = 0.0                                       # m/s^2, used without a speed profile
+        self._v_last: Optional[float] = None
         self._plan_eps: Optional[np.ndarray] = None            # per model step, from the last plan
         self._plan_y: Optional[np.ndarray] = None
 
@@ -277,7 +280,7 @@ class MPCController(Controller):
             s = self._s_hint if self._s_hint is not None else self.path.project(x, y, h).s
         for target in self._pipe:
             th1 = servo_step(theta, target, dt, tau, omega)
-            v1 = prof.next_speed(v, s, dt) if prof is not None else v
+            v1 = prof.next_speed(v, s, dt) if prof is not None else max(v + self._accel * dt, 0.0)
             d0 = min(max(theta / K, -dmax), dmax)
             d1 = min(max(th1 / K, -dmax), dmax)
             ds = 0.5 * (v + v1) * dt
@@ -311,7 +314,9 @@ class MPCController(Controller):
                 d = 0.5 * (v + v1) * hk
                 v = v1
             else:
-                d = v * hk
+                v1 = max(v + self._accel * hk, 0.0)
+                d = 0.5 * (v + v1) * hk
+                v = v1
             tb = math.tan((theta + 0.5 * gk * el[k]) / K)
             inv = 1.0 / (1.0 - kap * e)
             cpsi, spsi = math.cos(psi), math.sin(psi)
@@ -392,6 +397,10 @@ class MPCController(Controller):
         self.cycle_count += 1
         n = self._n
         # Step 1: through the delay.
+        v_meas = max(float(state.speed), 0.0)
+        if self._profile is None:  # without the speed plan: the measured acceleration, held
+            self._accel = 0.0 if self._v_last is None else (v_meas - self._v_last) / self.dt
+            self._v_last = v_meas
         x, y, h, theta0, v0 = self._predict_delay(state)
         proj = self.project(x, y, h)
         s0, e0, psi0 = float(proj.s), float(proj.lateral_error), float(proj.yaw_error)
