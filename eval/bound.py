@@ -11,7 +11,7 @@ an error, not a bound.
 
 The plant, step k -> k+1 (dt = 1 / simulation_frequency), exactly as the env steps it
 ----------------------------------------------------------------------------------------
-Decision variables: the steering-wheel commands u_j (rad), one per simulation step
+Sought: the steering-wheel commands u_j (rad), one per simulation step
 (``policy_frequency == simulation_frequency`` is required).
 
 1. Action clip: |u_j| <= K delta_max (the action's full scale; ``VehicleParams.max_steering_wheel_angle_rad``).
@@ -50,23 +50,28 @@ Decision variables: the steering-wheel commands u_j (rad), one per simulation st
 Objectives (samples k = 0..N, the reset sample included, as the metrics count them)
 ------------------------------------------------------------------------------------
 * ``rms``: min 1/(N+1) sum_k (e_k / E)^2 + rho 1/M sum_j ((u_{j+1} - u_j) / (omega dt))^2,
-  E = 1 cm, rho = :data:`RATE_REGULARIZATION` (a tiny steering-rate term that fixes the commands
-  the servo cannot follow; it moves the figures by far less than a micrometre).
+  E = 1 cm, rho = :data:`RATE_REGULARIZATION` (a tiny steering-rate term: it fixes the commands
+  whose effect is nil or flat, e.g. the last D, and keeps the Hessian regular).
 * ``max``: the epigraph form min t + eps (rms term) + rho (rate term) s.t. -t <= e_k / E <= t,
   eps = :data:`MAX_OBJECTIVE_RMS_WEIGHT`. Started from the ``rms`` solution.
 
-Only the commands that can still reach the wheels before the end are variables (u_0..u_{N-D-1});
-the last D are held. States are variables (multiple shooting), as deviations from the reference
-trajectory in centimetres and centiradians, so IPOPT sees O(1) numbers and a banded Jacobian.
+The variables are the servo errors eps_k = r_k - theta_k of the steps a command reaches
+(k = D..N-1, so u_{k-D} = theta_k + eps_k; the last D commands cannot reach the wheels before the
+end and are held), bounded by |eps_k| <= c + omega dt: beyond the second knee g is flat, so the
+bound loses nothing and leaves IPOPT no flat directions; the command clip (1) is a linear
+constraint on theta_k + eps_k. The states are variables too (multiple shooting), as deviations
+from the reference trajectory in centimetres and centiradians, so IPOPT sees O(1) numbers and a
+banded Jacobian. One step is a small CasADi function mapped over the N steps.
 
 Why rounds: the speed and the foot points depend on the line driven
 --------------------------------------------------------------------
 The env sets each step's speed from the car's own projected position on the speed profile, and
 the lateral error is measured at the foot point of the car's own position. Round 0 takes both from
-a run of a closed-loop controller (the clothoid controller by default; only a starting point), solves,
-replays the solution in the env, and the next round solves again with the replay's speeds and foot
-points, until the replay and the optimizer agree (:data:`CONVERGED_TOL_M`) with the same number of
-steps. Then the replay reproduces the optimizer to well under 1 mm.
+a drive exactly on the path (:func:`on_path_reference`; a closed-loop controller's run can be
+asked for instead), solves, replays the solution in the env, and the next round solves again with
+the replay's speeds and foot points (IPOPT warm-started from the last round), until the replay and
+the optimizer agree (:data:`CONVERGED_TOL_M`) with the same number of steps. Then the replay
+reproduces the optimizer to well under 1 mm.
 
 Results are cached in ``eval/bounds/`` (committed), one JSON file per (track geometry, speed, full
 env config, objective, :data:`SOLVER_VERSION`), keyed by a content hash (:func:`bound_key`), so the
