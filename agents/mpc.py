@@ -72,7 +72,8 @@ buffer of the commands already sent, a QP per cycle). One control cycle:
    OSQP's constraint matrix is the identity and its factorisation stays small; the command clip is
    taken about the rollout (exact for the command sent now, k = 0, where theta_bar_0 = theta_0).
    OSQP solves it, warm-started from the previous plan shifted one period, with at most
-   ``max_iter`` iterations and ``time_limit_s`` seconds.
+   ``max_iter`` iterations (and, if asked, ``time_limit_s`` seconds); rho adapts every 25
+   iterations, not on OSQP's timer, so a run does not depend on the machine's load.
 
 5. **Fallback.** If OSQP does not return a solution (status other than solved; a time or
    iteration limit included), the previous plan shifted one control period is used instead and
@@ -146,7 +147,9 @@ class MPCController(Controller):
         use_speed_profile: predict the speed with the env's profile when :meth:`reset` gets one
             (``False``: as without a profile, the measured acceleration held).
         max_iter: OSQP iteration limit per cycle.
-        time_limit_s: OSQP time limit per cycle (s); 0 for none.
+        time_limit_s: OSQP wall-clock limit per cycle (s); 0 (the default) for none. The iteration
+            limit bounds the work deterministically (about 5 ms at most here); a time limit also
+            bounds it against a loaded CPU, at the price of results that depend on the load.
         eps: OSQP's absolute and relative tolerance.
 
     Attributes:
@@ -166,7 +169,7 @@ class MPCController(Controller):
     def __init__(self, t1: Optional[float] = None, horizon_s: float = 2.0, fine_steps: int = 10,
                  coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 0.1,
                  terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 1000,
-                 time_limit_s: float = 4e-3, eps: float = 1e-5) -> None:
+                 time_limit_s: float = 0.0, eps: float = 1e-5) -> None:
         super().__init__()
         if not self.ready():
             raise ImportError("the 'mpc' controller needs OSQP: pip install -e '.[control]'")
@@ -260,8 +263,9 @@ class MPCController(Controller):
         self._solver = osqp.OSQP()
         self._solver.setup(sp.csc_matrix(np.triu(np.ones((n, n)))), np.zeros(n), sp.identity(n, format="csc"),
                            np.full(n, -self._knee), np.full(n, self._knee), verbose=False, max_iter=self.max_iter,
-                           time_limit=self.time_limit_s, eps_abs=self.eps, eps_rel=self.eps, polishing=False,
-                           warm_starting=True, adaptive_rho=True, check_termination=5)
+                           eps_abs=self.eps, eps_rel=self.eps, polishing=False, warm_starting=True,
+                           adaptive_rho=True, adaptive_rho_interval=25, check_termination=5,
+                           **({"time_limit": self.time_limit_s} if self.time_limit_s > 0 else {}))
         self._accel = 0.0                                       # m/s^2, used without a speed profile
         self._v_last: Optional[float] = None
         self._plan_eps: Optional[np.ndarray] = None            # per model step, from the last plan

@@ -144,3 +144,12 @@ def test_iteration_limit_forces_fallbacks():
     assert len(fell_back) >= 10
     assert ctrl.fallback_count == len(fell_back) and ctrl.cycle_count == 50
     assert all(("maximum iterations" in st or "time limit" in st) for st in fell_back)
+
+
+def test_deterministic():
+    """No wall-clock limit and no timer-driven rho updates: the same run gives the same commands."""
+    runs = []
+    for _ in range(2):
+        infos = drive(make_controller("mpc"), _env())
+        runs.append([i["steering_wheel_command"] for i in infos])
+    assert runs[0] == runs[1]
