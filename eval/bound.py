@@ -84,6 +84,7 @@ never written as a bound.
 from __future__ import annotations
 
 import argparse
+import base64
 import hashlib
 import json
 import math
@@ -92,6 +93,7 @@ import re
 import sys
 import tempfile
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
@@ -478,9 +480,12 @@ class BoundResult:
     steps: int
     completed: bool
     track_fingerprint: str
+    max_command_rad: float = math.nan
     extra: Dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> Dict[str, Any]:
+        """The cache's JSON. The commands are stored as what the env applied: the float32 actions
+        (command / max_command_rad), zlib-compressed and base64-encoded (:func:`bound_commands`)."""
         return {"key": self.key, "solver_version": SOLVER_VERSION, "track": self.track_label,
                 "track_fingerprint": self.track_fingerprint, "speed_kph": self.speed_kph,
                 "objective": self.objective, "seed": self.seed, "env_config": self.env_config,
@@ -488,7 +493,21 @@ class BoundResult:
                 "agreement_m": self.agreement_m, "steps": self.steps, "completed": self.completed,
                 "solve_time_s": self.solve_time_s, "wall_time_s": self.wall_time_s, "rounds": self.rounds,
                 **self.extra,
-                "commands": [float(f"{c:.10g}") for c in self.commands]}
+                "max_command_rad": self.max_command_rad,
+                "actions_float32_zlib_b64": encode_actions(self.commands, self.max_command_rad)}
+
+
+def encode_actions(commands: np.ndarray, max_command_rad: float) -> str:
+    """Commands (rad, shape (N,)) as the env's float32 actions, zlib-compressed, base64 text."""
+    actions = np.clip(np.asarray(commands, dtype=np.float64) / max_command_rad, -1.0, 1.0).astype("<f4")
+    return base64.b64encode(zlib.compress(actions.tobytes(), 9)).decode("ascii")
+
+
+def bound_commands(result: Mapping[str, Any]) -> np.ndarray:
+    """The optimal commands of a cached bound (rad at the steering wheel, shape (N,)), as the env
+    applied them; replaying them (:func:`replay`) reproduces ``result["figures"]``."""
+    raw = zlib.decompress(base64.b64decode(result["actions_float32_zlib_b64"]))
+    return np.frombuffer(raw, dtype="<f4").astype(np.float64) * float(result["max_command_rad"])
 
 
 def _log(msg: str, verbose: bool) -> None:
@@ -591,7 +610,7 @@ def compute_bound(track_label: str, track_spec: Any, speed_kph: float,
                        optimizer_figures=opt_figs, agreement_m=agreement, rounds=rounds,
                        commands=sol.commands, solve_time_s=solve_time,
                        wall_time_s=time.perf_counter() - t_start, steps=rep.n_steps, completed=rep.completed,
-                       track_fingerprint=path_fingerprint(path))
+                       track_fingerprint=path_fingerprint(path), max_command_rad=plant.max_command)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -698,7 +717,7 @@ def lookup_bound(track_label: str, track_spec: Any, speed_kph: float,
     :func:`eval.compare.resolve_track` returns them; ``env_config`` the run's overrides (or its full
     config). The result is the JSON of :meth:`BoundResult.to_dict`: ``result["figures"]`` holds the
     replay's ``max_lateral_m``, ``rms_lateral_m``, ``max_yaw_rad``, ``rms_yaw_rad`` (Eqs. 17-20) and
-    the comfort figures; ``result["commands"]`` the optimal command sequence (rad).
+    the comfort figures; :func:`bound_commands` decodes the optimal command sequence (rad).
     """
     key = bound_key(track_spec, speed_kph, env_config, objective, seed)
     directory = BOUNDS_DIR if directory is None else Path(directory)
@@ -862,7 +881,7 @@ def _main(args: argparse.Namespace) -> int:
                     if not args.no_save:
                         save_bound(rms_res, directory)
                     rms = rms_res.to_dict()
-                start = np.asarray(rms["commands"], dtype=float)
+                start = bound_commands(rms)
             try:
                 res = compute_bound(label, spec, speed, overrides, args.objective, args.seed, args.max_rounds,
                                     args.max_iter, args.max_cpu_time, start_commands=start, verbose=not args.quiet)

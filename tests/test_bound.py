@@ -131,3 +131,15 @@ def test_bad_arguments_exit_2_on_the_command_line():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "bad speed" in proc.stderr
+
+
+def test_committed_bound_replays_to_its_figures():
+    """The cached commands (as the env applied them) reproduce the cached figures through the env."""
+    cached = bound.lookup_bound("paper", "paper", 10.0, {}, "rms")
+    assert cached is not None
+    commands = bound.bound_commands(cached)
+    assert commands.size == cached["steps"]
+    rep = bound.replay(bound.full_env_config("paper", 10.0), commands)
+    assert rep.completed
+    for key in ("max_lateral_m", "rms_lateral_m", "max_yaw_rad", "rms_yaw_rad"):
+        assert rep.figures[key] == pytest.approx(cached["figures"][key], rel=1e-12, abs=1e-15), key
