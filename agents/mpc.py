@@ -136,8 +136,9 @@ class MPCController(Controller):
     """Delay-compensated LTV MPC (module docstring, steps 1-5).
 
     Args:
-        t1: the communication delay the controller assumes (s); ``None`` takes the vehicle's
-            ``comm_delay_s`` at reset. A wrong value makes the model wrong on purpose (a sweep).
+        t1: the communication delay the controller assumes (s), rounded to whole control periods;
+            ``None`` takes the vehicle's ``comm_delay_s`` at reset. A wrong value makes the model
+            wrong on purpose (a sweep).
         horizon_s: prediction horizon after the delay (s).
         fine_steps: leading model steps one control period long (the near future, in full detail).
         coarse_step_s: length of the later model steps (s).
@@ -266,6 +267,7 @@ class MPCController(Controller):
                            eps_abs=self.eps, eps_rel=self.eps, polishing=False, warm_starting=True,
                            adaptive_rho=True, adaptive_rho_interval=25, check_termination=5,
                            **({"time_limit": self.time_limit_s} if self.time_limit_s > 0 else {}))
+        self._s_measured: Optional[float] = None               # projection of the measured pose (m)
         self._accel = 0.0                                       # m/s^2, used without a speed profile
         self._v_last: Optional[float] = None
         self._plan_eps: Optional[np.ndarray] = None            # per model step, from the last plan
@@ -280,8 +282,9 @@ class MPCController(Controller):
         dt, tau, omega, K, L, dmax = self.dt, self._tau, self._omega, self._K, self._L, self._dmax
         prof = self._profile
         s = None
-        if prof is not None:
-            s = self._s_hint if self._s_hint is not None else self.path.project(x, y, h).s
+        if prof is not None:  # the env looks the speed up at the car's own projection
+            s = self.path.project(x, y, h, s_hint=self._s_measured).s
+            self._s_measured = s
         for target in self._pipe:
             th1 = servo_step(theta, target, dt, tau, omega)
             v1 = prof.next_speed(v, s, dt) if prof is not None else max(v + self._accel * dt, 0.0)
