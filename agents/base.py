@@ -40,6 +40,7 @@ class Controller(ABC):
         self.dt: float = 0.01
         #: The command returned by the last :meth:`act` (rad at the steering wheel).
         self.last_command: float = 0.0
+        #: The env's speed plan along the path, or None when it is not given (see :meth:`reset`).
         self.speed_profile: Optional[SpeedProfile] = None
         self._s_hint: Optional[float] = None
 
@@ -62,8 +63,7 @@ class Controller(ABC):
         self.path = path
         self.params = params
         self.dt = float(dt)
-        #: The env's speed plan along the path, or None when it is not given (see :meth:`reset`).
-        self.speed_profile: Optional[SpeedProfile] = speed_profile
+        self.speed_profile = speed_profile
         self.last_command = 0.0
         self._s_hint = None
 
