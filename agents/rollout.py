@@ -44,6 +44,8 @@ class Step:
         info: the env's info after the step.
         next_observation: the observation after the step.
         cycle_time_s: wall time of ``controller.action`` (s).
+        cycle_cpu_s: the CPU time this thread spent in ``controller.action`` (s); on a loaded
+            machine the wall time also counts the time the thread was not running.
     """
 
     index: int
@@ -57,6 +59,7 @@ class Step:
     info: Dict[str, Any]
     next_observation: np.ndarray
     cycle_time_s: float
+    cycle_cpu_s: float
 
 
 @dataclass
@@ -120,9 +123,11 @@ def rollout(env, controller: Controller, seed: Optional[int] = None, *,
     terminated = truncated = False
     while not (terminated or truncated):
         state = info["state"]
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         action = controller.action(state, obs)
         cycle = time.perf_counter() - t0
+        cycle_cpu = time.thread_time() - c0
         applied = action if perturb is None else perturb(action, obs)
         next_obs, reward, terminated, truncated, info = env.step(applied)
         n += 1
@@ -131,6 +136,6 @@ def rollout(env, controller: Controller, seed: Optional[int] = None, *,
         total += float(reward)
         if on_step is not None:
             on_step(Step(n - 1, obs, state, action, applied, float(reward), bool(terminated), bool(truncated),
-                         info, next_obs, cycle))
+                         info, next_obs, cycle, cycle_cpu))
         obs = next_obs
     return Episode(reset_obs, reset_info, obs, info, n, total, bool(terminated), bool(truncated))

@@ -99,7 +99,9 @@ def _run(plan: Plan, folder: Optional[outputs.OutputFolder], jobs: int, figures:
         results[spec.index] = result
 
     run_specs(specs, collect, jobs=jobs, progress=progress, start_method=start_method)
-    rows = [results[s.index].row for s in specs]
+    from eval.bound import annotate
+    rows = [annotate(results[s.index].row, s.track, s.overrides) for s in specs]
+    rows = [{k: r.get(k) for k in row_fields()} for r in rows]  # the documented field order
     if folder is None:
         return rows
     labels = [label for label, _ in plan.tracks]

@@ -40,8 +40,10 @@ CONTEXT_FIELDS: Tuple[str, ...] = ("control_rate_hz", "path_length_m", "trace")
 
 
 def row_fields() -> List[str]:
-    """Every field of a results row, in order: the run, every metric, the context."""
-    return [*RUN_FIELDS, *metrics.METRIC_NAMES, *CONTEXT_FIELDS]
+    """Every field of a comparison's results row, in order: the run, every metric, the multiples of
+    the bound (:data:`eval.bound.ROW_FIELDS`), the context."""
+    from eval.bound import ROW_FIELDS as BOUND_FIELDS
+    return [*RUN_FIELDS, *metrics.METRIC_NAMES, *BOUND_FIELDS, *CONTEXT_FIELDS]
 
 
 @dataclass

@@ -114,9 +114,35 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
                 ]) + " |")
         lines.append("")
     lines += format_summary(rows, controllers).splitlines() + [""]
+    bounded = format_bound_multiples(rows, controllers)
+    if bounded:
+        lines += bounded.splitlines() + [""]
     if any_incomplete:
         lines += ["† at least one run did not complete the track (left the road or hit the time limit); "
                   "its figures are over the samples up to the end of the run.", ""]
+    return "\n".join(lines)
+
+
+def format_bound_multiples(rows: Sequence[Mapping[str, Any]], controllers: Sequence[str]) -> str:
+    """Markdown: on the tracks and speeds with a cached bound (``python -m eval bound``), each
+    controller's max and RMS lateral error as multiples of the bound's; empty when there is none."""
+    cells = [r for r in rows if r.get("max_lateral_x_bound") is not None]
+    if not cells:
+        return ""
+    groups = _groups(cells)
+    lines = ["## Against the bound: max lateral / RMS lateral, as multiples of the best any controller could do", "",
+             "The bound: `python -m eval bound` (offline optimal control of this plant, `rms` objective, "
+             "replayed through the env); its own figures in the last column (m).", "",
+             "| track | km/h | " + " | ".join(controllers) + " | bound max / RMS (m) |",
+             "|:---|---:|" + "---:|" * (len(controllers) + 1)]
+    for track, by_speed in groups.items():
+        for speed, by_ctrl in by_speed.items():
+            row = [f"{_fmt([r.get('max_lateral_x_bound') for r in by_ctrl[c]], 2, spread=False)} / "
+                   f"{_fmt([r.get('rms_lateral_x_bound') for r in by_ctrl[c]], 2, spread=False)}" if c in by_ctrl else "–"
+                   for c in controllers]
+            first = next(iter(by_ctrl.values()))[0]
+            row.append(f"{first['bound_max_lateral_m']:.4f} / {first['bound_rms_lateral_m']:.5f}")
+            lines.append(f"| {track} | {speed:g} | " + " | ".join(row) + " |")
     return "\n".join(lines)
 
 
