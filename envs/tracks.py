@@ -20,11 +20,18 @@
   - ``"Norisring"``, ``"BrandsHatch"``, ``"Zandvoort"``: real circuits, one closed lap each, shipped
     as package data in ``envs/data/tracks`` (TUMFTM racetrack database, LGPL-3.0; see its README).
 
-* an (N, 2) array of waypoints in metres (an open path, smoothed and resampled);
+* an (N, 2) array of waypoints in metres (an open path, smoothed and resampled; real numbers only:
+  complex numbers, strings, booleans and object arrays are refused);
 * a CSV file path in the format of ``envs/data/tracks/``: first two columns ``x_m, y_m``, ``#``
   comment lines (and one non-numeric header line) and further columns ignored. A file of 10 or more points whose last
   point lies within two (median) point spacings of its first is a closed lap and becomes one full lap.
 * a :class:`ReferencePath` (returned as is).
+
+Waypoint tracks (arrays, CSV files, the circuits) are smoothed by a cubic smoothing spline whose
+penalty generalised cross-validation chooses; ``make_track(spec, smoothing=...)`` sets it instead
+(``0`` interpolates the points), and the env takes the path so built as its ``config["track"]``. A
+path that passes farther than ``envs.path.WAYPOINT_TOLERANCE_M`` from a waypoint warns
+(:class:`~envs.path.WaypointDeviationWarning`).
 
 Bad input raises ``ValueError`` naming the problem.
 """
@@ -39,7 +46,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from envs.path import ReferencePath
+from envs.path import ReferencePath, WaypointDeviationWarning, _real_scalar, as_waypoints
 
 #: Peak curvature of the paper's right-angle turns (1/m), as reported in its Section 4.
 PAPER_TURN_CURVATURE = 0.168
@@ -192,6 +199,9 @@ def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
         raise ValueError(f"track file {path!r} cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
         raise ValueError(f"track file {path!r} is not a text CSV file") from None
+    pts = _read_fast(lines)
+    if pts is not None:
+        return pts
     rows = []
     header_seen = False
     for lineno, line in enumerate(lines, 1):
@@ -216,8 +226,41 @@ def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
     return pts
 
 
+def _read_fast(lines: List[str]) -> Optional[np.ndarray]:
+    """The points of a well-formed track file by numpy's C parser (a million lines in about a second), or None.
+
+    None where the parser refuses something (the line-by-line reader then names the line) or
+    finds no points; it accepts a subset of what the line-by-line reader does, with the same values.
+    """
+    import io
+    import warnings
+
+    skip = 0
+    for lineno, line in enumerate(lines, 1):  # one non-numeric header line before the first point
+        text = line.split("#", 1)[0].strip()
+        if text:
+            cols = text.replace(";", ",").split(",")
+            if len(cols) < 2:
+                return None
+            try:
+                float(cols[0]), float(cols[1])
+            except ValueError:
+                skip = lineno
+            break
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data": the slow reader says so
+            pts = np.loadtxt(io.StringIO("".join(lines[skip:]).replace(";", ",")), delimiter=",", comments="#",
+                             usecols=(0, 1), ndmin=2, dtype=np.float64)
+    except ValueError:
+        return None
+    if pts.shape[0] == 0 or not np.all(np.isfinite(pts)):
+        return None
+    return pts
+
+
 @functools.lru_cache(maxsize=16)
-def _csv_track(path: str, mtime: float) -> ReferencePath:
+def _csv_track(path: str, mtime: float, smoothing: Optional[float] = None) -> ReferencePath:
     pts = read_track_csv(path)
     keep = np.ones(len(pts), dtype=bool)
     keep[1:] = np.hypot(*np.diff(pts, axis=0).T) > 1e-9
@@ -227,7 +270,8 @@ def _csv_track(path: str, mtime: float) -> ReferencePath:
         spacing = float(np.median(np.hypot(*np.diff(p, axis=0).T)))
         closed = math.hypot(*(p[-1] - p[0])) <= 2.0 * spacing
     try:
-        return ReferencePath.from_waypoints(pts, name=os.path.splitext(os.path.basename(path))[0], closed=closed)
+        return ReferencePath.from_waypoints(pts, name=os.path.splitext(os.path.basename(path))[0], closed=closed,
+                                            smoothing=smoothing)
     except ValueError as exc:
         raise ValueError(f"track file {path!r}: {exc}") from None
 
@@ -242,12 +286,15 @@ class TrackEntry:
     ``build(seed, **options)`` returns the :class:`ReferencePath`; a ``redrawn`` track's builder is
     called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m``
     (from ``random_min_radius_m`` / ``random_max_radius_m``); the others are built once, ``seed=None``.
+    ``source``: the CSV file of a waypoint track (the circuits), which ``make_track(name,
+    smoothing=...)`` smooths as asked; None for a track built exactly.
     """
 
     name: str
     build: Callable[..., ReferencePath]
     doc: str
     redrawn: bool = False
+    source: Optional[str] = None
 
 
 _TRACKS: Dict[str, TrackEntry] = {}
@@ -256,11 +303,15 @@ _TRACKS: Dict[str, TrackEntry] = {}
 CIRCUITS_DIR = Path(__file__).resolve().parent / "data" / "tracks"
 
 
-def register_track(name: str, build: Callable[..., ReferencePath], doc: str, redrawn: bool = False) -> None:
-    """Make ``build`` available as ``make_track(name)`` and as the env's ``config["track"] = name``."""
+def register_track(name: str, build: Callable[..., ReferencePath], doc: str, redrawn: bool = False, *,
+                   source: Optional[str] = None) -> None:
+    """Make ``build`` available as ``make_track(name)`` and as the env's ``config["track"] = name``.
+
+    ``source``: the CSV file the track's waypoints come from, if any (see :class:`TrackEntry`).
+    """
     if not isinstance(name, str) or not name:
         raise ValueError(f"a track name must be a non-empty string, got {name!r}")
-    _TRACKS[name] = TrackEntry(name, build, doc, redrawn)
+    _TRACKS[name] = TrackEntry(name, build, doc, redrawn, source)
 
 
 def available_tracks() -> List[str]:
@@ -291,42 +342,64 @@ register_track("random", lambda seed=None, **radii: random_track(seed, **radii),
 register_track("straight", lambda seed=None: straight_track(), "a 300 m straight (the recovery scenarios' road)")
 for _csv in sorted(CIRCUITS_DIR.glob("*.csv")):
     register_track(_csv.stem, lambda seed=None, _p=str(_csv): _csv_track(_p, os.path.getmtime(_p)),
-                   f"real circuit, one closed lap ({_csv.name}, TUMFTM racetrack database)")
+                   f"real circuit, one closed lap ({_csv.name}, TUMFTM racetrack database)", source=str(_csv))
 
 
 # ----------------------------------------------------------------------------------------------
-def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None) -> ReferencePath:
+def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
+               smoothing: Optional[float] = None) -> ReferencePath:
     """A :class:`ReferencePath` from a track name, waypoint array, CSV path or path.
 
     Args:
         spec: see the module docstring; ``None`` means ``"paper"``.
         seed: seeds a redrawn track such as ``"random"`` (ignored by the others).
+        smoothing: the smoothing penalty of a waypoint track (an array, a CSV file or a shipped
+            circuit), as :meth:`ReferencePath.from_waypoints` takes it (m^3; ``0`` interpolates the
+            waypoints; None: chosen by generalised cross-validation). The env takes the path
+            built here as ``config["track"]``.
+
+    Warns:
+        WaypointDeviationWarning: the smoothed path strays from its waypoints (see
+            :meth:`ReferencePath.from_waypoints`).
 
     Raises:
         ValueError: unknown name (lists :func:`available_tracks`), unreadable/unparsable file, NaN,
-            fewer than 2 distinct points.
+            complex numbers, strings or objects as coordinates, fewer than 2 distinct points, a
+            path too long for its spacing, or ``smoothing`` for a track that is built exactly.
     """
+    if smoothing is not None:
+        smoothing = _real_scalar("smoothing", smoothing)
     if spec is None:
         spec = "paper"
     if isinstance(spec, ReferencePath):
+        if smoothing is not None:
+            raise ValueError("smoothing applies to waypoint tracks; a ReferencePath is taken as it is")
         return spec
     if isinstance(spec, (str, os.PathLike)):
         text = os.fspath(spec)
         if isinstance(spec, str) and text in _TRACKS:
-            return _TRACKS[text].build(seed)
+            entry = _TRACKS[text]
+            if smoothing is None:
+                return entry.build(seed)
+            if entry.source is None:
+                raise ValueError(f"track {text!r} is built exactly; smoothing applies to waypoint tracks "
+                                 "(arrays, CSV files and the shipped circuits)")
+            return _csv_track(entry.source, os.path.getmtime(entry.source), smoothing)
         if os.path.isfile(text):
-            return _csv_track(os.path.abspath(text), os.path.getmtime(text))
+            return _csv_track(os.path.abspath(text), os.path.getmtime(text), smoothing)
         if text.lower().endswith(".csv") or os.sep in text:
             raise ValueError(f"track file {text!r} does not exist")
         track_entry(text)  # raises, listing the names
     try:
-        pts = np.asarray(spec, dtype=float)
-    except (TypeError, ValueError):
+        pts = as_waypoints(spec, "track waypoints")
+    except ValueError:
+        if isinstance(spec, (np.ndarray, Sequence)) or hasattr(spec, "__array__"):
+            raise
         raise ValueError(f"track must be a name ({', '.join(_TRACKS)}), an (N, 2) array or a CSV path; "
                          f"got {type(spec).__name__}") from None
-    return ReferencePath.from_waypoints(pts, name="waypoints")
+    return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry", "available_tracks",
-           "make_track", "paper_track", "double_lane_change_track", "random_track", "read_track_csv",
+__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry", "WaypointDeviationWarning",
+           "available_tracks", "make_track", "paper_track", "double_lane_change_track", "random_track", "read_track_csv",
            "register_track", "track_entry", "tracks_help"]
