@@ -1,4 +1,4 @@
-"""Command line: ``python -m eval compare ...`` and ``python -m eval bench [clothoid|controllers|env|all]``."""
+"""Command line: ``python -m eval compare ...`` and ``python -m eval bench [clothoid|controllers|env|tracks|all]``."""
 from __future__ import annotations
 
 import argparse
@@ -8,7 +8,8 @@ import sys
 from envs import headless
 
 #: bench target -> its module (each has ``run(quick)`` and ``format_table(result)``).
-BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env"}
+BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env",
+                 "tracks": "eval.bench_tracks"}
 
 
 def _bench(args: argparse.Namespace) -> int:

@@ -17,7 +17,7 @@ def test_bench_all_quick_writes_json(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
-    assert set(report) == {"clothoid", "controllers", "env"}
+    assert set(report) == {"clothoid", "controllers", "env", "tracks"}
     clothoid = report["clothoid"]
     assert "pyclothoids" in clothoid["anchors"]
     for st in clothoid["sets"]:
@@ -26,3 +26,15 @@ def test_bench_all_quick_writes_json(tmp_path):
     assert {"clothoid", "pure-pursuit", "stanley"} <= set(names)
     assert "lane-keeping-v0" in proc.stdout and "Clothoids" in proc.stdout
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_bench_tracks_quick_puts_ours_beside_the_method_of_before(tmp_path):
+    out = tmp_path / "tracks.json"
+    proc = subprocess.run([sys.executable, "-m", "eval", "bench", "tracks", "--quick", "--json", str(out)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    rows = json.loads(out.read_text())["tracks"]["rows"]
+    assert [r["points"] for r in rows] == [300, 3000]  # below and above EXACT_GCV_MAX_POINTS
+    assert rows[0]["identical"] and rows[0]["anchor_s"] > 0  # below it, the same code as before
+    assert all(r["ours_s"] > 0 and r["samples"] > 1 for r in rows)
+    assert "method of before" in proc.stdout

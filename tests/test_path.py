@@ -199,3 +199,210 @@ def test_a_closed_lap_goes_round_again_with_continuous_heading():
     line = ReferencePath.from_arrays(r * t, r * np.sin(t), r * (1 - np.cos(t)), t, np.full(t.size, 1 / r))
     x, y, h, k = line.interpolate(L + 3.0)
     assert k == 0.0 and abs(h - 2 * math.pi) < 1e-12 and abs(y - 0.0) < 1e-9 and abs(x - 3.0) < 1e-6
+
+
+# ----------------------------------------------------------------------------------------------
+# hardening: the smoothing spline of large inputs, bounded sizes, warnings and refusals
+# ----------------------------------------------------------------------------------------------
+import warnings  # noqa: E402
+
+from scipy.interpolate import make_smoothing_spline  # noqa: E402
+from scipy.ndimage import gaussian_filter1d  # noqa: E402
+
+from envs import path as path_mod  # noqa: E402
+from envs.path import MAX_PATH_SAMPLES, WAYPOINT_TOLERANCE_M, WaypointDeviationWarning  # noqa: E402
+
+
+def noisy_curve(n=300, noise=0.3, seed=1):
+    """Points at uneven chord parameters t (m) along a smooth curve, with noise: (t, pts)."""
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.5, 1.5, n))
+    t -= t[0]
+    pts = np.column_stack([30.0 * np.sin(t / 20.0), 20.0 * np.cos(t / 35.0)]) + rng.normal(0.0, noise, (n, 2))
+    return t, pts
+
+
+def dense_smoother(t, lam):
+    """The influence matrix A = (I + lam Q R^-1 Q^T)^-1 of the cubic smoothing spline (Green & Silverman)."""
+    n, h = len(t), np.diff(t)
+    q, r = np.zeros((n, n - 2)), np.zeros((n - 2, n - 2))
+    for a in range(n - 2):
+        q[a, a], q[a + 1, a], q[a + 2, a] = 1 / h[a], -1 / h[a] - 1 / h[a + 1], 1 / h[a + 1]
+        r[a, a] = (h[a] + h[a + 1]) / 3
+        if a + 1 < n - 2:
+            r[a, a + 1] = r[a + 1, a] = h[a + 1] / 6
+    return np.linalg.inv(np.eye(n) + lam * q @ np.linalg.solve(r, q.T))
+
+
+@pytest.mark.parametrize("lam", [1e-3, 1.0, 50.0])
+def test_the_large_input_spline_is_scipys_smoothing_spline(lam):
+    t, pts = noisy_curve()
+    ours = path_mod._reinsch_spline(t, pts, (lam, lam))
+    tt = np.linspace(t[0], t[-1], 1500)
+    for nu in (0, 1, 2):
+        ref = np.column_stack([make_smoothing_spline(t, pts[:, j], lam=lam)(tt, nu) for j in range(2)])
+        assert np.max(np.abs(ours(tt, nu) - ref)) < 1e-9
+
+
+def test_the_windowed_gcv_is_the_gcv_of_its_points():
+    t, pts = noisy_curve(120)
+    lams = np.array([1e-4, 0.1, 3.0, 100.0])
+    whole = path_mod._window_gcv(t, pts, [(0, 0, len(t))], lams)
+    part = path_mod._window_gcv(t, pts, [(0, 20, 90)], lams)
+    for i, lam in enumerate(lams):
+        a = dense_smoother(t, lam)
+        res = pts - a @ pts
+        v = len(t) * np.sum(res ** 2, axis=0) / (len(t) - np.trace(a)) ** 2  # Craven & Wahba's V(lam)
+        assert whole[i] == pytest.approx(v, rel=1e-9)
+        sl = slice(20, 90)
+        v_part = 70 * np.sum(res[sl] ** 2, axis=0) / (70 - np.trace(a[sl, sl])) ** 2
+        assert part[i] == pytest.approx(v_part, rel=1e-9)
+
+
+def test_the_gcv_penalty_is_scipys_where_its_search_is_not_bounded():
+    import scipy.interpolate._bsplines as bsplines
+
+    t, pts = noisy_curve()
+    chosen = []
+    real = bsplines._compute_optimal_gcv_parameter
+    try:
+        bsplines._compute_optimal_gcv_parameter = lambda *a: chosen.append(real(*a)) or chosen[-1]
+        make_smoothing_spline(t, pts[:, 0])
+    finally:
+        bsplines._compute_optimal_gcv_parameter = real
+    assert chosen[0] < 0.5 * len(t)  # inside scipy's search range (0, n)
+    assert path_mod._gcv_lam(t, pts)[0] == pytest.approx(chosen[0], rel=0.03)  # our grid: 0.01 decade
+
+
+def test_gcv_windows_are_bounded_and_count_each_point_once_when_they_cover_all():
+    m, g, k = path_mod.GCV_WINDOW_POINTS, path_mod.GCV_WINDOW_MARGIN, path_mod.GCV_WINDOWS
+    for n in (m, m + 1, 5_000, k * (m - 2 * g), 10 ** 6):
+        windows = path_mod._gcv_windows(n)
+        assert len(windows) <= k
+        assert windows[0][1] == 0 and windows[-1][2] == n
+        assert all(0 <= s <= lo < hi <= s + min(m, n) <= n for s, lo, hi in windows)
+        counted = np.zeros(n, dtype=int)
+        for _, lo, hi in windows:
+            counted[lo:hi] += 1
+        assert counted.max() == 1
+        if n <= k * (m - 2 * g):
+            assert np.count_nonzero(counted == 0) <= len(windows)  # at most one point between two windows
+
+
+def test_below_the_threshold_the_fit_is_scipys_own():
+    t, pts = noisy_curve(200)
+    spl = path_mod._fit_spline(t, pts, None)
+    tt = np.linspace(t[0], t[-1], 500)
+    ref = np.column_stack([make_smoothing_spline(t, pts[:, j])(tt) for j in range(2)])
+    assert np.array_equal(spl(tt), ref)
+
+
+def test_above_the_threshold_the_path_stays_close_to_the_exact_method(monkeypatch):
+    a = np.linspace(0.0, 2 * math.pi, 250, endpoint=False)
+    pts = 20.0 * np.column_stack([np.cos(a), np.sin(a)]) + np.random.default_rng(0).normal(0.0, 0.03, (250, 2))
+    exact = ReferencePath.from_waypoints(pts, closed=True)
+    monkeypatch.setattr(path_mod, "EXACT_GCV_MAX_POINTS", 100)
+    windowed = ReferencePath.from_waypoints(pts, closed=True)
+    x, y, _, k = exact.interpolate(np.minimum(windowed.s, exact.length))
+    assert np.max(np.hypot(windowed.x - x, windowed.y - y)) < 1e-3
+    assert np.max(np.abs(windowed.curvature - k)) < 1e-3
+
+
+def test_a_large_track_builds_on_bounded_windows():
+    n, noise = 60_000, 0.02
+    s = np.arange(n) * 0.25
+    pts = np.column_stack([s, 5.0 * np.sin(s / 40.0)]) + np.random.default_rng(2).normal(0.0, noise, (n, 2))
+    p = ReferencePath.from_waypoints(pts)
+    assert len(path_mod._gcv_windows(n)) == path_mod.GCV_WINDOWS
+    # the smoothed path lies nearer the noiseless curve y = 5 sin(x / 40) than the points do
+    assert np.sqrt(np.mean((p.y - 5.0 * np.sin(p.x / 40.0)) ** 2)) < 0.25 * noise
+    amplitude = 5.0 / 1600.0
+    kappa = -amplitude * np.sin(p.x / 40.0) / (1.0 + (np.cos(p.x / 40.0) / 8.0) ** 2) ** 1.5
+    assert np.sqrt(np.mean((p.curvature - kappa) ** 2)) < 0.5 * amplitude
+
+
+@pytest.mark.parametrize("pts", [
+    [[0.0, 0.0], [1e308, 0.0]],                     # the length overflows the sample count
+    [[0.0, 0.0], [1e200, 0.0]],                     # numpy: "Maximum allowed size exceeded"
+    [[-1e308, 0.0], [1e308, 0.0]],                  # the chord itself overflows
+    [[0.0, 0.0], [1e200, 0.0], [2e200, 1.0]],       # a fitted (not straight) path
+    [[0.0, 0.0], [0.25 * MAX_PATH_SAMPLES, 0.0]],   # just over the bound
+])
+def test_a_path_too_long_for_its_spacing_is_refused(pts):
+    with pytest.raises(ValueError, match="too long for the point spacing.*MAX_PATH_SAMPLES"):
+        ReferencePath.from_waypoints(pts)
+
+
+def test_zigzag_smoothed_away_warns_with_the_deviation():
+    pts = np.column_stack([np.arange(30) * 5.0, 3.0 * (-1.0) ** np.arange(30)])
+    with pytest.warns(WaypointDeviationWarning, match="m from waypoint") as record:
+        p = ReferencePath.from_waypoints(pts, name="zigzag")
+    w = record[0].message
+    assert isinstance(w, UserWarning) and "zigzag" in str(w)
+    # the figure is the distance from that waypoint to the path (checked against its dense samples)
+    dist = np.min(np.hypot(pts[:, None, 0] - p.x[None], pts[:, None, 1] - p.y[None]), axis=1)
+    assert w.deviation_m > WAYPOINT_TOLERANCE_M
+    assert w.deviation_m == pytest.approx(dist.max(), abs=0.01)
+    assert dist[w.index] == pytest.approx(dist.max(), abs=0.01)
+    with warnings.catch_warnings():  # interpolating the points keeps the path on them: no warning
+        warnings.simplefilter("error", WaypointDeviationWarning)
+        q = ReferencePath.from_waypoints(pts, smoothing=0.0)
+    # on the curve: within half the 0.25 m sample spacing of a sample
+    assert np.max(np.min(np.hypot(pts[:, None, 0] - q.x[None], pts[:, None, 1] - q.y[None]), axis=1)) < 0.125
+
+
+def test_paths_that_follow_their_points_do_not_warn():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", WaypointDeviationWarning)
+        ReferencePath.from_waypoints(circle_points(20.0, 250, noise=0.03), closed=True)
+        ref = paper_track()
+        ReferencePath.from_waypoints(np.column_stack([ref.x[::4], ref.y[::4]]))
+
+
+@pytest.mark.parametrize("pts, msg", [
+    (np.array([[0.0, 0.0], [1.0, 1j], [2.0, 0.0]]), "complex"),
+    ([[0.0, 0.0], [1.0, 2.0 + 0.5j], [2.0, 0.0]], "complex"),
+    (np.array([["0", "0"], ["1", "1"]]), "strings"),
+    ([[0, 0], [1, "1"]], "strings"),
+    (np.array([[0.0, 0.0], [1.0, 1.0]], dtype=object), "object array"),
+    ([[0.0, None], [1.0, 1.0]], "object array"),
+    ([[0, 0], [10 ** 30, 1]], "object array"),
+    (np.array([[True, False], [False, True]]), "dtype bool"),
+    ([[0.0, 0.0], [1.0]], "an \\(N, 2\\) array of real numbers"),
+])
+def test_waypoints_that_are_not_real_coordinates_are_refused(pts, msg):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning: refused before numpy converts
+        with pytest.raises(ValueError, match=msg):
+            ReferencePath.from_waypoints(pts)
+
+
+@pytest.mark.parametrize("label", ["s", "x", "y", "heading", "curvature"])
+def test_complex_or_string_sample_arrays_are_refused(label):
+    good = {"s": [0.0, 1.0, 2.0], "x": [0.0, 1.0, 2.0], "y": [0.0, 0.0, 0.0], "heading": [0.0] * 3,
+            "curvature": [0.0] * 3}
+    for bad in (np.array([0.0, 1.0, 2.0]) + 1j, ["0", "1", "2"]):
+        with pytest.raises(ValueError, match=f"{label} must be real numbers"):
+            ReferencePath.from_arrays(**{**good, label: bad})
+
+
+@pytest.mark.parametrize("kwargs, msg", [
+    ({"smoothing": "1"}, "smoothing must be a finite real number"),
+    ({"smoothing": 1j}, "smoothing must be a finite real number"),
+    ({"smoothing": -1.0}, "smoothing must be a finite real number >= 0"),
+    ({"spacing": True}, "spacing must be a finite real number > 0"),
+    ({"spacing": 1e4}, "spacing must be a finite real number > 0 and <= 1000"),
+    ({"curvature_smoothing_m": float("nan")}, "curvature_smoothing_m must be"),
+])
+def test_bad_fit_options_are_refused(kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        ReferencePath.from_waypoints(circle_points(), **kwargs)
+
+
+@pytest.mark.parametrize("mode", ["wrap", "nearest"])
+def test_the_wide_curvature_filter_is_scipys_gaussian(monkeypatch, mode):
+    monkeypatch.setattr(path_mod, "GAUSS_DIRECT_RADIUS", 0)  # every kernel by FFT
+    v = np.random.default_rng(3).normal(size=500).cumsum()
+    for sigma in (0.7, 5.0, 60.0, 500.0):  # up to a kernel eight times the signal
+        ref = gaussian_filter1d(v, sigma, mode=mode)
+        assert np.max(np.abs(path_mod._gaussian_filter(v, sigma, mode) - ref)) < 1e-12 * np.max(np.abs(ref))

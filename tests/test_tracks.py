@@ -136,3 +136,87 @@ def test_bad_specs(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00\x81")
     with pytest.raises(ValueError):
         make_track(str(binary))
+
+
+# ----------------------------------------------------------------------------------------------
+# hardening: refused coordinates, the smoothing of a track spec, the fast CSV reader
+# ----------------------------------------------------------------------------------------------
+import warnings  # noqa: E402
+
+from envs import tracks as tracks_mod  # noqa: E402
+from envs.path import WaypointDeviationWarning  # noqa: E402
+
+ZIGZAG = np.column_stack([np.arange(30) * 5.0, 3.0 * (-1.0) ** np.arange(30)])
+
+
+@pytest.mark.parametrize("spec, msg", [
+    (np.array([[0.0, 0.0], [10.0, 1j], [20.0, 0.0]]), "complex"),
+    (np.array([["0", "0"], ["10", "1"], ["20", "0"]]), "strings"),
+    (np.array([[0.0, 0.0], [10.0, 1.0], [20.0, 0.0]], dtype=object), "object array"),
+    ([[0.0, 0.0], [10.0, None], [20.0, 0.0]], "object array"),
+])
+def test_track_arrays_that_are_not_real_are_refused(spec, msg):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # refused before numpy would drop an imaginary part
+        with pytest.raises(ValueError, match=f"track waypoints must be real.*{msg}"):
+            make_track(spec)
+
+
+def test_a_track_too_long_for_its_spacing_is_refused():
+    for end in (1e308, 1e200):
+        with pytest.raises(ValueError, match="too long for the point spacing"):
+            make_track(np.array([[0.0, 0.0], [end, 0.0]]))
+
+
+def test_the_smoothing_of_a_waypoint_track_can_be_set(tmp_path):
+    with pytest.warns(WaypointDeviationWarning):
+        make_track(ZIGZAG)
+    f = tmp_path / "zigzag.csv"
+    np.savetxt(f, ZIGZAG, delimiter=",")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", WaypointDeviationWarning)
+        for spec in (ZIGZAG, str(f)):
+            p = make_track(spec, smoothing=0.0)  # interpolates: through every waypoint
+            dist = np.min(np.hypot(ZIGZAG[:, None, 0] - p.x[None], ZIGZAG[:, None, 1] - p.y[None]), axis=1)
+            assert dist.max() < 0.125
+    # a circuit by name, smoothed harder than GCV chose, and the default left as it is
+    default = make_track("Norisring")
+    smooth = make_track("Norisring", smoothing=50.0)
+    assert smooth is not default and make_track("Norisring") is default
+    assert smooth.loop and smooth.length < default.length  # a smoothed lap cuts its corners
+    with pytest.raises(ValueError, match="built exactly"):
+        make_track("paper", smoothing=1.0)
+    with pytest.raises(ValueError, match="smoothing must be a finite real number"):
+        make_track(ZIGZAG, smoothing="a lot")
+
+
+def test_a_smoothed_track_reaches_the_env():
+    import gymnasium as gym
+
+    import envs
+
+    path = make_track(ZIGZAG, smoothing=0.0)
+    env = gym.make(envs.ENV_ID, config={"track": path})
+    assert env.unwrapped.path is path
+
+
+def test_the_fast_csv_reader_reads_what_the_line_reader_reads(tmp_path, monkeypatch):
+    f = tmp_path / "t.csv"
+    f.write_text("# a comment\nx_m;y_m;w\n0;0;3\n10.5,0.25,3,4\n\n20,1  # trailing comment\n30,3\n")
+    fast = tracks_mod.read_track_csv(str(f))
+    monkeypatch.setattr(tracks_mod, "_read_fast", lambda lines: None)
+    slow = tracks_mod.read_track_csv(str(f))
+    assert fast.shape == (4, 2) and np.array_equal(fast, slow)
+
+
+@pytest.mark.parametrize("content, msg", [
+    ("5\n6,7\n8,9\n", "line 1: expected at least two columns"),  # not taken for a header
+    ("x,y\n0,0\nx,y\n", "line 3"),
+    ("0,0\n1,1+2j\n", "line 2"),
+    ("0,0\n1,1e999\n", "NaN or inf"),
+])
+def test_the_fast_csv_reader_leaves_bad_lines_to_the_line_reader(tmp_path, content, msg):
+    f = tmp_path / "bad.csv"
+    f.write_text(content)
+    with pytest.raises(ValueError, match=msg):
+        make_track(str(f))
