@@ -69,7 +69,8 @@ def as_waypoints(points, what: str = "waypoints") -> np.ndarray:
     try:
         arr = np.asarray(points)
     except (TypeError, ValueError, OverflowError) as exc:  # ragged sequences, odd objects
-        raise ValueError(f"{what} must be an (N, 2) array of real numbers, got {type(points).__name__} ({exc})") from None
+        raise ValueError(f"{what} must be an (N, 2) array of real numbers, got {type(points).__name__} "
+                         f"({exc})") from None
     kind = arr.dtype.kind
     if kind == "c":
         raise ValueError(f"{what} must be real x, y coordinates (m), got complex numbers (dtype {arr.dtype})")
@@ -297,8 +298,8 @@ class ReferencePath:
         chosen by generalised cross-validation (GCV). Up to :data:`EXACT_GCV_MAX_POINTS` fitted
         points the spline is scipy's ``make_smoothing_spline`` with its GCV over all points; above
         it the same spline is solved in O(N) (Reinsch's algorithm) and its GCV penalty is chosen
-        on a bounded subsample of windows (see ``docs/design.md``), so a million points take
-        seconds.
+        on a bounded subsample of windows, in time that does not grow with N (``docs/design.md``
+        gives the method, its bounds and how far it moves a path).
 
         ``closed=True``: the points are one lap whose last point need not repeat the first; the
         fit wraps around (no kink at the seam) and the path runs one full lap from the first

@@ -227,7 +227,7 @@ def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
 
 
 def _read_fast(lines: List[str]) -> Optional[np.ndarray]:
-    """The points of a well-formed track file by numpy's C parser (a million lines in about a second), or None.
+    """The points of a well-formed track file by numpy's C parser (no Python work per line), or None.
 
     None where the parser refuses something (the line-by-line reader then names the line) or
     finds no points; it accepts a subset of what the line-by-line reader does, with the same values.
@@ -400,6 +400,6 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry", "WaypointDeviationWarning",
-           "available_tracks", "make_track", "paper_track", "double_lane_change_track", "random_track", "read_track_csv",
-           "register_track", "track_entry", "tracks_help"]
+__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry",
+           "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",
+           "random_track", "read_track_csv", "register_track", "track_entry", "tracks_help"]

@@ -8,13 +8,14 @@ file cache bypassed. The anchor is the implementation of before on the same file
 run: ``envs.path.EXACT_GCV_MAX_POINTS`` raised above the size, so that scipy's
 ``make_smoothing_spline`` chooses the penalty by GCV over all points, which is what every size
 did before. Up to 2000 points the two are the same code, so the paths are bit-identical; above
-it the table gives how far apart they are (the largest |dx|, |dy| and |d kappa| at equal arc
-length). The anchor runs only on the sizes it can do in reasonable time (1e3 and 1e4 points;
-1e4 took 11 s before, 1e5 256 s). The goal: a million points in at most 10 s.
+it the table gives how far apart they are (the largest |dx|, |dy| from each of our samples to
+the nearest point of the path of before, and |d kappa| there). The anchor runs only on the sizes
+it can do in reasonable time (1e3 and 1e4 points; the issue measured 256 s for 1e5). The goal:
+a million points in at most 10 s.
 
 The shipped circuits are checked too: ours and the anchor build them identically.
 
-Run it with ``python -m eval bench tracks`` (``--quick``: 300 and 3000 points, a smoke run).
+Run it with ``python -m eval bench tracks`` (``--quick``: 300 and 2500 points, a smoke run).
 """
 from __future__ import annotations
 
@@ -64,21 +65,25 @@ def _build(file: str):
 
 
 def _difference(ours, anchor) -> Dict[str, float]:
-    """The largest |dx|, |dy| (m) and |d kappa| (1/m) of ``ours`` against ``anchor`` at equal arc length."""
-    if len(ours) == len(anchor) and np.array_equal(ours.s, anchor.s):
-        ax, ay, ak = anchor.x, anchor.y, anchor.curvature
-    else:
-        ax, ay, _, ak = anchor.interpolate(np.minimum(ours.s, anchor.length))
-    return {"max_dx_m": float(np.max(np.abs(ours.x - ax))), "max_dy_m": float(np.max(np.abs(ours.y - ay))),
-            "max_dkappa": float(np.max(np.abs(ours.curvature - ak))),
-            "identical": bool(np.array_equal(ours.x, ax) and np.array_equal(ours.y, ay)
-                              and np.array_equal(ours.curvature, ak))}
+    """How far ``ours`` lies from ``anchor``: the largest |dx|, |dy| (m) from each of our samples to
+    its nearest point on the anchor path, and |d kappa| (1/m) there; "identical" if the arrays are."""
+    identical = (len(ours) == len(anchor) and all(np.array_equal(getattr(ours, a), getattr(anchor, a))
+                                                  for a in ("s", "x", "y", "heading", "curvature")))
+    dx, dy, dk = np.zeros(len(ours)), np.zeros(len(ours)), np.zeros(len(ours))
+    if not identical:
+        scale = anchor.length / ours.length
+        for i, (s, x, y, k) in enumerate(zip(ours.s, ours.x, ours.y, ours.curvature)):
+            foot = anchor.project(x, y, s_hint=s * scale)  # local: never a far part of the path
+            fx, fy, _, fk = anchor.interpolate(foot.s)
+            dx[i], dy[i], dk[i] = x - fx, y - fy, k - fk
+    return {"max_dx_m": float(np.max(np.abs(dx))), "max_dy_m": float(np.max(np.abs(dy))),
+            "max_dkappa": float(np.max(np.abs(dk))), "identical": bool(identical)}
 
 
 def run(quick: bool = False) -> dict:
     """Time ours (median and range of the repeats) and the anchor; ``quick``: tiny sizes, a smoke run."""
-    sizes = (300, 3000) if quick else (1_000, 10_000, 100_000, 1_000_000)
-    anchor_sizes = (300,) if quick else (1_000, 10_000)
+    sizes = (300, 2500) if quick else (1_000, 10_000, 100_000, 1_000_000)
+    anchor_sizes = sizes[:2]
     repeats = 1 if quick else 3
     rows: List[dict] = []
     from envs.path import ReferencePath
@@ -119,7 +124,8 @@ def run(quick: bool = False) -> dict:
 
 def format_table(result: dict) -> str:
     lines = ["building a track from a waypoint file: make_track(file), ours beside the method of before "
-             "(scipy's GCV over all points)" + (" [QUICK: smoke run, not a measurement]" if result.get("quick") else ""),
+             "(scipy's GCV over all points)"
+             + (" [QUICK: smoke run, not a measurement]" if result.get("quick") else ""),
              "",
              f"| {'points':>9} | {'samples':>9} | {'ours (s), median [min-max]':>27} | {'before (s)':>10} | "
              f"{'max |dx| (m)':>12} | {'max |dy| (m)':>12} | {'max |dkappa| (1/m)':>18} |",

@@ -34,7 +34,8 @@ def test_bench_tracks_quick_puts_ours_beside_the_method_of_before(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     rows = json.loads(out.read_text())["tracks"]["rows"]
-    assert [r["points"] for r in rows] == [300, 3000]  # below and above EXACT_GCV_MAX_POINTS
+    assert [r["points"] for r in rows] == [300, 2500]  # below and above EXACT_GCV_MAX_POINTS
     assert rows[0]["identical"] and rows[0]["anchor_s"] > 0  # below it, the same code as before
+    assert not rows[1]["identical"] and rows[1]["max_dx_m"] < 0.01  # above it, close to it
     assert all(r["ours_s"] > 0 and r["samples"] > 1 for r in rows)
     assert "method of before" in proc.stdout
