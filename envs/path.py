@@ -767,13 +767,6 @@ def _gcv_windows(n: int) -> list:
     return windows
 
 
-def _shifted(a: np.ndarray, k: int, m: int) -> np.ndarray:
-    """``a`` (n-2, ...) placed at rows k..k+n-3 of a zero array (m, ...)."""
-    out = np.zeros((m,) + a.shape[1:])
-    out[k:k + a.shape[0]] = a
-    return out
-
-
 def _window_gcv(t: np.ndarray, pts: np.ndarray, windows: list, lams: np.ndarray) -> np.ndarray:
     """The generalised cross-validation score of each penalty in ``lams`` (L,), for x and y: (L, 2).
 
@@ -826,13 +819,21 @@ def _window_gcv(t: np.ndarray, pts: np.ndarray, windows: list, lams: np.ndarray)
             b1, b2 = b1 - l2[i] * s1[i + 1], b2 - l2[i] * s0[i + 2]
         gam[i], s1[i], s2[i] = gi, b1, b2
         s0[i] = 1.0 / D[i] - l1[i] * b1 - l2[i] * b2
-    # row r of Q has c0 = q0[r], c1 = q1[r-1], c2 = q2[r-2] in columns r, r-1, r-2
-    c0, c1, c2 = (_shifted(q[j].T, j, m)[..., None] for j in range(3))   # (m, K, 1)
-    lev = lam * (c0 ** 2 * _shifted(s0, 0, m) + c1 ** 2 * _shifted(s0, 1, m) + c2 ** 2 * _shifted(s0, 2, m)
-                 + 2.0 * (c0 * c1 * _shifted(s1, 1, m) + c1 * c2 * _shifted(s1, 2, m)
-                          + c0 * c2 * _shifted(s2, 2, m)))                 # 1 - A_rr: (m, K, L)
-    res = lam[..., None] * (c0[..., None] * _shifted(gam, 0, m) + c1[..., None] * _shifted(gam, 1, m)
-                            + c2[..., None] * _shifted(gam, 2, m))         # y - f: (m, K, L, 2)
+    # column a of Q holds q0[a], q1[a], q2[a] in rows a, a+1, a+2
+    q0, q1, q2 = (qj.T[:, :, None] for qj in q)                   # (nn, K, 1)
+    lev = np.zeros((m,) + shape[1:])                              # (Q M^-1 Q^T)_rr
+    lev[:-2] += q0 * q0 * s0
+    lev[1:-1] += q1 * q1 * s0
+    lev[2:] += q2 * q2 * s0
+    lev[1:-2] += 2.0 * q1[:-1] * q0[1:] * s1[:-1]                 # columns a, a+1 share rows a+1, a+2
+    lev[2:-1] += 2.0 * q2[:-1] * q1[1:] * s1[:-1]
+    lev[2:-2] += 2.0 * q2[:-2] * q0[2:] * s2[:-2]                 # columns a, a+2 share row a+2
+    lev *= lam                                                    # 1 - A_rr: (m, K, L)
+    res = np.zeros((m,) + shape[1:] + (2,))                       # Q gamma, then y - f = lam Q gamma
+    res[:-2] += q0[..., None] * gam
+    res[1:-1] += q1[..., None] * gam
+    res[2:] += q2[..., None] * gam
+    res *= lam[..., None]                                         # (m, K, L, 2)
     rows = starts[None, :] + np.arange(m)[:, None]
     counted = np.zeros((m, len(windows)), dtype=bool)
     for k, (_, lo, hi) in enumerate(windows):
