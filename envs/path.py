@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import NamedTuple, Optional, Union
+from typing import List, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
@@ -109,7 +109,8 @@ def _check_samples(length: float, spacing: float, what: str) -> None:
                          f"MAX_PATH_SAMPLES = {MAX_PATH_SAMPLES:,}; give a shorter path or a larger spacing")
 
 
-def _waypoint_deviation(spl, t: np.ndarray, pts: np.ndarray, domain: tuple) -> tuple:
+def _waypoint_deviation(spl: "_Spline", t: np.ndarray, pts: np.ndarray,
+                        domain: Tuple[float, float]) -> Tuple[float, int]:
     """The largest distance (m) from a waypoint ``pts`` (N, 2) to the curve ``spl``, and its index.
 
     The distance from p_i to its fitted point r(t_i) bounds its distance to the curve from above.
@@ -138,7 +139,7 @@ def _waypoint_deviation(spl, t: np.ndarray, pts: np.ndarray, domain: tuple) -> t
     return math.sqrt(float(dist2[i])), i
 
 
-def _warn_if_far(spl, t: np.ndarray, pts: np.ndarray, index: np.ndarray, domain: tuple,
+def _warn_if_far(spl: "_Spline", t: np.ndarray, pts: np.ndarray, index: np.ndarray, domain: Tuple[float, float],
                  smoothing: Optional[float], name: str) -> None:
     """Warn (WaypointDeviationWarning) when the curve passes farther than the tolerance from a waypoint.
 
@@ -601,11 +602,15 @@ GCV_LOG10_RANGE = (-8.0, 4.0 * math.log10(GCV_WINDOW_MARGIN / 8))
 
 
 class _Spline:
-    """A planar C2 curve r(t) = (x(t), y(t)), callable as ``spl(t, nu)`` -> (..., 2)."""
+    """A planar C2 curve r(t) = (x(t), y(t)), callable as ``spl(t, nu)`` -> (..., 2) (m, m/m, 1/m).
 
-    def __init__(self, parts, lam):
+    ``parts``: one callable giving both coordinates, or one per coordinate; ``lam``: the penalty
+    of each coordinate (m^3; 0 for interpolation, None where scipy's GCV chose it unseen).
+    """
+
+    def __init__(self, parts: list, lam: Tuple[Optional[float], Optional[float]]) -> None:
         self._parts = parts
-        self.lam = lam  # the penalty of each coordinate (None: interpolation or scipy's GCV)
+        self.lam = lam
 
     def __call__(self, t, nu: int = 0) -> np.ndarray:
         if len(self._parts) == 1:
@@ -665,7 +670,7 @@ def _fit_spline(t: np.ndarray, pts: np.ndarray, smoothing: Optional[float]) -> _
     return _Spline([_reinsch_spline(t, pts, lams)], lams)
 
 
-def _second_differences(h: np.ndarray):
+def _second_differences(h: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The three diagonals of Green & Silverman's Q (n, n-2) from the spacings ``h`` (..., n-1).
 
     Column a of Q holds q0[a], q1[a], q2[a] in rows a, a+1, a+2, so that (Q^T y)[a] =
@@ -676,7 +681,7 @@ def _second_differences(h: np.ndarray):
     return q0, -q0 - q2, q2
 
 
-def _reinsch_bands(h: np.ndarray, q):
+def _reinsch_bands(h: np.ndarray, q: Tuple[np.ndarray, np.ndarray, np.ndarray]) -> Tuple[np.ndarray, ...]:
     """The bands of R and Q^T Q, each (..., n-2), from the spacings ``h`` (..., n-1) and Q's diagonals.
 
     Returns (r0, r1, qq0, qq1, qq2): R's diagonal and first superdiagonal, and Q^T Q's diagonal,
@@ -697,7 +702,7 @@ def _reinsch_bands(h: np.ndarray, q):
     return r0, r1, qq0, qq1, qq2
 
 
-def _q_times(q, g: np.ndarray) -> np.ndarray:
+def _q_times(q: Tuple[np.ndarray, np.ndarray, np.ndarray], g: np.ndarray) -> np.ndarray:
     """Q g for g (n-2, ...) -> (n, ...)."""
     q0, q1, q2 = (a.reshape(a.shape + (1,) * (g.ndim - 1)) for a in q)
     out = np.zeros((g.shape[0] + 2,) + g.shape[1:])
@@ -707,7 +712,7 @@ def _q_times(q, g: np.ndarray) -> np.ndarray:
     return out
 
 
-def _reinsch_spline(t: np.ndarray, pts: np.ndarray, lams) -> "PPoly":
+def _reinsch_spline(t: np.ndarray, pts: np.ndarray, lams: Tuple[float, float]) -> "scipy.interpolate.PPoly":
     """The cubic smoothing splines of the columns of ``pts`` (n, 2) at ``t`` (n,), penalties ``lams``.
 
     Reinsch's algorithm (Green & Silverman 1994, Section 2.3.3): the second derivatives gamma at
@@ -741,7 +746,7 @@ def _reinsch_spline(t: np.ndarray, pts: np.ndarray, lams) -> "PPoly":
     return PPoly(c, t, extrapolate=True)
 
 
-def _gcv_windows(n: int) -> list:
+def _gcv_windows(n: int) -> List[Tuple[int, int, int]]:
     """The GCV windows on n points: (first point, first counted point, end of the counted points).
 
     Windows of ``GCV_WINDOW_POINTS`` consecutive points, at most ``GCV_WINDOWS`` of them, spread
@@ -767,7 +772,8 @@ def _gcv_windows(n: int) -> list:
     return windows
 
 
-def _window_gcv(t: np.ndarray, pts: np.ndarray, windows: list, lams: np.ndarray) -> np.ndarray:
+def _window_gcv(t: np.ndarray, pts: np.ndarray, windows: List[Tuple[int, int, int]],
+                lams: np.ndarray) -> np.ndarray:
     """The generalised cross-validation score of each penalty in ``lams`` (L,), for x and y: (L, 2).
 
     V(lam) = mean((y_i - f(t_i))^2) / mean(1 - A_ii)^2 (Craven & Wahba 1979), A the smoother's
@@ -845,7 +851,7 @@ def _window_gcv(t: np.ndarray, pts: np.ndarray, windows: list, lams: np.ndarray)
     return n_counted * rss / (trace ** 2)[:, None]
 
 
-def _gcv_lam(t: np.ndarray, pts: np.ndarray) -> tuple:
+def _gcv_lam(t: np.ndarray, pts: np.ndarray) -> Tuple[float, float]:
     """The penalties (lam_x, lam_y) that minimise :func:`_window_gcv` over ``GCV_LOG10_RANGE``.
 
     A grid search in log10(lam / h^3) (h the median spacing of ``t``): steps of 0.25 over the

@@ -74,7 +74,7 @@ def _difference(ours, anchor) -> Dict[str, float]:
         scale = anchor.length / ours.length
         for i, (s, x, y, k) in enumerate(zip(ours.s, ours.x, ours.y, ours.curvature)):
             foot = anchor.project(x, y, s_hint=s * scale)  # local: never a far part of the path
-            fx, fy, _, fk = anchor.interpolate(foot.s)
+            fx, fy, _, fk = anchor.interpolate(min(max(foot.s, 0.0), anchor.length))  # not its tangent extensions
             dx[i], dy[i], dk[i] = x - fx, y - fy, k - fk
     return {"max_dx_m": float(np.max(np.abs(dx))), "max_dy_m": float(np.max(np.abs(dy))),
             "max_dkappa": float(np.max(np.abs(dk))), "identical": bool(identical)}
