@@ -1,4 +1,4 @@
-"""Command line: ``python -m eval compare ...`` and ``python -m eval bench [clothoid|controllers|env|tracks|all]``."""
+"""Command line: ``python -m eval compare ...`` and ``python -m eval bench [clothoid|controllers|env|all]``."""
 from __future__ import annotations
 
 import argparse
@@ -8,8 +8,7 @@ import sys
 from envs import headless
 
 #: bench target -> its module (each has ``run(quick)`` and ``format_table(result)``).
-BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env",
-                 "tracks": "eval.bench_tracks"}
+BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env", "tracks": "eval.bench_tracks"}  # noqa: E501
 
 
 def _bench(args: argparse.Namespace) -> int:
