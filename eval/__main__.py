@@ -8,7 +8,8 @@ import sys
 from envs import headless
 
 #: bench target -> its module (each has ``run(quick)`` and ``format_table(result)``).
-BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env", "tracks": "eval.bench_tracks"}  # noqa: E501
+BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env",
+                 "tracks": "eval.bench_tracks"}
 
 
 def _bench(args: argparse.Namespace) -> int:
