@@ -1,5 +1,5 @@
 """Command line: ``python -m eval compare ...``, ``python -m eval bound ...`` and
-``python -m eval bench [clothoid|controllers|env|all]``."""
+``python -m eval bench [clothoid|controllers|env|tracks|all]``."""
 from __future__ import annotations
 
 import argparse
