@@ -102,6 +102,28 @@ class SteeringActuator:
         self.front_wheel_angle = self._wheel(self.steering_wheel_angle)
         return self.front_wheel_angle
 
+    def predict(self, horizon_steps: int, hold: float) -> List[float]:
+        """The steering-wheel angles (rad) of the next ``horizon_steps`` simulation steps, in order.
+
+        The servo is fed the commands now in the delay line, then ``hold`` (the command issued
+        last) for the steps beyond the delay. The actuator's state is not changed. This is what
+        the servo will do if no new command arrives; it is exact over the first ``n_delay`` steps,
+        whatever the controller sends next.
+        """
+        theta, tau, rate, dt = self.steering_wheel_angle, self._tau, self._rate, self.dt
+        pipe = self._pipe
+        n_pipe = len(pipe)
+        out = []
+        for k in range(horizon_steps):
+            target = pipe[k] if k < n_pipe else hold
+            theta = servo_step(theta, target, dt, tau, rate)
+            out.append(theta)
+        return out
+
+    def wheel_angle(self, steering_wheel_angle: float) -> float:
+        """The front-wheel angle delta = clip(theta / k, +-delta_max) (rad) of a steering-wheel angle."""
+        return self._wheel(steering_wheel_angle)
+
     @property
     def pending(self) -> List[float]:
         """The commands in the delay line, oldest (next to reach the servo) first."""

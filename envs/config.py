@@ -11,6 +11,8 @@ import math
 from typing import Any, Dict
 
 from envs.actuator import delay_steps
+from dataclasses import replace
+
 from envs.schema import Key, Schema
 from envs.tracks import RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M
 from envs.vehicle import vehicle_keys
@@ -21,7 +23,37 @@ MAX_SPEED_KPH = 150.0
 MAX_FREQUENCY_HZ = 1000
 
 
+#: The config keys ``randomize`` may draw per episode (the plant's actuation and the speed limit).
+RANDOMIZABLE_KEYS = ("comm_delay_s", "steer_time_constant_s", "max_steering_wheel_rate", "speed_limit_kph")
+
+
+def _check_randomize(c: Dict[str, Any]) -> None:
+    """Normalize ``c["randomize"]`` to ``{key: (lo, hi)}`` of floats, each bound valid for its key."""
+    keys = ENV_CONFIG.keys
+    spec = c["randomize"]
+    if spec is None:
+        return
+    if not isinstance(spec, dict):
+        raise ValueError(f"config['randomize'] must be None or a dict {{key: (lo, hi)}}, got {type(spec).__name__}")
+    out = {}
+    for name, rng in spec.items():
+        if name not in RANDOMIZABLE_KEYS:
+            raise ValueError(f"config['randomize'] cannot draw {name!r}; it draws {', '.join(RANDOMIZABLE_KEYS)}")
+        if isinstance(rng, (str, bytes)) or not hasattr(rng, "__len__") or len(rng) != 2:
+            raise ValueError(f"config['randomize'][{name!r}] must be a pair (lo, hi), got {rng!r}")
+        key = replace(keys[name], label=f"config['randomize'][{name!r}]")
+        lo, hi = key.check(rng[0]), key.check(rng[1])
+        if not lo <= hi:
+            raise ValueError(f"config['randomize'][{name!r}] = {rng!r}: lo must not exceed hi")
+        out[name] = (float(lo), float(hi))
+    c["randomize"] = out
+
+
 def _cross_checks(c: Dict[str, Any]) -> None:
+    w = c["reward_lateral_weight"] + c["reward_yaw_weight"] + c["reward_steering_rate_weight"]
+    if w > 1.0 + 1e-12:
+        raise ValueError(f"config: reward_lateral_weight + reward_yaw_weight + reward_steering_rate_weight = {w!r} "
+                         f"must not exceed 1 (the reward stays in [-1, 1])")
     if not c["random_min_radius_m"] <= c["random_max_radius_m"]:
         raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
                          f"random_max_radius_m ({c['random_max_radius_m']!r})")
@@ -64,10 +96,15 @@ ENV_CONFIG = Schema([
         lo=0.0, hi=1000.0, lo_open=True),
     Key("initial_lateral_offset_m", 0.0, "start this far left of the path start (m)", lo=-1000.0, hi=1000.0),
     Key("initial_yaw_offset_rad", 0.0, "start with this heading error (rad)", lo=-math.pi, hi=math.pi),
-    Key("reward_lateral_weight", 1.0, "w_lat, weight of the lateral-error term", lo=0.0, hi=1e3),
-    Key("reward_yaw_weight", 0.5, "w_yaw, weight of the yaw-error term", lo=0.0, hi=1e3),
-    Key("reward_steering_rate_weight", 0.1, "w_rate, weight of the steering-rate term", lo=0.0, hi=1e3),
-    Key("reward_offroad_penalty", 10.0, "subtracted on the step that leaves the road", lo=0.0, hi=1e6),
+    Key("reward_lateral_weight", 0.8, "w_lat, weight of the lateral-error term (weights sum to at most 1)",
+        lo=0.0, hi=1.0),
+    Key("reward_yaw_weight", 0.18, "w_yaw, weight of the yaw-error term", lo=0.0, hi=1.0),
+    Key("reward_steering_rate_weight", 0.02, "w_rate, weight of the steering-rate term", lo=0.0, hi=1.0),
+    Key("reward_lateral_scale_m", 0.03, "e0, the lateral error where the lateral term's log shape bends (m)",
+        lo=1e-4, hi=10.0),
+    Key("reward_yaw_scale_rad", 0.05, "psi0, the yaw error where the yaw term's log shape bends (rad)", lo=1e-4,
+        hi=1.0),
+    Key("reward_offroad_penalty", 1.0, "the reward is -this on the step that leaves the road", lo=0.0, hi=1.0),
     Key("preview_offsets_m", (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0),
         "arc-length offsets (m) of the path preview in the observation", "floats", lo=0.0, hi=500.0,
         lo_open=True, length=32, increasing=True),
@@ -78,13 +115,16 @@ ENV_CONFIG = Schema([
                                                     "about 5.6 m", lo=0.0, hi=1e4, lo_open=True),
     Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' track (m)", lo=0.0, hi=1e4,
         lo_open=True),
+    Key("randomize", None, "domain randomization: {key: (lo, hi)} drawn uniformly at each reset, for keys "
+                           f"in {RANDOMIZABLE_KEYS} (comm_delay_s rounded to whole simulation steps); None: off",
+        "any", optional=True),
     Key("screen_width", 600, "render width (px)", "int", lo=16, hi=4096),
     Key("screen_height", 600, "render height (px)", "int", lo=16, hi=4096),
     Key("scaling", 8.0, "render scale (px/m)", lo=0.0, hi=100.0, lo_open=True),
     Key("centering_position", (0.5, 0.5), "where the vehicle sits in the frame, fractions of width and height",
         "fractions", length=2),
     Key("show_trajectory", True, "draw the driven rear-axle trace", "bool"),
-], checks=[_cross_checks])
+], checks=[_cross_checks, _check_randomize])
 
 
 if __name__ == "__main__":  # pragma: no cover - documentation helper

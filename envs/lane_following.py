@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import copy
 import math
-from collections import deque
 from typing import Any, Dict, Optional, Tuple
 
 import gymnasium as gym
@@ -16,22 +15,32 @@ import numpy as np
 from gymnasium import spaces
 
 from clothoid import wrap_angle
-from envs.actuator import SteeringActuator, delay_steps
+from envs.actuator import SteeringActuator
 from envs.config import ENV_CONFIG
 from envs.dynamics import make_dynamics
 from envs.path import ReferencePath
 from envs.speed_profile import SpeedProfile
 from envs.tracks import available_tracks, make_track, track_entry
-from envs.vehicle import VehicleParams, VehicleState
+from envs.vehicle import MAX_COMM_DELAY_S, VehicleParams, VehicleState
 
 KPH = 1.0 / 3.6  # m/s per km/h
 
 #: Scales that bring the observation entries to about [-1, 1].
 SPEED_SCALE_MPS = 10.0
+LATERAL_SCALE_M = 0.2
 YAW_SCALE_RAD = 0.5
 YAW_RATE_SCALE = 1.0
 LATERAL_VELOCITY_SCALE = 1.0
+DELAY_SCALE_S = MAX_COMM_DELAY_S
+TAU_SCALE_S = 0.5
+RATE_WINDOW_S = 0.1
 OBS_BOUND = 10.0
+#: The times ahead (s) of the steering preview in the observation: the steering-wheel angle the
+#: servo will reach if no new command arrives (:meth:`SteeringActuator.predict`). The same
+#: entries for every ``comm_delay_s`` (up to MAX_COMM_DELAY_S) and every ``policy_frequency``.
+STEER_PREVIEW_S = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
+#: Observation entries before the path preview (the preview adds 4 per ``preview_offsets_m``).
+N_FIXED_OBS = 2 + len(STEER_PREVIEW_S) + 3 + 5 + 3
 
 
 class LaneFollowingEnv(gym.Env):
@@ -50,41 +59,53 @@ class LaneFollowingEnv(gym.Env):
     Values outside [-1, 1] are clipped; a non-finite action raises ``ValueError``. It is held for
     ``simulation_frequency / policy_frequency`` simulation steps.
 
-    **Observation**: ``Box(-10, 10, (n,), float32)``, Markov given the delay (entries clipped to +-10).
-    Errors and preview are taken from the measured pose, the same noisy pose as ``info["state"]``, so
-    learned and classical controllers see the same measurement:
+    **Observation**: ``Box(-10, 10, (n,), float32)`` with n = 23 + 4 * len(``preview_offsets_m``) (59
+    by default), one fixed layout for every ``comm_delay_s`` (up to 0.5 s) and every
+    ``policy_frequency``, so one policy can be run at any delay. Errors and preview are taken from
+    the measured pose, the same noisy pose as ``info["state"]``, so learned and classical
+    controllers see the same measurement. Entries (:meth:`observation_layout` names them):
 
-    ====================  ============================================================  =========
-    index                 entry                                                         scale
-    ====================  ============================================================  =========
-    0                     speed v                                                       / 10 m/s
-    1                     actual steering-wheel angle theta                             / (k dmax)
-    2 .. 1+P              the P commands still in the delay pipe, oldest first          / (k dmax)
-    2+P                   lateral error e (left of the path positive)                   / e_max
-    3+P                   yaw error (vehicle - path heading)                            / 0.5 rad
-    4+P                   path curvature at the projection                              / kmax
-    5+P                   yaw rate                                                      / 1 rad/s
-    6+P                   lateral velocity of the rear axle (0 when kinematic)          / 1 m/s
-    7+P+4j .. 10+P+4j     preview j at s + ``preview_offsets_m[j]``: x, y in the        x/d, y/d,
-                          vehicle frame, relative heading, curvature                    /pi, /kmax
-    ====================  ============================================================  =========
+    ========  ==================================================================  ==============
+    index     entry                                                               scale
+    ========  ==================================================================  ==============
+    0         speed v                                                             / 10 m/s
+    1         actual steering-wheel angle theta                                   / (k dmax)
+    2 .. 11   steering-wheel angle the servo reaches 0.05, 0.1, ... 0.5 s ahead     / (k dmax)
+              if no new command arrives (the delay line, then the last command)
+    12        comm_delay_s t1                                                     / 0.5 s
+    13        steer_time_constant_s tau                                           / 0.5 s
+    14        angle the servo can turn in 0.1 s, omega_max * 0.1 s                / (k dmax)
+    15        lateral error e (left of the path positive)                         / 0.2 m
+    16        yaw error (vehicle - path heading)                                  / 0.5 rad
+    17        path curvature at the projection                                    / kmax
+    18        yaw rate                                                            / 1 rad/s
+    19        lateral velocity of the rear axle (0 when kinematic)                / 1 m/s
+    20 .. 22  after the delay: lateral error, yaw error and path curvature of     / 0.2 m,
+              the pose predicted t1 ahead (kinematic bicycle at constant speed     / 0.5 rad,
+              on the steering the delay line makes certain)                       / kmax
+    23+4j ..  preview j at s + ``preview_offsets_m[j]``: x, y in the vehicle      x/d, y/d,
+    26+4j     frame, relative heading, curvature                                  /pi, /kmax
+    ========  ==================================================================  ==============
 
-    with P = ceil(D / frames) (D = comm_delay_s * simulation_frequency, frames =
-    simulation_frequency / policy_frequency; P = 10 by default), e_max =
-    ``max_lateral_error_m``, kmax = tan(dmax) / L and d the preview offset. :meth:`observation_layout`
-    returns the names in order.
+    with kmax = tan(dmax) / L and d the preview offset; entries are clipped to +-10.
 
-    **Reward** per policy step: the weighted sum of named terms (:meth:`_rewards`, from the true,
-    noise-free errors), each term given in ``info["reward_terms"]``::
+    **Reward** per policy step, dimensionless and in [-1, 1]: the weighted sum of named terms
+    (:meth:`_rewards`, from the true, noise-free errors), each given in ``info["reward_terms"]``::
 
-        r = 1 - w_lat * (e / e_max)^2 - w_yaw * (yaw_error / 0.5 rad)^2
-              - w_rate * (delta_command / (omega_max * dt_policy))^2
-              - offroad_penalty   (only on the step that leaves the road)
+        r = 1 - w_lat * l(e / e0, e_max / e0) - w_yaw * l(yaw_error / psi0, pi / psi0)
+              - w_rate * min(1, (delta_command / (omega_max * dt_policy))^2)
+        l(z, z_max) = min(1, log(1 + z^2) / log(1 + z_max^2))
 
-    (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``, ``offroad``; weights
-    :attr:`reward_weights`), where delta_command is the change of the steering-wheel command since
-    the last policy step, so a command changing faster than the servo can follow costs ``w_rate``
-    or more.
+    (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``; weights :attr:`reward_weights`, which
+    sum to at most 1, so r is in [0, 1] on the road), and r = -``reward_offroad_penalty`` on the
+    step that leaves the road (term ``offroad``). The log shape keeps the reward sensitive to
+    centimetre errors (e0 = 3 cm: 1 cm costs 0.01, 10 cm 0.24) and bounded far off the line;
+    delta_command is the change of the steering-wheel command since the last policy step, so a
+    command changing as fast as the servo can follow costs the full w_rate. A random policy earns
+    about 0.2-0.5 per step, a good tracker above 0.95.
+
+    **Randomization** (``randomize``, for training): at each reset, each listed key is drawn
+    uniformly from its range with the env's seeded generator; ``info["plant"]`` gives the values.
 
     **Termination**: ``completed`` when the projection reaches the end of the path; off-road when
     |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
@@ -163,11 +184,6 @@ class LaneFollowingEnv(gym.Env):
 
     def _build(self) -> None:
         c = self.config
-        try:
-            self.vehicle_params = VehicleParams.from_config(c)
-        except ValueError as exc:
-            raise ValueError(f"config: {exc}") from None
-        p = self.vehicle_params
         self._dt = 1.0 / c["simulation_frequency"]
         self._frames = c["simulation_frequency"] // c["policy_frequency"]
         self._dt_policy = self._dt * self._frames
@@ -180,32 +196,64 @@ class LaneFollowingEnv(gym.Env):
         except ValueError as exc:
             raise ValueError(f"config['track']: {exc}") from None
         self._fixed_profile = None
-        self._v_limit = float(c["speed_limit_kph"]) * KPH
-        self._swa_max = p.max_steering_wheel_angle_rad
-        self._kmax = p.max_curvature
         self._emax = float(c["max_lateral_error_m"])
         self._offsets = [float(d) for d in np.asarray(c["preview_offsets_m"], dtype=float).reshape(-1)]
-        n_delay = delay_steps(p.comm_delay_s, self._dt)
-        self._n_pipe = -(-n_delay // self._frames)
-        self._obs_dim = 7 + self._n_pipe + 4 * len(self._offsets)
+        self._steer_preview_steps = [max(1, int(round(t / self._dt))) for t in STEER_PREVIEW_S]
+        self._obs_dim = N_FIXED_OBS + 4 * len(self._offsets)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (self._obs_dim,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
-        self.actuator = SteeringActuator(p, self._dt)
-        self.dynamics = make_dynamics(c["dynamics"], p)
         #: weight of each named reward term (see :meth:`_rewards`)
         self.reward_weights: Dict[str, float] = {
             "alive": 1.0, "lateral": -c["reward_lateral_weight"], "yaw": -c["reward_yaw_weight"],
-            "steering_rate": -c["reward_steering_rate_weight"], "offroad": -c["reward_offroad_penalty"]}
-        self._rate_ref = p.max_steering_wheel_rate * self._dt_policy
+            "steering_rate": -c["reward_steering_rate_weight"]}
+        e0, psi0 = float(c["reward_lateral_scale_m"]), float(c["reward_yaw_scale_rad"])
+        self._reward_scales = (e0, math.log1p((self._emax / e0) ** 2), psi0, math.log1p((math.pi / psi0) ** 2))
         self._pos_noise = float(c["position_noise_std"])
         self._head_noise = float(c["heading_noise_std"])
+        self._set_plant({})
         if self.viewer is not None:
             self.close()
 
+    def _set_plant(self, drawn: Dict[str, float]) -> None:
+        """Build the vehicle, actuator and dynamics from the config with ``drawn`` values on top."""
+        c = {**self.config, **drawn}
+        try:
+            self.vehicle_params = VehicleParams.from_config(c)
+        except ValueError as exc:
+            raise ValueError(f"config: {exc}") from None
+        p = self.vehicle_params
+        self.plant = {k: float(c[k]) for k in ("comm_delay_s", "steer_time_constant_s", "max_steering_wheel_rate",
+                                                "speed_limit_kph")}
+        self._v_limit = float(c["speed_limit_kph"]) * KPH
+        self._swa_max = p.max_steering_wheel_angle_rad
+        self._kmax = p.max_curvature
+        self.actuator = SteeringActuator(p, self._dt)
+        self.dynamics = make_dynamics(c["dynamics"], p)
+        self._rate_ref = p.max_steering_wheel_rate * self._dt_policy
+        self._plant_obs = [p.comm_delay_s / DELAY_SCALE_S, p.steer_time_constant_s / TAU_SCALE_S,
+                           p.max_steering_wheel_rate * RATE_WINDOW_S / self._swa_max]
+
+    def _draw_plant(self) -> None:
+        """Draw this episode's ``randomize`` values (seeded by ``reset``) and rebuild the plant."""
+        spec = self.config["randomize"]
+        if not spec:
+            return
+        drawn = {}
+        for name, (lo, hi) in spec.items():
+            value = float(self.np_random.uniform(lo, hi)) if hi > lo else lo
+            if name == "comm_delay_s":  # a whole number of simulation steps
+                value = round(value / self._dt) * self._dt
+            drawn[name] = value
+        self._set_plant(drawn)
+        if "speed_limit_kph" in drawn:
+            self._fixed_profile = None
+
     def observation_layout(self) -> list:
         """Names of the observation entries, in order."""
-        names = ["speed", "steering_wheel_angle"] + [f"pending_command_{i}" for i in range(self._n_pipe)]
+        names = ["speed", "steering_wheel_angle"] + [f"steering_wheel_in_{t:g}s" for t in STEER_PREVIEW_S]
+        names += ["comm_delay", "steer_time_constant", "steering_rate_limit"]
         names += ["lateral_error", "yaw_error", "curvature", "yaw_rate", "lateral_velocity"]
+        names += ["lateral_error_after_delay", "yaw_error_after_delay", "curvature_after_delay"]
         for d in self._offsets:
             names += [f"preview_{d:g}m_{q}" for q in ("x", "y", "heading", "curvature")]
         return names
@@ -216,6 +264,7 @@ class LaneFollowingEnv(gym.Env):
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
         c = self.config
+        self._draw_plant()
         if self._redrawn is not None:
             self.path = self._redrawn.build(int(self.np_random.integers(2 ** 31 - 1)),
                                             min_radius_m=c["random_min_radius_m"],
@@ -240,7 +289,6 @@ class LaneFollowingEnv(gym.Env):
         self.time = 0.0
         self.steps = 0
         self._command = 0.0
-        self._recent = deque([0.0] * self._n_pipe, maxlen=self._n_pipe) if self._n_pipe else None
         self._proj = self.path.project(self.dynamics.x, self.dynamics.y, self.dynamics.heading, s_hint=0.0)
         self._completed = False
         self._off_road = False
@@ -269,8 +317,6 @@ class LaneFollowingEnv(gym.Env):
         cmd = frac * self._swa_max
         prev_cmd = self._command
         self._command = cmd
-        if self._recent is not None:
-            self._recent.append(cmd)
 
         act, dyn, prof, path = self.actuator, self.dynamics, self.speed_profile, self.path
         dt, emax, length = self._dt, self._emax, path.length
@@ -314,20 +360,24 @@ class LaneFollowingEnv(gym.Env):
     def _rewards(self, command_change: float) -> Dict[str, float]:
         """The reward's named terms, unweighted, from the true (noise-free) errors of this step.
 
-        ``alive`` 1; ``lateral`` (e / e_max)^2; ``yaw`` (yaw_error / 0.5 rad)^2; ``steering_rate``
-        (command change / (omega_max dt_policy))^2; ``offroad`` 1 on the step that leaves the road.
+        ``alive`` 1; ``lateral`` l(e / e0, e_max / e0); ``yaw`` l(yaw_error / psi0, pi / psi0);
+        ``steering_rate`` min(1, (command change / (omega_max dt_policy))^2), each in [0, 1];
+        ``offroad`` 1 on the step that leaves the road (see the class docstring).
         """
         proj = self._proj
-        en = proj.lateral_error / self._emax
-        yn = proj.yaw_error / YAW_SCALE_RAD
+        e0, le, psi0, ly = self._reward_scales
+        en = proj.lateral_error / e0
+        yn = proj.yaw_error / psi0
         rn = command_change / self._rate_ref
-        return {"alive": 1.0, "lateral": en * en, "yaw": yn * yn, "steering_rate": rn * rn,
-                "offroad": 1.0 if self._off_road else 0.0}
+        return {"alive": 1.0, "lateral": min(1.0, math.log1p(en * en) / le), "yaw": min(1.0, math.log1p(yn * yn) / ly),
+                "steering_rate": min(1.0, rn * rn), "offroad": 1.0 if self._off_road else 0.0}
 
     def _reward(self, terms: Dict[str, float]) -> float:
-        """The weighted sum of the terms (:attr:`reward_weights`)."""
+        """The weighted sum of the terms (:attr:`reward_weights`); -``reward_offroad_penalty`` off the road."""
+        if terms["offroad"]:
+            return -float(self.config["reward_offroad_penalty"])
         w = self.reward_weights
-        return sum(w[name] * value for name, value in terms.items())
+        return sum(w[name] * terms[name] for name in w)
 
     def _is_terminated(self) -> bool:
         """The end of the path was reached, or the car left the road."""
@@ -350,22 +400,36 @@ class LaneFollowingEnv(gym.Env):
             self._measured_proj = self.path.project(x, y, h, s_hint=self._proj.s)
 
     def _observation(self) -> np.ndarray:
-        dyn, proj, path = self.dynamics, self._measured_proj, self.path
+        dyn, proj, path, act = self.dynamics, self._measured_proj, self.path, self.actuator
         x, y, h = self._measured
-        swa = self._swa_max
-        kmax = self._kmax
-        obs = [self.speed / SPEED_SCALE_MPS, self.actuator.steering_wheel_angle / swa]
-        if self._recent is not None:
-            obs += [u / swa for u in self._recent]
-        obs += [proj.lateral_error / self._emax, proj.yaw_error / YAW_SCALE_RAD, proj.curvature / kmax,
+        swa, kmax = self._swa_max, self._kmax
+        obs = [self.speed / SPEED_SCALE_MPS, act.steering_wheel_angle / swa]
+        steps = self._steer_preview_steps
+        n_delay = act.n_delay
+        future = act.predict(max(steps[-1], n_delay), self._command)
+        obs += [future[n - 1] / swa for n in steps]
+        obs += self._plant_obs
+        obs += [proj.lateral_error / LATERAL_SCALE_M, proj.yaw_error / YAW_SCALE_RAD, proj.curvature / kmax,
                 dyn.yaw_rate / YAW_RATE_SCALE, dyn.lateral_velocity / LATERAL_VELOCITY_SCALE]
+        # the pose t1 ahead: the kinematic bicycle at constant speed on the steering the delay line fixes
+        px, py, ph = x, y, h
+        if n_delay:
+            v, dt, inv_l, wheel = self.speed, self._dt, 1.0 / self.vehicle_params.wheelbase_m, act.wheel_angle
+            for theta in future[:n_delay]:
+                px += v * math.cos(ph) * dt
+                py += v * math.sin(ph) * dt
+                ph += v * math.tan(wheel(theta)) * inv_l * dt
+            ahead = path.project(px, py, ph, s_hint=proj.s)
+        else:
+            ahead = proj
+        obs += [ahead.lateral_error / LATERAL_SCALE_M, ahead.yaw_error / YAW_SCALE_RAD, ahead.curvature / kmax]
         c, sn = math.cos(h), math.sin(h)
         s = proj.s
         interp = path.interpolate
         for d in self._offsets:
-            px, py, ph, pk = interp(s + d)
-            dx, dy = px - x, py - y
-            obs += [(dx * c + dy * sn) / d, (dy * c - dx * sn) / d, wrap_angle(ph - h) / math.pi, pk / kmax]
+            qx, qy, qh, qk = interp(s + d)
+            dx, dy = qx - x, qy - y
+            obs += [(dx * c + dy * sn) / d, (dy * c - dx * sn) / d, wrap_angle(qh - h) / math.pi, qk / kmax]
         out = np.array(obs, dtype=np.float32)
         np.clip(out, -OBS_BOUND, OBS_BOUND, out=out)
         return out
@@ -404,6 +468,7 @@ class LaneFollowingEnv(gym.Env):
             "heading": dyn.heading,
             "time": self.time,
             "state": state,
+            "plant": dict(self.plant),
         }
 
     # ------------------------------------------------------------------------------------------

@@ -18,8 +18,8 @@ import numpy as np
 
 from envs.schema import Key
 
-#: The longest communication delay the env accepts (s).
-MAX_COMM_DELAY_S = 1.0
+#: The longest communication delay the env accepts (s); the observation's fixed layout covers it.
+MAX_COMM_DELAY_S = 0.5
 
 
 def _param(default: float, doc: str, lo: float, hi: float, lo_open: bool = False, hi_open: bool = False):
