@@ -116,7 +116,11 @@ _REGISTRY: Dict[str, Union[str, Callable[..., Controller]]] = {
     "pure-pursuit": "agents.pure_pursuit:PurePursuitController",
     "stanley": "agents.stanley:StanleyController",
     "mpc": "agents.mpc:MPCController",
-    "ppo": "agents.ppo:PPOController",
+    "ppo": "agents.learned:PPOController",
+    "bc": "agents.learned:BCController",
+    "bc-ppo": "agents.learned:BCPPOController",
+    "residual-ppo": "agents.learned:ResidualPPOController",
+    "sb3": "agents.learned:SB3ZipController",
 }
 
 

@@ -1,0 +1,178 @@
+"""What every trainer shares: the training env, the hyperparameters, validation, and saving a model.
+
+* **The training env** (:func:`train_env_config`): the ``env_kwargs`` of ``train/hyperparams/ppo.yml``,
+  the rl-zoo3 hyperparameter file that ``python -m rl_zoo3.train`` reads too: random roads (redrawn
+  at each reset) with arcs down to 5.8 m (the car's tightest radius is L / tan(delta_max) = 5.6 m),
+  and the plant drawn per episode (``randomize``: communication delay 0.05-0.2 s, servo lag
+  0.1-0.3 s, speed limit 8-22 km/h). The evaluation tracks (``paper``, ``double-lane-change``, the
+  circuits) are never trained on.
+* **Validation** (:func:`validate`): deterministic episodes on :data:`VALIDATION_SEEDS` random
+  roads (seeds no training env draws) at the default plant; the tracking metrics, not only the return.
+* **Saving** (:func:`save_model`): the policy's ``state_dict`` as a weights-only ``.pt`` and a JSON
+  sidecar holding its SHA-256 (:mod:`agents.learned`), each written atomically; the sidecar is
+  written last, so a reader can always tell whether the two match.
+"""
+from __future__ import annotations
+
+import ast
+import io
+import hashlib
+import json
+import math
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+
+import numpy as np
+
+from eval.io import atomic_write
+
+HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
+ENV_KEY = "lane-following-v0"
+#: Random-road reset seeds of the validation episodes, and their speed limits (km/h). Training envs
+#: draw their seeds below 1,000,000; the held-out random roads of the comparison use 2,000,000 and up.
+VALIDATION_SEEDS = (1_000_001, 1_000_002, 1_000_003, 1_000_004)
+VALIDATION_SPEEDS_KPH = (10.0, 15.0, 20.0, 15.0)
+#: Training env reset seeds: env i of a run with seed S is seeded S * 1000 + i (SB3 then adds 1 per reset).
+SEED_STRIDE = 1000
+
+
+def _literal(node: ast.AST) -> Any:
+    """A Python literal, allowing ``dict(a=...)`` calls (the form rl-zoo3's ``policy_kwargs`` strings take)."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+        return {kw.arg: _literal(kw.value) for kw in node.keywords}
+    if isinstance(node, ast.Dict):
+        return {_literal(k): _literal(v) for k, v in zip(node.keys, node.values)}
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(e) for e in node.elts]
+    return ast.literal_eval(node)
+
+
+def load_hyperparams(path: os.PathLike = HYPERPARAMS) -> Dict[str, Any]:
+    """The ``lane-following-v0`` entry of an rl-zoo3 YAML file, with ``policy_kwargs`` parsed (no eval)."""
+    import yaml
+
+    with open(path) as fh:
+        doc = yaml.safe_load(fh)
+    if not isinstance(doc, dict) or ENV_KEY not in doc:
+        raise ValueError(f"{os.fspath(path)!r} has no {ENV_KEY!r} entry")
+    hp = dict(doc[ENV_KEY])
+    if isinstance(hp.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = _literal(ast.parse(hp["policy_kwargs"], mode="eval").body)
+    return hp
+
+
+def train_env_config(overrides: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """The training env's config: the YAML's ``env_kwargs.config`` with ``overrides`` on top (validated)."""
+    from envs.config import ENV_CONFIG
+
+    config = {**load_hyperparams()["env_kwargs"]["config"], **(overrides or {})}
+    ENV_CONFIG.check_names(config)
+    ENV_CONFIG.validate({**ENV_CONFIG.defaults(), **config})
+    return config
+
+
+def make_env(config: Mapping[str, Any]):
+    import gymnasium as gym
+
+    import envs
+    return gym.make(envs.ENV_ID, config=dict(config))
+
+
+def check_shapes(model_shape: Sequence[int], env) -> None:
+    """``ValueError`` naming both shapes when a model's observation is not the env's."""
+    shape = tuple(env.observation_space.shape)
+    if tuple(model_shape) != shape:
+        raise ValueError(f"the model reads observations of shape {tuple(model_shape)}, the env gives {shape}")
+
+
+def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequence[int] = VALIDATION_SEEDS,
+             speeds_kph: Sequence[float] = VALIDATION_SPEEDS_KPH, max_steps: Optional[int] = None) -> Dict[str, float]:
+    """Tracking metrics of ``controller`` on the validation roads (deterministic).
+
+    Returns ``rms_lateral_m`` (over all steps of all episodes), ``max_lateral_m``,
+    ``mean_step_reward``, ``completed`` (fraction) and ``steps``. ``max_steps`` cuts each episode
+    (smoke tests; a cut episode does not count as completed).
+    """
+    from agents import rollout
+
+    base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
+    sq, n, peak, reward, done = 0.0, 0, 0.0, 0.0, 0
+    for seed, speed in zip(seeds, speeds_kph):
+        env = make_env({**base, "track": "random", "speed_limit_kph": float(speed)})
+        acc = [0.0, 0, 0.0]
+
+        def record(step) -> None:
+            e = float(step.info["lateral_error"])
+            acc[0] += e * e
+            acc[1] += 1
+            acc[2] = max(acc[2], abs(e))
+
+        episode = rollout(env, controller, seed=int(seed), on_step=record, max_steps=max_steps)
+        env.close()
+        sq, n, peak = sq + acc[0], n + acc[1], max(peak, acc[2])
+        reward += episode.total_reward
+        done += int(episode.completed)
+    return {"rms_lateral_m": math.sqrt(sq / max(n, 1)), "max_lateral_m": peak, "mean_step_reward": reward / max(n, 1),
+            "completed": done / len(seeds), "steps": n}
+
+
+def versions() -> Dict[str, str]:
+    import gymnasium
+    import stable_baselines3
+    import torch
+    return {"python": platform.python_version(), "numpy": np.__version__, "torch": torch.__version__,
+            "stable_baselines3": stable_baselines3.__version__, "gymnasium": gymnasium.__version__}
+
+
+def save_model(policy, weights: os.PathLike, meta: Mapping[str, Any]) -> Dict[str, Any]:
+    """Write ``policy.state_dict()`` weights-only to ``weights`` (.pt) and ``meta`` + its SHA-256 beside it (.json).
+
+    Both are atomic renames; the sidecar goes last and names the weights' hash, so a kill between the
+    two leaves a pair that :func:`agents.learned.load_model` refuses rather than a silent mismatch.
+    Returns the sidecar written.
+    """
+    import torch
+    from agents.learned import MODEL_FORMAT
+
+    weights = Path(weights)
+    buf = io.BytesIO()
+    torch.save({k: v.detach().cpu().clone() for k, v in policy.state_dict().items()}, buf)
+    data = buf.getvalue()
+    sidecar = {"format": MODEL_FORMAT, **meta, "sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
+               "saved_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    atomic_write(weights, lambda fh: fh.write(data), binary=True)
+    text = json.dumps(sidecar, indent=1, default=_jsonable) + "\n"
+    atomic_write(weights.with_suffix(".json"), lambda fh: fh.write(text))
+    return sidecar
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def policy_meta(agent: str, model, env_shape: Sequence[int], **extra: Any) -> Dict[str, Any]:
+    """The architecture part of a model's sidecar, from an SB3 ``PPO``."""
+    arch = model.policy.net_arch
+    pi = list(arch["pi"]) if isinstance(arch, dict) else list(arch)
+    vf = list(arch["vf"]) if isinstance(arch, dict) else list(arch)
+    act = "relu" if model.policy.activation_fn.__name__ == "ReLU" else "tanh"
+    return {"agent": agent, "net_arch": pi, "vf_arch": vf, "activation": act,
+            "observation_shape": list(model.observation_space.shape), "env_observation_shape": list(env_shape),
+            "ppo_kwargs": {"use_sde": bool(model.use_sde)}, **extra}
+
+
+class Stopwatch:
+    """Wall and CPU time since construction (s)."""
+
+    def __init__(self) -> None:
+        self.wall0, self.cpu0 = time.perf_counter(), time.process_time()
+
+    def read(self) -> Dict[str, float]:
+        return {"wall_s": time.perf_counter() - self.wall0, "cpu_s": time.process_time() - self.cpu0}

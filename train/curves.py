@@ -1,0 +1,135 @@
+"""Learning curves of the shipped models, the reward's rank check, and export to SB3.
+
+``python -m train curves [--models DIR] [--out DIR] [--no-rank]`` draws, per agent, the validation
+RMS lateral error against env steps, one line per seed (from the sidecars' ``curve``), into
+``OUT/learning_curves.png``, and checks that the reward ranks trackers as their RMS lateral error
+does: on the validation roads, the classical controllers and every checkpoint of every curve are
+ranked by mean step reward and by RMS lateral error; the Spearman correlation of the two rankings
+(reward against minus the error) is printed and written to ``OUT/rank_check.json``.
+
+``python -m train export-sb3 --agent A --seed S --out FILE.zip`` writes a shipped model as a
+stable-baselines3 ``.zip`` (for ``PPO.load`` + ``evaluate_policy`` or ``rl_zoo3.enjoy``).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from train import common
+
+CLASSICAL = ("clothoid", "pure-pursuit", "stanley", "mpc")
+
+
+def load_curves(models: Optional[Path] = None) -> Dict[str, Dict[int, Dict[str, Any]]]:
+    """``{agent: {seed: sidecar}}`` of every model under ``models`` (default: the package's)."""
+    from agents.learned import AGENTS, MODEL_DIR
+
+    models = Path(models) if models else MODEL_DIR
+    out: Dict[str, Dict[int, Dict[str, Any]]] = {}
+    for agent in AGENTS:
+        for side in sorted((models / agent).glob("seed*.json")):
+            out.setdefault(agent, {})[int(side.stem[4:])] = json.loads(side.read_text())
+    return out
+
+
+def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path) -> Path:
+    """One panel per agent: validation RMS lateral error (m) against env steps, one line per seed."""
+    from matplotlib.figure import Figure
+
+    from eval.io import atomic_write
+
+    agents = list(curves)
+    fig = Figure(figsize=(4.0 * max(1, len(agents)), 3.4), layout="constrained")
+    axes = fig.subplots(1, max(1, len(agents)), squeeze=False)[0]
+    for ax, agent in zip(axes, agents):
+        for seed, side in sorted(curves[agent].items()):
+            rows = side.get("curve", [])
+            ax.plot([r["timesteps"] for r in rows], [r["rms_lateral_m"] for r in rows], marker="o", ms=3,
+                    label=f"seed {seed}")
+        ax.set_title(agent)
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("validation RMS lateral error (m)")
+        ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    atomic_write(path, lambda fh: fig.savefig(fh, format="png", dpi=110), binary=True)
+    return path
+
+
+def rank_check(curves: Dict[str, Dict[int, Dict[str, Any]]]) -> Dict[str, Any]:
+    """Spearman correlation of mean step reward and minus RMS lateral error, controllers and checkpoints."""
+    from scipy.stats import spearmanr
+
+    from agents import make_controller
+
+    points: List[Dict[str, Any]] = []
+    for name in CLASSICAL:
+        try:
+            ctrl = make_controller(name)
+        except ValueError:
+            continue
+        points.append({"who": name, **common.validate(ctrl)})
+    for agent, seeds in curves.items():
+        for seed, side in seeds.items():
+            for row in side.get("curve", []):
+                if row.get("completed") == 1.0:  # an episode cut short has a short return, not a worse one
+                    points.append({"who": f"{agent}/seed{seed}@{row['timesteps']}", **row})
+    reward = np.array([p["mean_step_reward"] for p in points])
+    rms = np.array([p["rms_lateral_m"] for p in points])
+    rho = float(spearmanr(reward, -rms).statistic) if len(points) > 2 else float("nan")
+    return {"spearman": rho, "n": len(points), "points": [{k: p[k] for k in ("who", "rms_lateral_m",
+                                                                              "mean_step_reward")} for p in points]}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--models", default=None, metavar="DIR", help="models folder (default: the package's)")
+    parser.add_argument("--out", default="results/curves", metavar="DIR", help="default: results/curves")
+    parser.add_argument("--no-rank", action="store_true", help="skip the rank check (it drives the validation roads)")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from eval.io import atomic_write
+
+    curves = load_curves(args.models)
+    if not curves:
+        args.parser.error("no models found; train them with `make train`")
+    out = Path(args.out)
+    print(f"wrote {plot_curves(curves, out / 'learning_curves.png')}")
+    if not args.no_rank:
+        result = rank_check(curves)
+        text = json.dumps(result, indent=1) + "\n"
+        atomic_write(out / "rank_check.json", lambda fh: fh.write(text))
+        print(f"rank check: Spearman {result['spearman']:.3f} over {result['n']} controllers and checkpoints "
+              f"(mean step reward against minus RMS lateral error)")
+    return 0
+
+
+def add_export_arguments(parser: argparse.ArgumentParser) -> None:
+    from agents.learned import AGENTS
+
+    parser.add_argument("--agent", required=True, choices=AGENTS)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", required=True, metavar="FILE.zip")
+    parser.set_defaults(func=export_main)
+
+
+def export_main(args: argparse.Namespace) -> int:
+    from agents.learned import model_paths, to_sb3
+    from eval.io import atomic_write
+
+    if args.agent == "residual-ppo":
+        args.parser.error("residual-ppo's action is a correction to the clothoid expert: its SB3 policy alone does "
+                          "not drive the env (use make_controller('residual-ppo'))")
+    weights, _ = model_paths(args.agent, args.seed)
+    try:
+        model = to_sb3(weights)
+    except ValueError as exc:
+        args.parser.error(str(exc))
+    atomic_write(Path(args.out), lambda fh: model.save(fh), binary=True)
+    print(f"wrote {args.out}")
+    return 0
