@@ -63,6 +63,17 @@ def model_paths(agent: str, seed: int = 0, directory: Optional[PathLike] = None)
     return stem.with_suffix(".pt"), stem.with_suffix(".json")
 
 
+def shipped_seeds(agent: str, directory: Optional[PathLike] = None) -> List[int]:
+    """The training seeds with a model of ``agent`` (in the package by default), in order."""
+    base = (MODEL_DIR if directory is None else Path(directory)) / agent
+    seeds = []
+    for p in base.glob("seed*.pt"):
+        tail = p.stem[4:]
+        if tail.isdigit() and p.with_suffix(".json").is_file():
+            seeds.append(int(tail))
+    return sorted(seeds)
+
+
 def sha256_file(path: PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:

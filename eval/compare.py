@@ -43,8 +43,9 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
                    overrides: Optional[Mapping[str, Any]] = None,
                    figures: bool = True,
                    progress: bool = True,
-                   start_method: Optional[str] = None) -> List[Dict[str, Any]]:
-    """Run every track x speed x controller x seed and write the outputs to ``out_dir``.
+                   start_method: Optional[str] = None,
+                   model_seeds: Optional[Sequence[int]] = None) -> List[Dict[str, Any]]:
+    """Run every track x speed x controller (x model seed) x seed and write the outputs to ``out_dir``.
 
     Args:
         tracks: names (:func:`envs.available_tracks`), CSV paths, (N, 2) arrays or ``(label, array)`` pairs.
@@ -57,6 +58,7 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
         figures: also draw the PNG figures.
         progress: show a tqdm bar across runs.
         start_method: multiprocessing start method for ``jobs > 1`` (:func:`eval.executor.run_specs`).
+        model_seeds: the training seeds of the learned agents' models (default: every shipped one).
 
     Returns:
         The rows of results.json, in the order track, speed, controller, seed.
@@ -64,7 +66,7 @@ def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
     Raises:
         ValueError: for a bad track, speed, controller, seed, config key or output folder, before any run.
     """
-    plan = plan_comparison(tracks, speeds_kph, controllers, seeds, overrides)
+    plan = plan_comparison(tracks, speeds_kph, controllers, seeds, overrides, model_seeds)
     if out_dir is not None:
         outputs.check_out_dir(out_dir)
     return execute(plan, jobs=jobs, out_dir=out_dir, figures=figures, progress=progress,
@@ -88,14 +90,19 @@ def _run(plan: Plan, folder: Optional[outputs.OutputFolder], jobs: int, figures:
     specs, first_seed = plan.specs, plan.seeds[0]
     results: Dict[int, EpisodeResult] = {}
 
+    first_model = {name: seeds[0] for name, seeds in plan.model_seeds.items()}
+
+    def first(spec: RunSpec) -> bool:  # the runs whose traces the figures draw
+        return spec.seed == first_seed and spec.model_seed == first_model.get(spec.controller)
+
     def collect(spec: RunSpec, result: EpisodeResult) -> None:
-        name = outputs.trace_name(spec.track_label, spec.speed_kph, spec.controller, spec.seed)
+        name = outputs.trace_name(spec.track_label, spec.speed_kph, spec.controller, spec.seed, spec.model_seed)
         result.row["trace"] = f"traces/{name}"
         if folder is not None:
             outputs.write_trace(folder, name, result.trace,
                                 f"{spec.controller} on {spec.track_label} at {spec.speed_kph:g} km/h, seed {spec.seed}")
-        if spec.seed != first_seed:
-            result.trace = {}  # only the first seed's traces are kept, for the figures
+        if not first(spec):
+            result.trace = {}  # only the first seed's (and model seed's) traces are kept, for the figures
         results[spec.index] = result
 
     run_specs(specs, collect, jobs=jobs, progress=progress, start_method=start_method)
@@ -107,9 +114,10 @@ def _run(plan: Plan, folder: Optional[outputs.OutputFolder], jobs: int, figures:
     labels = [label for label, _ in plan.tracks]
     meta = {"env_id": envs.ENV_ID, "tracks": labels, "speeds_kph": plan.speeds_kph,
             "controllers": plan.controllers, "seeds": plan.seeds, "overrides": plan.overrides,
+            "model_seeds": plan.model_seeds,
             "trace_columns": list(TRACE_COLUMNS), "timing_fields": list(metrics.TIMING_METRICS)}
     outputs.write_results(folder, rows, meta, row_fields(), list(plan.overrides), format_table(rows, plan.overrides))
-    kept: List[Tuple[RunSpec, EpisodeResult]] = [(s, results[s.index]) for s in specs if s.seed == first_seed]
+    kept: List[Tuple[RunSpec, EpisodeResult]] = [(s, results[s.index]) for s in specs if first(s)]
     for label in labels:
         first = next((r for s, r in kept if s.track_label == label), None)
         if first is not None:
@@ -132,10 +140,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"track names ({', '.join(available_tracks())}) or CSV paths; default: paper")
     parser.add_argument("--speeds", nargs="+", metavar="KPH", help="speed limits in km/h; default: 10 15 20")
     parser.add_argument("--controllers", nargs="+", metavar="NAME",
-                        help="controller names; default: all that build now (ppo once its model is trained)")
+                        help="controller names; default: all that build now (the learned agents once their models exist)")
     parser.add_argument("--seeds", type=int, default=1, metavar="N",
                         help="run seeds 0..N-1 (they differ through the env's noise keys or the random track); "
                              "default: 1")
+    parser.add_argument("--first-seed", type=int, default=0, metavar="K",
+                        help="run seeds K..K+N-1 instead (e.g. 2000000 for random roads no training run drew); "
+                             "default: 0")
+    parser.add_argument("--model-seeds", type=int, nargs="+", metavar="S",
+                        help="training seeds of the learned agents' models; default: every shipped one")
     parser.add_argument("--jobs", type=int, default=1, metavar="J",
                         help="worker processes (0: one per CPU); results do not depend on it; default: 1")
     parser.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR",
@@ -153,13 +166,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``python -m eval compare`` from parsed arguments; bad arguments exit 2 before any run."""
     try:
-        if args.seeds < 1:
-            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        if not 1 <= args.seeds <= 100_000:
+            raise ValueError(f"--seeds must be in [1, 100000], got {args.seeds}")
+        if args.first_seed < 0:
+            raise ValueError(f"--first-seed must be >= 0, got {args.first_seed}")
         outputs.check_out_dir(args.out)
         plan = plan_comparison(tracks=args.tracks or DEFAULT_TRACKS,
                                speeds_kph=args.speeds or DEFAULT_SPEEDS_KPH,
-                               controllers=args.controllers, seeds=range(args.seeds),
-                               overrides=parse_overrides(args.overrides))
+                               controllers=args.controllers,
+                               seeds=range(args.first_seed, args.first_seed + args.seeds),
+                               overrides=parse_overrides(args.overrides), model_seeds=args.model_seeds)
     except ValueError as exc:
         args.parser.error(str(exc))  # prints usage and the message, exits with status 2
     t0 = time.perf_counter()

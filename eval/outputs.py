@@ -7,7 +7,7 @@ Layout of ``--out DIR`` (every file written with :func:`eval.io.atomic_write`):
 - ``results.csv``: the same rows flat, one line per run, the ``--set`` overrides as columns
   (``pandas.read_csv("results.csv")`` reads it with no glue);
 - ``table.md``: :func:`eval.table.format_table`;
-- ``traces/<track>_<speed>kph_<controller>_seed<k>.csv.gz``: one run's :data:`eval.runner.TRACE_COLUMNS`
+- ``traces/<track>_<speed>kph_<controller>[_model<m>]_seed<k>.csv.gz``: one run's :data:`eval.runner.TRACE_COLUMNS`
   per control cycle, gzip-compressed CSV (``pandas.read_csv(path, comment="#")`` and
   :func:`eval.io.read_trace` read it); ``traces/<track>_reference.csv``: the reference path;
 - ``figures/``: :func:`eval.figures.write_figures`.
@@ -40,9 +40,11 @@ def speed_tag(speed_kph: float) -> str:
     return f"{speed_kph:g}".replace(".", "p")
 
 
-def trace_name(track_label: str, speed_kph: float, controller: str, seed: int) -> str:
+def trace_name(track_label: str, speed_kph: float, controller: str, seed: int,
+               model_seed: Optional[int] = None) -> str:
     """The ``traces/``-relative file name of one run's trace."""
-    return f"{slug(track_label)}_{speed_tag(speed_kph)}kph_{slug(controller)}_seed{int(seed)}.csv.gz"
+    model = "" if model_seed is None else f"_model{int(model_seed)}"
+    return f"{slug(track_label)}_{speed_tag(speed_kph)}kph_{slug(controller)}{model}_seed{int(seed)}.csv.gz"
 
 
 def reference_name(track_label: str) -> str:
@@ -128,7 +130,7 @@ def write_results(folder: OutputFolder, rows: Sequence[Mapping[str, Any]], meta:
     write_json(folder.path("results.json"), {"rows": list(rows), "meta": dict(meta)})
     overrides = dict(meta.get("overrides") or {})
     flat: List[Dict[str, Any]] = [{**{k: overrides.get(k) for k in override_keys}, **r} for r in rows]
-    run_fields = [f for f in fields if f in ("controller", "track", "speed_kph", "seed")]
+    run_fields = [f for f in fields if f in ("controller", "model_seed", "track", "speed_kph", "seed")]
     columns = run_fields + list(override_keys) + [f for f in fields if f not in run_fields]
     write_rows_csv(folder.path("results.csv"), flat, columns)
     write_text(folder.path("table.md"), table)

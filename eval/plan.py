@@ -143,8 +143,10 @@ def parse_overrides(items: Optional[Sequence[str]]) -> Dict[str, Any]:
     return out
 
 
-def check_overrides(overrides: Mapping[str, Any], track: Any, speed_kph: float) -> None:
-    """Build the env once with the overrides; ``ValueError`` (the env's, listing valid keys) if bad."""
+def check_overrides(overrides: Mapping[str, Any], track: Any, speed_kph: float) -> Tuple[int, ...]:
+    """Build the env once with the overrides; ``ValueError`` (the env's, listing valid keys) if bad.
+
+    Returns the env's observation shape."""
     reserved = [k for k in overrides if k in RESERVED_KEYS]
     if reserved:
         raise ValueError(f"--set cannot set {', '.join(reserved)}: use --track / --speeds")
@@ -155,7 +157,32 @@ def check_overrides(overrides: Mapping[str, Any], track: Any, speed_kph: float) 
         env = gym.make(envs.ENV_ID, config=env_config(track, speed_kph, overrides))
     except (ValueError, TypeError, KeyError) as exc:
         raise ValueError(f"bad env config: {exc}") from None
+    shape = tuple(env.observation_space.shape)
     env.close()
+    return shape
+
+
+def check_model_seeds(names: Sequence[str], model_seeds: Optional[Sequence[int]],
+                      observation_shape: Tuple[int, ...]) -> Dict[str, List[Optional[int]]]:
+    """``{controller: [model seed, ...]}``: the training seeds of each learned agent (default: every
+    shipped one; ``[None]`` for a classical controller). Each model is loaded and its observation
+    shape checked against the env's: ``ValueError`` naming both shapes, or a missing model, before
+    any run."""
+    from agents import make_controller
+    from agents.learned import CONTROLLERS, shipped_seeds
+
+    out: Dict[str, List[Optional[int]]] = {}
+    for name in names:
+        if name not in CONTROLLERS:
+            out[name] = [None]
+            continue
+        seeds = shipped_seeds(name) if model_seeds is None else list(dict.fromkeys(int(k) for k in model_seeds))
+        if not seeds:
+            raise ValueError(f"no {name!r} models found; train them with `make train`")
+        for k in seeds:
+            make_controller(name, seed=k).check_observation(observation_shape)
+        out[name] = seeds
+    return out
 
 
 @dataclass(frozen=True)
@@ -169,6 +196,8 @@ class RunSpec:
     controller: str
     seed: int
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    #: the training seed of a learned agent's model (``None`` for a classical controller)
+    model_seed: Optional[int] = None
 
 
 @dataclass
@@ -181,14 +210,19 @@ class Plan:
     controllers: List[str]
     seeds: List[int]
     overrides: Dict[str, Any]
+    #: per controller, the training seeds of its models (``[None]`` for a classical one)
+    model_seeds: Dict[str, List[Optional[int]]] = field(default_factory=dict)
 
 
 def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
                     speeds_kph: Sequence[float] = DEFAULT_SPEEDS_KPH,
                     controllers: Optional[Sequence[str]] = None,
                     seeds: Sequence[int] = (0,),
-                    overrides: Optional[Mapping[str, Any]] = None) -> Plan:
-    """Check every argument and list the runs (track, speed, controller, seed order).
+                    overrides: Optional[Mapping[str, Any]] = None,
+                    model_seeds: Optional[Sequence[int]] = None) -> Plan:
+    """Check every argument and list the runs (track, speed, controller, model seed, seed order).
+
+    ``model_seeds``: the training seeds of the learned agents' models (default: every shipped one).
 
     Raises:
         ValueError: for a bad track, speed, controller, seed or config key; the message lists the
@@ -218,7 +252,8 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
     seeds = list(dict.fromkeys(int(s) for s in seeds))
     if not seeds or any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of integers >= 0, got {seeds}")
-    check_overrides(overrides, resolved[0][1], speeds[0])
+    shape = check_overrides(overrides, resolved[0][1], speeds[0])
+    by_model = check_model_seeds(names, model_seeds, shape)
     per_track: Dict[str, Dict[str, Any]] = {}
     for label, track in resolved:
         extra = dict(SCENARIOS[label].config) if label in SCENARIOS else {}
@@ -232,6 +267,8 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
     for label, track in resolved:
         for speed in speeds:
             for name in names:
-                for seed in seeds:
-                    specs.append(RunSpec(len(specs), label, track, speed, name, seed, per_track[label]))
-    return Plan(specs, resolved, speeds, names, seeds, overrides)
+                for model_seed in by_model[name]:
+                    for seed in seeds:
+                        specs.append(RunSpec(len(specs), label, track, speed, name, seed, per_track[label],
+                                             model_seed))
+    return Plan(specs, resolved, speeds, names, seeds, overrides, by_model)

@@ -34,7 +34,7 @@ TRACE_COLUMNS: Tuple[str, ...] = (
 _FROM_INFO = TRACE_COLUMNS[:11]
 
 #: The fields of a results row before the metrics: which run it is and how it ended.
-RUN_FIELDS: Tuple[str, ...] = ("controller", "track", "speed_kph", "seed", "completed", "outcome")
+RUN_FIELDS: Tuple[str, ...] = ("controller", "model_seed", "track", "speed_kph", "seed", "completed", "outcome")
 #: The fields after the metrics: facts of the run's env, and the trace file.
 CONTEXT_FIELDS: Tuple[str, ...] = ("control_rate_hz", "path_length_m", "trace")
 
@@ -122,7 +122,8 @@ def run_episode(controller: str, track: Any, speed_kph: float, seed: int = 0,
     outcome = "completed" if completed else ("left_road" if episode.terminated else "time_limit")
     label = track_label if track_label is not None else (track if isinstance(track, str) else "array")
     row: Dict[str, Any] = {
-        "controller": controller, "track": str(label), "speed_kph": float(speed_kph), "seed": int(seed),
+        "controller": controller, "model_seed": (None if controller_kwargs is None
+                                                  else dict(controller_kwargs).get("seed")), "track": str(label), "speed_kph": float(speed_kph), "seed": int(seed),
         "completed": completed, "outcome": outcome,
         **metrics.trace_metrics(trace),
         "control_rate_hz": control_rate_hz, "path_length_m": float(path.length),

@@ -114,6 +114,9 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
                 ]) + " |")
         lines.append("")
     lines += format_summary(rows, controllers).splitlines() + [""]
+    learned = format_learned(rows)
+    if learned:
+        lines += learned.splitlines() + [""]
     bounded = format_bound_multiples(rows, controllers)
     if bounded:
         lines += bounded.splitlines() + [""]
@@ -168,4 +171,51 @@ def format_summary(rows: Sequence[Mapping[str, Any]], controllers: Optional[Sequ
                 text = " / ".join(_fmt([r[k] for r in cell], d, spread=False) for k, d in SUMMARY_FIGURES)
                 cells.append(text + (" †" if any(not r["completed"] for r in cell) else ""))
             lines.append(f"| {track} | {speed:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+#: Bootstrap resamples of :func:`bootstrap_ci` (seeded: the same rows give the same interval).
+BOOTSTRAP_RESAMPLES = 10_000
+
+
+def bootstrap_ci(values: Sequence[float], level: float = 0.95, seed: int = 0) -> Tuple[float, float, float]:
+    """``(mean, lo, hi)``: the mean of ``values`` and its percentile-bootstrap ``level`` interval.
+
+    With n values the interval is that of the mean of n draws with replacement; with 3 training seeds
+    it is coarse (it cannot be wider than the values' range), and is reported as such.
+    """
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return math.nan, math.nan, math.nan
+    if v.size == 1:
+        return float(v[0]), float(v[0]), float(v[0])
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, (BOOTSTRAP_RESAMPLES, v.size))].mean(axis=1)
+    a = (1.0 - level) / 2.0
+    return float(v.mean()), float(np.quantile(means, a)), float(np.quantile(means, 1.0 - a))
+
+
+def format_learned(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Markdown: each learned agent's max and RMS lateral error as the mean over its training seeds
+    (each seed's figure first averaged over the env seeds) with a 95% bootstrap interval; empty
+    when no row has a ``model_seed``."""
+    learned = [r for r in rows if r.get("model_seed") is not None]
+    if not learned:
+        return ""
+    lines = ["## Learned agents over training seeds: mean [95% bootstrap interval]", "",
+             "| track | km/h | agent | seeds | completed | max lateral (m) | RMS lateral (m) |",
+             "|:---|---:|:---|---:|---:|---:|---:|"]
+    for track, by_speed in _groups(learned).items():
+        for speed, by_ctrl in by_speed.items():
+            for agent, cell in by_ctrl.items():
+                per_seed: Dict[int, List[Mapping[str, Any]]] = {}
+                for r in cell:
+                    per_seed.setdefault(int(r["model_seed"]), []).append(r)
+                figs = []
+                for key in ("max_lateral_m", "rms_lateral_m"):
+                    m, lo, hi = bootstrap_ci([float(np.mean([r[key] for r in rs])) for rs in per_seed.values()])
+                    figs.append(f"{m:.4f} [{lo:.4f}, {hi:.4f}]")
+                done = sum(bool(r["completed"]) for r in cell)
+                lines.append(f"| {track} | {speed:g} | {agent} | {len(per_seed)} | {done}/{len(cell)} | "
+                             + " | ".join(figs) + " |")
     return "\n".join(lines)

@@ -1,4 +1,5 @@
 """LaneFollowingEnv (envs/lane_following.py): API, actuation chain, kinematics, determinism, errors."""
+import copy
 import math
 
 import gymnasium as gym
@@ -48,7 +49,7 @@ def test_spaces_info_and_unwrapped_attributes():
     u = env.unwrapped
     assert env.action_space == gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
-    assert len(u.observation_layout()) == obs.shape[0] == 7 + 10 + 4 * 9
+    assert len(u.observation_layout()) == obs.shape[0] == 23 + 4 * 9
     assert u.path.name == "paper" and isinstance(u.vehicle_params, VehicleParams)
     assert u.config["speed_limit_kph"] == 15.0
     for key in ("lateral_error", "yaw_error", "s", "speed", "steering_wheel_angle", "steering_wheel_command",
@@ -76,7 +77,7 @@ def test_preview_and_error_entries():
     u = env.unwrapped
     layout = u.observation_layout()
     get = dict(zip(layout, obs.tolist()))
-    assert get["lateral_error"] == pytest.approx(0.5 / 2.0)
+    assert get["lateral_error"] == pytest.approx(0.5 / 0.2)
     assert get["speed"] == pytest.approx(15 / 3.6 / 10.0, rel=1e-6)
     for d in u.config["preview_offsets_m"]:
         assert get[f"preview_{d:g}m_x"] == pytest.approx(1.0, abs=1e-6)
@@ -271,7 +272,7 @@ def test_observation_sees_the_measured_pose():
     u = env.unwrapped
     layout = u.observation_layout()
     i_lat, i_yaw = layout.index("lateral_error"), layout.index("yaw_error")
-    emax = u.config["max_lateral_error_m"]
+    emax = 0.2  # the observation's lateral scale (m)
     for _ in range(20):
         obs, _, _, _, info = env.step(np.zeros(1, np.float32))
         st = info["state"]
@@ -281,19 +282,56 @@ def test_observation_sees_the_measured_pose():
         assert abs(obs[i_lat] * emax - info["lateral_error"]) > 0.0
 
 
-def test_pending_commands_in_observation_lower_policy_rate():
+def test_steering_preview_is_what_the_servo_will_do():
+    """The preview entries are the steering-wheel angles the actuator reaches if the last command is held."""
     env = make({"track": STRAIGHT, "policy_frequency": 50})
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
     u = env.unwrapped
     layout = u.observation_layout()
-    pend = [i for i, n in enumerate(layout) if n.startswith("pending_command")]
-    assert len(pend) == 5  # 10 delay steps / 2 frames per action
+    idx = [layout.index(f"steering_wheel_in_{t:g}s") for t in (0.05, 0.1, 0.2, 0.5)]
     swa = u.vehicle_params.max_steering_wheel_angle_rad
     for k in range(8):
         obs, _, _, _, info = env.step(np.array([0.1 * k], np.float32))
-    assert np.allclose(obs[pend], [0.3, 0.4, 0.5, 0.6, 0.7], atol=1e-6)
     assert info["time"] == pytest.approx(0.16)
-    assert np.allclose(u.actuator.pending[-2:], [0.7 * swa] * 2)
+    twin = copy.deepcopy(u.actuator)  # the same actuator, fed the held command
+    thetas = [twin.step(u._command) and twin.steering_wheel_angle for _ in range(50)]
+    for i, n in zip(idx, (5, 10, 20, 50)):
+        assert obs[i] == pytest.approx(thetas[n - 1] / swa, abs=1e-6)
+
+
+@pytest.mark.parametrize("delay", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5])
+@pytest.mark.parametrize("policy_frequency", [10, 20, 50, 100])
+def test_observation_shape_is_the_same_for_every_delay_and_policy_frequency(delay, policy_frequency):
+    env = make({"comm_delay_s": delay, "policy_frequency": policy_frequency})
+    obs, _ = env.reset(seed=0)
+    u = env.unwrapped
+    assert obs.shape == env.observation_space.shape == (59,)
+    assert len(u.observation_layout()) == 59
+    get = dict(zip(u.observation_layout(), obs.tolist()))
+    assert get["comm_delay"] == pytest.approx(delay / 0.5)
+    obs, *_ = env.step(np.array([0.2], np.float32))
+    assert obs.shape == (59,) and np.all(np.isfinite(obs))
+
+
+def test_the_delay_bound_covers_the_observation():
+    from envs.vehicle import MAX_COMM_DELAY_S
+
+    assert MAX_COMM_DELAY_S >= 0.3
+    with pytest.raises(ValueError, match="comm_delay_s"):
+        make({"comm_delay_s": MAX_COMM_DELAY_S + 0.01})
+
+
+def test_errors_after_the_delay_lead_the_current_ones():
+    """Steering hard left: the pose predicted t1 ahead is further left than the pose now."""
+    env = make({"track": STRAIGHT, "comm_delay_s": 0.2})
+    env.reset(seed=0)
+    u = env.unwrapped
+    layout = u.observation_layout()
+    for _ in range(60):
+        obs, _, _, _, info = env.step(np.array([0.5], np.float32))
+    get = dict(zip(layout, obs.tolist()))
+    assert get["lateral_error_after_delay"] > get["lateral_error"] > 0.0
+    assert get["yaw_error_after_delay"] > get["yaw_error"] > 0.0
 
 
 # ---------------------------------------------------------------------------------------------
@@ -336,7 +374,7 @@ def test_termination_off_road_and_truncation():
         if term or trunc:
             break
     assert term and info["off_road"] and not info["completed"] and abs(info["lateral_error"]) > 2.0
-    assert r < -5.0  # off-road penalty
+    assert r == -1.0  # the off-road reward
     env = make({"track": STRAIGHT, "time_limit_factor": 0.01})
     env.reset(seed=0)
     for _ in range(1000):
@@ -352,7 +390,74 @@ def test_reward_penalises_error_and_steering_rate():
     r0 = env.step(np.zeros(1))[1]
     assert r0 == pytest.approx(1.0)
     r1 = env.step(np.array([0.5], np.float32))[1]  # a jump the servo cannot follow in one step
-    assert r1 < 1.0 - 0.1
+    assert r1 == pytest.approx(1.0 - 0.02)          # the full steering-rate weight, no more
+    # centimetres count: 1 cm costs about 0.01, 10 cm about 0.24
+    for e, cost in ((0.01, 0.01), (0.1, 0.24)):
+        env = make({"track": STRAIGHT, "initial_lateral_offset_m": e})
+        env.reset(seed=0)
+        _, r, _, _, info = env.step(np.zeros(1))
+        assert 1.0 - r == pytest.approx(cost, abs=0.005)
+
+
+def test_reward_is_bounded_for_random_actions():
+    env = make({"track": "paper"})
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    rewards = []
+    for _ in range(3000):
+        _, r, term, trunc, info = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+        rewards.append(r)
+        if term or trunc:
+            env.reset()
+    assert -1.0 <= min(rewards) and max(rewards) <= 1.0
+    assert 0.1 < np.mean(rewards) < 1.0  # of order one, not -1000
+
+
+def test_mean_step_reward_ranks_random_pure_pursuit_clothoid():
+    from agents import make_controller, rollout
+
+    def mean_reward(controller=None):
+        env = make({"track": "paper", "speed_limit_kph": 15})
+        if controller is not None:
+            ep = rollout(env, make_controller(controller), seed=0)
+            return ep.total_reward / ep.steps
+        env.reset(seed=0)
+        rng, total, n = np.random.default_rng(0), 0.0, 0
+        while True:
+            _, r, term, trunc, _ = env.step(rng.uniform(-1, 1, 1).astype(np.float32))
+            total, n = total + r, n + 1
+            if term or trunc:
+                return total / n
+
+    r_random, r_pp, r_clothoid = mean_reward(), mean_reward("pure-pursuit"), mean_reward("clothoid")
+    assert r_random < r_pp < r_clothoid
+
+
+def test_reward_weights_are_bounded():
+    with pytest.raises(ValueError, match="must not exceed 1"):
+        make({"reward_lateral_weight": 0.9, "reward_yaw_weight": 0.2})
+    with pytest.raises(ValueError, match="reward_offroad_penalty"):
+        make({"reward_offroad_penalty": 10.0})
+
+
+def test_randomize_draws_the_plant_per_episode_and_is_seeded():
+    cfg = {"track": "random", "randomize": {"comm_delay_s": (0.05, 0.2), "steer_time_constant_s": [0.1, 0.3],
+                                            "speed_limit_kph": (8, 22)}}
+    env = make(cfg)
+    plants = [env.reset(seed=s)[1]["plant"] for s in range(5)]
+    for p in plants:
+        assert 0.05 - 1e-12 <= p["comm_delay_s"] <= 0.2 + 1e-12 and 0.1 <= p["steer_time_constant_s"] <= 0.3
+        assert abs(p["comm_delay_s"] * 100 - round(p["comm_delay_s"] * 100)) < 1e-9  # whole simulation steps
+        assert 8 <= p["speed_limit_kph"] <= 22
+    assert len({p["comm_delay_s"] for p in plants}) > 1
+    assert make(cfg).reset(seed=3)[1]["plant"] == plants[3]
+    assert env.unwrapped.actuator.n_delay == round(plants[-1]["comm_delay_s"] * 100)
+    for bad, match in (({"wheelbase_m": (1, 2)}, "cannot draw 'wheelbase_m'"),
+                       ({"comm_delay_s": (0.2, 0.1)}, "lo must not exceed hi"),
+                       ({"comm_delay_s": (0.0, 5.0)}, "comm_delay_s"),
+                       ({"comm_delay_s": 0.1}, "pair")):
+        with pytest.raises(ValueError, match=match):
+            make({"randomize": bad})
 
 
 def test_initial_offset_and_random_track_redrawn():
@@ -460,13 +565,14 @@ def test_reward_is_the_weighted_sum_of_named_terms():
     env = make({"track": "double-lane-change", "initial_lateral_offset_m": 0.5})
     env.reset(seed=0)
     u = env.unwrapped
-    assert set(u.reward_weights) == {"alive", "lateral", "yaw", "steering_rate", "offroad"}
+    assert set(u.reward_weights) == {"alive", "lateral", "yaw", "steering_rate"}
     for a in (0.0, 0.3, -0.2):
         _, reward, _, _, info = env.step(np.array([a], np.float32))
         terms = info["reward_terms"]
-        assert set(terms) == set(u.reward_weights)
-        assert terms["lateral"] == pytest.approx((info["lateral_error"] / 2.0) ** 2)
-        assert reward == pytest.approx(sum(u.reward_weights[k] * v for k, v in terms.items()))
+        assert set(terms) == set(u.reward_weights) | {"offroad"}
+        z, zmax = info["lateral_error"] / 0.03, 2.0 / 0.03
+        assert terms["lateral"] == pytest.approx(math.log1p(z * z) / math.log1p(zmax * zmax))
+        assert reward == pytest.approx(sum(u.reward_weights[k] * terms[k] for k in u.reward_weights))
 
 
 def test_the_preview_goes_round_a_closed_lap(tmp_path):
@@ -523,7 +629,7 @@ def test_make_vec_and_subproc_vec_env():
                        config={"track": STRAIGHT})
     obs, _ = vec.reset(seed=0)
     obs, r, term, trunc, info = vec.step(np.zeros((2, 1), np.float32))
-    assert obs.shape == (2, 53) and r.shape == (2,)
+    assert obs.shape == (2, 59) and r.shape == (2,)
     vec.close()
 
     from stable_baselines3.common.vec_env import SubprocVecEnv
@@ -538,7 +644,7 @@ def test_make_vec_and_subproc_vec_env():
         obs = venv.reset()
         for _ in range(5):
             obs, rew, done, infos = venv.step(np.zeros((2, 1), np.float32))
-        assert obs.shape == (2, 53) and np.all(np.isfinite(obs))
+        assert obs.shape == (2, 59) and np.all(np.isfinite(obs))
         assert infos[0]["s"] == pytest.approx(infos[1]["s"]) and infos[0]["s"] > 0.1
     finally:
         venv.close()

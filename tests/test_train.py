@@ -1,297 +1,283 @@
-"""train/: expert demos (format, determinism, atomic write), BC + PPO (trains, saves, loads in
-PPOController, drives the env, deterministic for a seed), and the errors users meet.
+"""train/ and agents/learned.py: Minari demos, behaviour cloning, the PPO agents (smoke runs that save,
+reload and resume), weights-only model files, and the shipped models.
 
-Everything is tiny: short demo episodes on the double-lane-change track, one BC epoch, a few hundred
-PPO steps with a small n_steps.
+Training here is only a smoke run: a few thousand steps with validation episodes cut short.
 """
 import json
+import os
+import pickle
+import subprocess
+import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-pytest.importorskip("stable_baselines3")
+import agents.learned as learned
+from agents import make_controller, rollout
+from agents.learned import AGENTS, load_model, model_paths, shipped_seeds, to_sb3
+from train import bc, common, demos, ppo
 
-import gymnasium as gym
-
-import agents.base
-import agents.ppo
-import envs  # noqa: F401
-from agents import make_controller
-from agents.base import ready_controllers
-from agents.ppo import PPOController
-from eval import plan, runner
-from train import demos as demos_mod
-from train import ppo as ppo_mod
-from train.__main__ import main as train_main
-
-ENV_ID = "envs:lane-following-v0"
-DEMO_KW = dict(episodes=2, track="double-lane-change", speeds_kph=(20.0, 15.0), seed=3, noise=0.05, max_steps=150)
+ROOT = Path(__file__).resolve().parents[1]
+QUIET = dict(log=lambda *a: None)
 
 
 @pytest.fixture(scope="module")
-def demos_file(tmp_path_factory):
-    path = tmp_path_factory.mktemp("demos") / "demos.npz"
-    demos_mod.save_demos(path, demos_mod.collect_demos(**DEMO_KW))
-    return path
-
-
-def _tiny_config(demos_file, out, seed=0):
-    return ppo_mod.TrainConfig(timesteps=128, bc_epochs=1, demos=str(demos_file), n_envs=2, seed=seed, out=str(out),
-                               n_steps=32, batch_size=32, n_epochs=1, eval_speeds_kph=(),
-                               dagger_rounds=1, dagger_episodes=2, dagger_bc_epochs=1, demo_max_steps=50)
+def dataset_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("minari")
+    episodes = demos.collect_episodes(2, seed=0, max_steps=300)
+    demos.write_dataset(episodes, root)
+    return root
 
 
 @pytest.fixture(scope="module")
-def tiny_models(demos_file, tmp_path_factory):
-    """Two models trained with the same seed (for the determinism test), and their sidecars."""
+def model_dir(tmp_path_factory, dataset_dir):
+    """A models folder with a tiny bc model of seed 0 (bc-ppo starts from it)."""
     d = tmp_path_factory.mktemp("models")
-    out = []
-    for name in ("a", "b"):
-        sidecar = ppo_mod.train(_tiny_config(demos_file, d / f"{name}.zip"), command="test", log=lambda s: None)
-        out.append((d / f"{name}.zip", sidecar))
-    return out
+    bc.train(seed=0, epochs=2, demos_dir=str(dataset_dir), out=str(d / "bc" / "seed0.pt"), validation_max_steps=50,
+             **QUIET)
+    return d
 
 
-# -- demonstrations -------------------------------------------------------------------------------
-def test_demos_file_loads_with_the_right_shapes(demos_file):
-    d = demos_mod.load_demos(demos_file)
-    n = len(d["observations"])
-    obs_dim = gym.make(ENV_ID).observation_space.shape[0]
-    assert d["observations"].shape == (n, obs_dim) and d["observations"].dtype == np.float32
-    assert d["actions"].shape == d["executed_actions"].shape == (n, 1)
-    assert d["rewards"].shape == d["terminations"].shape == d["truncations"].shape == (n,)
-    assert d["episode_lengths"].tolist() == [150, 150] and d["final_observations"].shape == (2, obs_dim)
-    assert d["episode_speed_kph"].tolist() == [20.0, 15.0] and d["episode_seeds"].tolist() == [3, 4]
-    ends = np.cumsum(d["episode_lengths"]) - 1
-    done = d["terminations"] | d["truncations"]
-    assert done[ends].all() and done.sum() == 2  # cut by max_steps: truncated, not terminated
-    assert np.all(np.abs(d["actions"]) <= 1) and not np.array_equal(d["actions"], d["executed_actions"])
-    meta = d["metadata"]
-    assert meta["format"] == demos_mod.FORMAT and meta["expert"] == "clothoid" and meta["seed"] == 3
-    assert len(meta["observation_layout"]) == obs_dim
+def test_the_minari_dataset_round_trip(dataset_dir):
+    ds = demos.load_demos(dataset_dir)
+    assert ds.total_episodes == 2 and ds.total_steps == 600
+    ep = next(iter(ds.iterate_episodes()))
+    assert ep.observations.shape == (301, 59) and ep.actions.shape == (300, 1)
+    assert ep.rewards.shape == ep.terminations.shape == ep.truncations.shape == (300,)
+    assert set(ep.infos) >= {"applied_action", "lateral_error", "episode_seed"}
+    # recover_environment rebuilds the training env; the episode seed gives back its road and plant
+    env = ds.recover_environment()
+    assert env.unwrapped.config["track"] == "random" and env.unwrapped.config["randomize"]
+    obs, info = env.reset(seed=int(ep.infos["episode_seed"][0]))
+    np.testing.assert_array_equal(obs, ep.observations[0])
+    # the labels are the expert's actions on the recorded states
+    expert = make_controller("clothoid")
+    from agents import reset_controller
+    reset_controller(expert, env)
+    np.testing.assert_allclose(expert.action(info["state"], obs), ep.actions[0], atol=1e-7)
 
 
-def test_demos_are_deterministic_for_a_seed(demos_file):
-    again = demos_mod.collect_demos(**DEMO_KW)
-    saved = demos_mod.load_demos(demos_file)
-    for key in demos_mod.ARRAY_KEYS:
-        np.testing.assert_array_equal(again[key], saved[key], err_msg=key)
-    other = demos_mod.collect_demos(**{**DEMO_KW, "seed": 4})
-    assert not np.array_equal(other["executed_actions"], again["executed_actions"])
+def test_demos_are_deterministic_and_written_whole(tmp_path):
+    a = demos.collect_episodes(1, seed=5, max_steps=80)
+    b = demos.collect_episodes(1, seed=5, max_steps=80)
+    np.testing.assert_array_equal(a[0]["observations"], b[0]["observations"])
+    np.testing.assert_array_equal(a[0]["actions"], b[0]["actions"])
+    demos.write_dataset(a, tmp_path)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".staging")]
+    with pytest.raises(ValueError, match="no Minari dataset.*python -m train demos"):
+        demos.load_demos(tmp_path / "nothing")
+    with pytest.raises(ValueError, match="episodes"):
+        demos.collect_episodes(0)
+    with pytest.raises(ValueError, match="noise"):
+        demos.collect_episodes(1, noise=float("nan"))
 
 
-def test_demos_without_noise_apply_the_experts_action_and_match_a_plain_rollout():
-    d = demos_mod.collect_demos(episodes=1, track="double-lane-change", speeds_kph=(20.0,), seed=0, max_steps=40)
-    np.testing.assert_array_equal(d["actions"], d["executed_actions"])
-    env = gym.make(ENV_ID, config={"track": "double-lane-change", "speed_limit_kph": 20.0})
-    obs, info = env.reset(seed=0)
-    ctrl = make_controller("clothoid")
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=0.01)
-    for t in range(40):
-        np.testing.assert_array_equal(obs, d["observations"][t])
-        action = ctrl.action(info["state"], obs)
-        np.testing.assert_array_equal(action, d["actions"][t])
-        obs, reward, *_, info = env.step(action)
-        assert reward == pytest.approx(float(d["rewards"][t]), rel=1e-6)
+def test_behaviour_cloning_lowers_its_loss(dataset_dir):
+    ds = demos.load_demos(dataset_dir)
+    data = demos.dataset_arrays(ds)
+    model = bc.build_ppo(0)
+    import torch
+    with torch.no_grad():
+        mean = model.policy.get_distribution(torch.as_tensor(data["observations"])).distribution.mean.numpy()
+    before = float(np.mean((mean - data["actions"]) ** 2))
+    losses = bc.fit(model.policy, data["observations"], data["actions"], epochs=80, batch_size=64)
+    assert losses[-1] < 0.5 * losses[0] and losses[-1] < 0.2 * before
+    with pytest.raises(ValueError, match="as many observations as actions"):
+        bc.fit(model.policy, data["observations"][:3], data["actions"][:2])
 
 
-def test_demos_driven_by_a_learner_keep_the_experts_labels_along_its_trajectory():
-    """DAgger data: the driver's actions are applied, the labels are those of an expert stepped along the way."""
-    def driver(obs):
-        return np.array([0.05 * np.sin(obs[0] + len(obs))], np.float32)  # not the expert
-
-    d = demos_mod.collect_demos(episodes=1, track="double-lane-change", speeds_kph=(20.0,), seed=0, max_steps=60,
-                                driver=driver)
-    assert d["metadata"]["driver"] == "learner"
-    env = gym.make(ENV_ID, config={"track": "double-lane-change", "speed_limit_kph": 20.0})
-    obs, info = env.reset(seed=0)
-    ctrl = make_controller("clothoid")
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=0.01)
-    for t in range(60):
-        np.testing.assert_array_equal(obs, d["observations"][t])
-        np.testing.assert_array_equal(ctrl.action(info["state"], obs), d["actions"][t])
-        np.testing.assert_array_equal(driver(obs), d["executed_actions"][t])
-        obs, *_, info = env.step(d["executed_actions"][t])
-    assert not np.array_equal(d["actions"], d["executed_actions"])
+def test_bc_saves_a_weights_only_model_that_loads(model_dir):
+    weights, sidecar = model_dir / "bc" / "seed0.pt", model_dir / "bc" / "seed0.json"
+    meta = json.loads(sidecar.read_text())
+    assert meta["agent"] == "bc" and meta["observation_shape"] == [59] and meta["bc_losses"]
+    assert meta["sha256"] == learned.sha256_file(weights) and "versions" in meta and "times" in meta
+    ctrl = make_controller("bc", model_path=str(weights))
+    env = common.make_env({"track": "double-lane-change"})
+    ep = rollout(env, ctrl, seed=0, max_steps=50)
+    assert ep.steps == 50
 
 
-def test_demos_write_is_atomic(tmp_path, monkeypatch):
-    data = demos_mod.collect_demos(episodes=1, track="double-lane-change", speeds_kph=(20.0,), max_steps=5)
-    path = tmp_path / "demos.npz"
-    demos_mod.save_demos(path, data)
-    before = path.read_bytes()
-
-    def broken(fh, **arrays):
-        fh.write(b"PK\x03\x04 half a file")
-        raise OSError("disk full")
-
-    monkeypatch.setattr(demos_mod.np, "savez_compressed", broken)
-    with pytest.raises(OSError, match="disk full"):
-        demos_mod.save_demos(path, data)
-    with pytest.raises(OSError):
-        demos_mod.save_demos(tmp_path / "new.npz", data)
-    assert path.read_bytes() == before  # the old file is untouched
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["demos.npz"]  # no partial or temp file
-
-
-def test_demos_cli(tmp_path, capsys):
-    out = tmp_path / "sub" / "d.npz"
-    assert train_main(["demos", "--episodes", "1", "--track", "double-lane-change", "--speeds", "20",
-                       "--max-steps", "20", "--out", str(out)]) == 0
-    d = demos_mod.load_demos(out)
-    assert len(d["observations"]) == 20 and d["metadata"]["command"].startswith("python -m train")
-    with pytest.raises(SystemExit) as exc:
-        train_main(["demos", "--episodes", "0", "--out", str(tmp_path / "x.npz")])
-    assert exc.value.code == 2 and "episodes must be >= 1" in capsys.readouterr().err
-    assert not (tmp_path / "x.npz").exists()
+@pytest.mark.parametrize("agent", ["ppo", "bc-ppo", "residual-ppo"])
+def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, monkeypatch):
+    monkeypatch.setattr(learned, "MODEL_DIR", model_dir)  # bc-ppo starts from the fixture's bc model
+    out, ckpt = tmp_path / f"{agent}.pt", tmp_path / "ckpt"
+    kw = dict(eval_freq=2048, critic_warmup=2048, validation_max_steps=50, progress=False, **QUIET)
+    side = ppo.train(agent, 0, timesteps=4096, out=str(out), checkpoint_dir=str(ckpt),
+                     tensorboard_log=str(tmp_path / "tb"), **kw)
+    assert side["agent"] == agent and side["trained_timesteps"] >= 4096
+    assert [r["timesteps"] for r in side["curve"]][0] == 0 and len(side["curve"]) >= 2
+    assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    ctrl = make_controller(agent, model_path=str(out))
+    env = common.make_env({"track": "double-lane-change"})
+    a = rollout(env, ctrl, seed=0, max_steps=30).final_observation
+    b = rollout(env, ctrl, seed=0, max_steps=30).final_observation
+    np.testing.assert_array_equal(a, b)  # deterministic
+    resumed = ppo.train(agent, 0, timesteps=6144, out=str(tmp_path / "resumed.pt"),
+                        resume=str(ckpt / f"{agent}_seed0_last.pt"), **kw)
+    assert resumed["trained_timesteps"] >= 6144
+    assert [r["timesteps"] for r in resumed["curve"]][:len(side["curve"]) - 1] == \
+        [r["timesteps"] for r in side["curve"]][:-1]
 
 
-def test_load_demos_errors(tmp_path):
-    with pytest.raises(ValueError, match="does not exist.*python -m train demos"):
-        demos_mod.load_demos(tmp_path / "missing.npz")
-    np.savez(tmp_path / "other.npz", x=np.zeros(3))
-    with pytest.raises(ValueError, match="not a demos file"):
-        demos_mod.load_demos(tmp_path / "other.npz")
+def test_residual_ppo_starts_as_the_expert(tmp_path):
+    side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "r.pt"), critic_warmup=10_000, **QUIET)
+    assert side["residual_scale"] == pytest.approx(0.1)
+    env = common.make_env({"track": "paper", "speed_limit_kph": 15})
+    got, want = [], []
+    rollout(env, make_controller("residual-ppo", model_path=str(tmp_path / "r.pt")), seed=0, max_steps=300,
+            on_step=lambda s: got.append(s.action))
+    rollout(env, make_controller("clothoid"), seed=0, max_steps=300, on_step=lambda s: want.append(s.action))
+    np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
 
 
-def test_discounted_returns():
-    r = np.array([1.0, 1.0, 1.0, 2.0, 2.0])
-    np.testing.assert_allclose(demos_mod.discounted_returns(r, np.array([3, 2]), 0.5),
-                               [1.75, 1.5, 1.0, 3.0, 2.0])
+def test_training_refuses_bad_settings(tmp_path, monkeypatch):
+    with pytest.raises(ValueError, match="unknown agent"):
+        ppo.train("bc-dqn")
+    with pytest.raises(ValueError, match="timesteps"):
+        ppo.train("ppo", timesteps=0)
+    with pytest.raises(ValueError, match="max_wall_s"):
+        ppo.train("ppo", max_wall_s=-1)
+    monkeypatch.setattr(learned, "MODEL_DIR", tmp_path)
+    with pytest.raises(ValueError, match="train it first with `python -m train bc --seed 0`"):
+        ppo.train("bc-ppo", timesteps=10)
+    with pytest.raises(ValueError, match="checkpoint.*not found"):
+        ppo.train("ppo", timesteps=10, resume=str(tmp_path / "none.pt"), progress=False, **QUIET)
+    with pytest.raises(ValueError, match="cannot draw"):
+        common.train_env_config({"randomize": {"wheelbase_m": [2, 3]}})
 
 
-# -- BC + PPO ---------------------------------------------------------------------------------------
-def test_ppo_trains_saves_and_writes_a_sidecar(tiny_models):
-    path, sidecar = tiny_models[0]
-    assert path.is_file() and path.stat().st_size < 2_000_000
-    on_disk = json.loads(ppo_mod.sidecar_path(path).read_text())
-    assert on_disk["config"]["seed"] == 0 and on_disk["command"] == "test"
-    assert on_disk["training_curve"] and all("mean_step_reward" in r for r in on_disk["training_curve"])
-    assert on_disk["training_curve"][-1]["timesteps"] >= 128
-    assert on_disk["behaviour_cloning"]["samples"] == 300 and len(on_disk["behaviour_cloning"]["epochs"]) == 1
-    (dagger,) = on_disk["dagger"]  # one round of two learner episodes of 50 steps, re-fit on 300 + 100 steps
-    assert dagger["steps"] == 100 and dagger["aggregate_steps"] == 400 and len(dagger["bc_epochs"]) == 1
-    assert on_disk["config"]["random_radius_m"] == [5.8, 60.0] and "dagger_s" in on_disk["times_s"]
-    assert sorted(p.name for p in path.parent.iterdir()) == ["a.json", "a.zip", "b.json", "b.zip"]
+def test_train_cli_errors_exit_2(tmp_path, capsys):
+    from train.__main__ import main
+    for argv in (["ppo", "--out", str(tmp_path / "m.zip")], ["bc", "--epochs", "0"], ["nope"]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2
 
 
-def test_trained_model_drives_the_env_through_the_controller(tiny_models):
-    ctrl = make_controller("ppo", model_path=str(tiny_models[0][0]))
-    env = gym.make(ENV_ID, config={"track": "paper", "speed_limit_kph": 15.0})
-    obs, info = env.reset(seed=0)
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params, dt=0.01)
-    for _ in range(20):
-        action = ctrl.action(info["state"], obs)
-        assert action.shape == (1,) and action.dtype == np.float32 and -1 <= action[0] <= 1
-        assert ctrl.last_command == pytest.approx(env.unwrapped.vehicle_params.action_to_steering_wheel(action), abs=1e-5)
-        obs, reward, terminated, truncated, info = env.step(action)
-        assert np.isfinite(reward) and not (terminated or truncated)
+# -- model files: weights only, hash-checked, shape-checked --------------------------------------------
+def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path):
+    weights = tmp_path / "bc" / "seed0.pt"
+    weights.parent.mkdir()
+    weights.write_bytes((model_dir / "bc" / "seed0.pt").read_bytes())
+    meta = json.loads((model_dir / "bc" / "seed0.json").read_text())
+    meta["sha256"] = "0" * 64
+    weights.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="does not match its sidecar"):
+        load_model(weights)
+    with pytest.raises(ValueError, match="not found"):
+        load_model(tmp_path / "missing.pt")
 
 
-def test_the_comparison_runs_the_ppo_controller(tiny_models):
-    result = runner.run_episode("ppo", "double-lane-change", 20.0, controller_kwargs={"model_path": str(tiny_models[0][0])})
-    assert result.row["controller"] == "ppo" and result.row["steps"] > 0 and np.isfinite(result.row["rms_lateral_m"])
+class _Payload:
+    def __reduce__(self):
+        return (os.system, (f"touch {_Payload.marker}",))
 
 
-def test_same_seed_gives_the_same_policy(tiny_models):
-    (a, _), (b, _) = tiny_models
-    ca, cb = PPOController(str(a)), PPOController(str(b))
-    env = gym.make(ENV_ID, config={"track": "double-lane-change"})
-    obs, info = env.reset(seed=0)
-    for ctrl in (ca, cb):
-        ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params)
-    for _ in range(10):
-        act_a, act_b = ca.action(info["state"], obs), cb.action(info["state"], obs)
-        np.testing.assert_array_equal(act_a, act_b)
-        obs, *_, info = env.step(act_a)
-    pa, pb = ca.model.policy.state_dict(), cb.model.policy.state_dict()
-    assert all(np.array_equal(pa[k].numpy(), pb[k].numpy()) for k in pa)
+def test_weights_with_a_pickled_payload_do_not_run(tmp_path):
+    import hashlib
+    import torch
+
+    _Payload.marker = tmp_path / "ran"
+    weights = tmp_path / "evil.pt"
+    torch.save({"x": _Payload()}, weights)
+    weights.with_suffix(".json").write_text(json.dumps({"format": 1, "agent": "bc", "observation_shape": [59],
+                                                        "sha256": hashlib.sha256(weights.read_bytes()).hexdigest()}))
+    with pytest.raises(ValueError, match="weights-only"):
+        load_model(weights)
+    assert not _Payload.marker.exists()
 
 
-# -- errors -----------------------------------------------------------------------------------------
-def test_missing_model_names_the_path_and_the_command(tmp_path):
-    with pytest.raises(ValueError, match=r"nope\.zip.*not found.*python -m train ppo"):
-        PPOController(str(tmp_path / "nope.zip"))
-    with pytest.raises(ValueError, match="python -m train ppo"):
-        make_controller("ppo", model_path=str(tmp_path / "nope.zip"))
+def test_a_crafted_sb3_zip_is_refused_without_trust(tmp_path):
+    _Payload.marker = tmp_path / "ran_zip"
+    path = tmp_path / "evil.zip"
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("data", json.dumps({"policy_class": {":type:": "<class 'abc.ABCMeta'>",
+                                                         ":serialized:": pickle.dumps(_Payload()).hex()}}))
+    with pytest.raises(ValueError, match="trust=True"):
+        make_controller("sb3", model_path=str(path))
+    assert not _Payload.marker.exists()
+    assert "sb3" not in __import__("agents").ready_controllers()
 
 
-def test_bad_observations_are_refused(tiny_models):
-    ctrl = PPOController(str(tiny_models[0][0]))
-    env = gym.make(ENV_ID)
-    obs, info = env.reset(seed=0)
-    ctrl.reset(env.unwrapped.path, env.unwrapped.vehicle_params)
-    with pytest.raises(ValueError, match="needs the env observation"):
-        ctrl.act(info["state"], None)
-    with pytest.raises(ValueError, match=r"shape \(5,\).*expects \(%d,\)" % obs.shape[0]):
-        ctrl.act(info["state"], np.zeros(5, np.float32))
+def test_export_to_sb3_loads_with_ppo_load_and_evaluate_policy(model_dir, tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.env_util import make_vec_env
+
+    model = to_sb3(model_dir / "bc" / "seed0.pt")
+    model.save(tmp_path / "bc.zip")
+    loaded = PPO.load(tmp_path / "bc.zip", device="cpu")
+    venv = make_vec_env(lambda: common.make_env({"track": "straight", "speed_limit_kph": 30}), n_envs=1)
+    mean, _ = evaluate_policy(loaded, venv, n_eval_episodes=1)
+    assert np.isfinite(mean)
+    ctrl = make_controller("sb3", model_path=str(tmp_path / "bc.zip"), trust=True)  # the explicit opt-in
+    obs = np.zeros(59, np.float32)
+    assert ctrl.policy_action(obs) == pytest.approx(
+        make_controller("bc", model_path=str(model_dir / "bc" / "seed0.pt")).policy_action(obs), abs=1e-6)
 
 
-def test_set_keys(tmp_path, capsys):
-    cfg = ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["learning_rate=3e-5", "speed_range_kph=[9, 21]",
-                                                          "reward_yaw_weight=0.7", "target_kl=null"])
-    assert cfg.learning_rate == 3e-5 and cfg.speed_range_kph == (9.0, 21.0) and cfg.target_kl is None
-    assert cfg.env_overrides == {"reward_yaw_weight": 0.7}
-    with pytest.raises(ValueError, match="unknown --set key 'bogus'.*training keys: timesteps"):
-        ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["bogus=1"])
-    with pytest.raises(ValueError, match="random_min_radius_m: set the training field random_radius_m"):
-        ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_min_radius_m=6"])
-    assert ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_radius_m=[6, 20]"]).random_radius_m == (6.0, 20.0)
-    with pytest.raises(ValueError, match="random_min_radius_m"):
-        ppo_mod.check_config(ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["random_radius_m=[9, 8]"]))
-    with pytest.raises(ValueError, match="dagger_rounds"):
-        ppo_mod.check_config(ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["dagger_rounds=-1"]))
-    with pytest.raises(ValueError, match="cannot set the env's 'policy_frequency'"):
-        ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["policy_frequency=50"])
-    with pytest.raises(ValueError, match="n_steps=.*expected a value like"):
-        ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["n_steps=1.5"])
-    with pytest.raises(ValueError, match="observation has shape"):
-        ppo_mod.check_config(ppo_mod.apply_overrides(ppo_mod.TrainConfig(), ["comm_delay_s=0.2"]))
-    out = tmp_path / "m.zip"
-    for argv, message in ((["--set", "bogus=1"], "unknown --set key"),
-                          (["--demos", str(tmp_path / "none.npz")], "does not exist")):
-        with pytest.raises(SystemExit) as exc:
-            train_main(["ppo", "--out", str(out), *argv])
-        assert exc.value.code == 2 and message in capsys.readouterr().err
-    assert not out.exists()
+def test_a_nan_or_misshapen_observation_is_a_named_error(model_dir):
+    ctrl = make_controller("bc", model_path=str(model_dir / "bc" / "seed0.pt"))
+    obs = np.zeros(59, np.float32)
+    obs[7] = np.nan
+    with pytest.raises(ValueError, match="observation entry 7"):
+        ctrl.policy_action(obs)
+    with pytest.raises(ValueError, match=r"shape \(59,\).*\(60,\)"):
+        ctrl.policy_action(np.zeros(60))
+    with pytest.raises(ValueError, match=r"reads observations of shape \(59,\), the env gives \(63,\)"):
+        ctrl.check_observation((63,))
 
 
-def test_failed_training_leaves_no_model(demos_file, tmp_path, monkeypatch):
-    def broken(self, *args, **kwargs):
-        raise RuntimeError("interrupted")
+def test_compare_refuses_a_model_whose_shape_differs_before_running(model_dir, monkeypatch):
+    from eval import plan
 
-    monkeypatch.setattr("stable_baselines3.PPO.learn", broken)
-    with pytest.raises(RuntimeError, match="interrupted"):
-        ppo_mod.train(_tiny_config(demos_file, tmp_path / "m.zip"), log=lambda s: None)
-    assert list(tmp_path.iterdir()) == []
-
-
-# -- the registry and the comparison's default list ------------------------------------------------
-def test_ppo_is_ready_only_with_its_default_model(tmp_path, monkeypatch, tiny_models):
-    monkeypatch.chdir(tmp_path)
-    (tmp_path / "models").mkdir()  # a model in the working directory is never picked up by default
-    (tmp_path / "models" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
-    monkeypatch.setattr(agents.ppo, "DEFAULT_MODEL_PATH", tmp_path / "pkg" / "ppo_lane_following.zip")
-    assert "ppo" in agents.base.available_controllers()
-    assert "ppo" not in ready_controllers()
-    assert {"clothoid", "pure-pursuit", "stanley"} <= set(ready_controllers())
-    assert "ppo" not in plan.check_controllers(None)
-    with pytest.raises(ValueError, match="make train"):
-        plan.check_controllers(["ppo"])
-    (tmp_path / "pkg").mkdir()
-    (tmp_path / "pkg" / "ppo_lane_following.zip").write_bytes(tiny_models[0][0].read_bytes())
-    assert "ppo" in ready_controllers()
-    assert PPOController().model_path == tmp_path / "pkg" / "ppo_lane_following.zip"
+    monkeypatch.setattr(learned, "MODEL_DIR", model_dir)
+    with pytest.raises(ValueError, match=r"shape \(59,\), the env gives \(63,\)"):
+        plan.plan_comparison(["paper"], [10], ["bc"], overrides={"preview_offsets_m": [1, 2, 4, 6, 8, 10, 12, 15, 20, 25]})
+    with pytest.raises(ValueError, match="no 'ppo' model for seed 0.*python -m train ppo --seed 0"):
+        plan.plan_comparison(["paper"], [10], ["ppo"])
+    p = plan.plan_comparison(["paper"], [10], ["bc", "clothoid"])
+    assert [(s.controller, s.model_seed) for s in p.specs] == [("bc", 0), ("clothoid", None)]
 
 
-def test_compare_cli_with_ppo_and_no_model_fails_before_running(tmp_path, monkeypatch, capsys):
-    from eval.__main__ import main as eval_main
-    monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(agents.ppo, "DEFAULT_MODEL_PATH", tmp_path / "pkg" / "ppo_lane_following.zip")
-    with pytest.raises(SystemExit) as exc:
-        eval_main(["compare", "--controllers", "ppo", "--no-figures", "--no-progress", "--out", str(tmp_path / "out")])
-    assert exc.value.code == 2
-    err = capsys.readouterr().err
-    assert "not found" in err and "make train" in err
-    assert not (tmp_path / "out").exists()
+def test_bootstrap_interval_of_the_mean():
+    from eval.table import bootstrap_ci
+
+    m, lo, hi = bootstrap_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and 1.0 <= lo < 2.0 < hi <= 3.0
+    assert bootstrap_ci([1.0, 2.0, 3.0]) == (m, lo, hi)  # seeded
+    assert bootstrap_ci([4.0]) == (4.0, 4.0, 4.0)
+
+
+def test_hyperparameters_are_rl_zoo3_yaml():
+    hp = common.load_hyperparams()
+    assert hp["policy"] == "MlpPolicy" and hp["policy_kwargs"]["net_arch"]["pi"] == [64, 64]
+    assert hp["env_kwargs"]["config"]["track"] == "random"
+
+
+# -- the shipped models ------------------------------------------------------------------------------
+def test_models_are_shipped_for_every_agent_and_three_seeds():
+    for agent in AGENTS:
+        assert len(shipped_seeds(agent)) >= 3, agent
+        for seed in shipped_seeds(agent):
+            weights, sidecar = model_paths(agent, seed)
+            assert weights.stat().st_size <= 1_000_000
+            meta = json.loads(sidecar.read_text())
+            assert meta["command"] and meta["versions"] and meta["curve"] and meta["times"]["wall_s"] > 0
+
+
+@pytest.mark.parametrize("agent", AGENTS)
+def test_every_shipped_model_loads_acts_deterministically_and_completes_paper(agent):
+    env = common.make_env({"track": "paper", "speed_limit_kph": 10})
+    for seed in shipped_seeds(agent):
+        ctrl = make_controller(agent, seed=seed)
+        actions = []
+        ep = rollout(env, ctrl, seed=0, on_step=lambda s: actions.append(float(s.action[0])))
+        assert ep.completed, (agent, seed)
+        again = []
+        rollout(env, make_controller(agent, seed=seed), seed=0, max_steps=200,
+                on_step=lambda s: again.append(float(s.action[0])))
+        assert again == actions[:200]
