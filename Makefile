@@ -1,7 +1,8 @@
 # Entry points; each creates .venv on first use.
 #   make compare   the side-by-side comparison of the controllers (the main job)
 #   make test      the test suite
-#   make train     behaviour cloning + PPO -> agents/models/ppo_lane_following.zip (ARGS: python -m train ppo options)
+#   make train     every shipped model: demos, then bc, ppo, bc-ppo, residual-ppo for seeds 0-2 -> agents/models/
+#                  (hours on 2 cores; SEEDS="0 1 2" to choose)
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -29,8 +30,13 @@ bench: setup
 test: setup
 	$(PY) -m pytest $(ARGS)
 
+SEEDS ?= 0 1 2
 train: setup
-	$(PY) -m train ppo --out agents/models/ppo_lane_following.zip $(ARGS)
+	$(PY) -m train demos --out results/minari
+	for s in $(SEEDS); do $(PY) -m train bc --seed $$s --demos results/minari --tensorboard-log results/tb || exit 1; done
+	for a in ppo bc-ppo residual-ppo; do for s in $(SEEDS); do \
+	  $(PY) -m train $$a --seed $$s --tensorboard-log results/tb --checkpoint-dir results/checkpoints || exit 1; done; done
+	$(PY) -m train curves --out docs/figures
 
 clean:
 	rm -rf $(VENV) results

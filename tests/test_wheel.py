@@ -1,5 +1,5 @@
 """The built wheel works on its own: installed into a fresh venv and run from an empty folder, it
-finds the real circuits and loads the shipped PPO model.
+finds the real circuits and loads the shipped learned models.
 
 The project is built as a wheel and installed (``pip install --no-deps``) into a new venv, which
 takes its third-party dependencies from this test run's environment through a ``.pth`` line (so
@@ -27,9 +27,11 @@ CHECK = textwrap.dedent("""
         assert mod.__file__.startswith(site), (mod.__name__, mod.__file__)
     env = gym.make(envs.ENV_ID, config={"track": "Norisring", "speed_limit_kph": 20})
     assert env.unwrapped.path.loop and env.unwrapped.path.length > 2000
-    ctrl = make_controller("ppo")
-    episode = rollout(env, ctrl, seed=0, max_steps=200)
-    assert episode.steps == 200 and not episode.terminated
+    for name in ("ppo", "bc", "bc-ppo", "residual-ppo"):
+        episode = rollout(env, make_controller(name, seed=0), seed=0, max_steps=200)
+        assert episode.steps == 200 and not episode.terminated, name
+    from train.common import load_hyperparams
+    assert load_hyperparams()["policy"] == "MlpPolicy"
     print("wheel ok", os.getcwd())
 """)
 
@@ -56,5 +58,6 @@ def test_the_wheel_runs_from_a_fresh_venv(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     assert "wheel ok" in result.stdout
     for data in ("envs/data/tracks/Norisring.csv", "envs/data/tracks/LICENSE", "envs/data/tracks/README.md",
-                 "agents/models/ppo_lane_following.zip"):
+                 "agents/models/ppo/seed0.pt", "agents/models/residual-ppo/seed0.json",
+                 "train/hyperparams/ppo.yml"):
         assert (site / data).is_file(), data

@@ -25,7 +25,7 @@ One pass, top to bottom (:func:`train`):
    checkpoint with the lowest validation RMS lateral error (among those that complete every road)
    is kept as the model. A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
-   at a wall-time budget (default 25 min for ``ppo``, 12 for ``bc-ppo``, 15 for ``residual-ppo``;
+   at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 15 for ``residual-ppo``;
    the issue's budget is 30 and 20).
 4. **Save** the kept policy weights-only with its sidecar: command, versions, the learning curve
    (validation metrics against env steps), wall and CPU time (:func:`train.common.save_model`).
@@ -49,7 +49,7 @@ from train import common
 
 #: Each agent's changes to the YAML's hyperparameters, and its training schedule.
 AGENTS: Dict[str, Dict[str, Any]] = {
-    "ppo": {"timesteps": 1_500_000, "max_wall_s": 25 * 60, "eval_freq": 100_000, "critic_warmup": 0},
+    "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0},
     "bc-ppo": {"timesteps": 400_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0},
     "residual-ppo": {"timesteps": 400_000, "max_wall_s": 15 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
