@@ -158,6 +158,15 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
 
 
 # -- model files: weights only, hash-checked, shape-checked --------------------------------------------
+def test_saving_cleans_up_a_killed_write(tmp_path):
+    stale = tmp_path / ".seed0.pt.999999999.abc.tmp"
+    stale.write_bytes(b"partial")
+    model = bc.build_ppo(0)
+    common.save_model(model.policy, tmp_path / "seed0.pt", {"agent": "bc", "observation_shape": [59]})
+    assert not stale.exists() and (tmp_path / "seed0.json").is_file()
+    load_model(tmp_path / "seed0.pt")
+
+
 def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path):
     weights = tmp_path / "bc" / "seed0.pt"
     weights.parent.mkdir()

@@ -27,7 +27,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from eval.io import atomic_write
+from eval.io import atomic_write, remove_stale_temporaries
 
 HYPERPARAMS = Path(__file__).resolve().parent / "hyperparams" / "ppo.yml"
 ENV_KEY = "lane-following-v0"
@@ -138,6 +138,8 @@ def save_model(policy, weights: os.PathLike, meta: Mapping[str, Any]) -> Dict[st
     from agents.learned import MODEL_FORMAT
 
     weights = Path(weights)
+    if weights.parent.is_dir():
+        remove_stale_temporaries(weights.parent)  # left by a write that was killed
     buf = io.BytesIO()
     torch.save({k: v.detach().cpu().clone() for k, v in policy.state_dict().items()}, buf)
     data = buf.getvalue()
