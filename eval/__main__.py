@@ -1,4 +1,4 @@
-"""Command line: ``python -m eval compare ...``, ``python -m eval bound ...`` and
+"""Command line: ``python -m eval compare ...``, ``python -m eval merge ...``, ``python -m eval bound ...`` and
 ``python -m eval bench [clothoid|controllers|env|tracks|all]``."""
 from __future__ import annotations
 
@@ -43,6 +43,8 @@ def main(argv: list[str] | None = None) -> int:
     bench.set_defaults(func=_bench)
 
     compare.add_arguments(sub.add_parser("compare", help="compare controllers (the paper's Table 1)"))
+    from eval import merge
+    merge.add_arguments(sub.add_parser("merge", help="merge comparisons of the same env config into one"))
 
     from eval import bound as bound_mod  # casadi is imported only when a bound is solved
     bound_mod.add_arguments(sub.add_parser("bound", help="the physical limit: an offline optimal-control bound"))

@@ -296,3 +296,22 @@ def test_tracks_whose_files_would_collide_are_refused(tmp_path):
         p.write_text("x_m,y_m\n0,0\n10,0\n20,1\n30,3\n40,6\n")
     with pytest.raises(ValueError, match="same output files"):
         plan.plan_comparison(tracks=[str(a), str(b)], controllers=["test-proportional"])
+
+
+def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
+    from eval.compare import run_comparison
+    from eval.merge import merge
+
+    kw = dict(tracks=["double-lane-change"], speeds_kph=[20], figures=False, progress=False)
+    a = run_comparison(controllers=["stanley"], out_dir=tmp_path / "a", **kw)
+    b = run_comparison(controllers=["pure-pursuit"], out_dir=tmp_path / "b", **kw)
+    rows = merge([tmp_path / "a", tmp_path / "b"], tmp_path / "m")
+    assert [r["controller"] for r in rows] == ["stanley", "pure-pursuit"]
+    assert rows[0]["rms_lateral_m"] == a[0]["rms_lateral_m"] and rows[1]["rms_lateral_m"] == b[0]["rms_lateral_m"]
+    assert "stanley" in (tmp_path / "m" / "table.md").read_text()
+    assert (tmp_path / "m" / rows[0]["trace"]).resolve().is_file()
+    run_comparison(controllers=["stanley"], out_dir=tmp_path / "c", overrides={"comm_delay_s": 0.2}, **kw)
+    with pytest.raises(ValueError, match="same env config"):
+        merge([tmp_path / "a", tmp_path / "c"], tmp_path / "m2")
+    with pytest.raises(ValueError, match="not a comparison"):
+        merge([tmp_path / "nothing"], tmp_path / "m3")
