@@ -136,7 +136,9 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
         if not weights.is_file():
             raise ValueError(f"bc-ppo starts from the bc model of seed {seed}: train it first with "
                              f"`python -m train bc --seed {seed}`")
-        model.policy.load_state_dict(to_sb3(weights).policy.state_dict())
+        start = to_sb3(weights)
+        common.check_shapes(start.observation_space.shape, venv)  # names both shapes
+        model.policy.load_state_dict(start.policy.state_dict())
     with torch.no_grad():
         if agent == "residual-ppo":  # zero correction: the first policy is the expert
             model.policy.action_net.weight.zero_()
