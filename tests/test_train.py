@@ -290,3 +290,12 @@ def test_every_shipped_model_loads_acts_deterministically_and_completes_paper(ag
         rollout(env, make_controller(agent, seed=seed), seed=0, max_steps=200,
                 on_step=lambda s: again.append(float(s.action[0])))
         assert again == actions[:200]
+
+
+def test_learning_curves_png(model_dir, tmp_path):
+    from train import curves
+
+    found = curves.load_curves(model_dir)
+    assert list(found) == ["bc"] and list(found["bc"]) == [0]
+    png = curves.plot_curves(found, tmp_path / "c.png", expert_rms_m=0.01)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

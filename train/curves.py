@@ -36,8 +36,10 @@ def load_curves(models: Optional[Path] = None) -> Dict[str, Dict[int, Dict[str, 
     return out
 
 
-def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path) -> Path:
-    """One panel per agent: validation RMS lateral error (m) against env steps, one line per seed."""
+def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path,
+                expert_rms_m: Optional[float] = None) -> Path:
+    """One panel per agent: validation RMS lateral error (m) against env steps, one line per seed;
+    the clothoid expert's figure on the same roads as a dashed line when given."""
     from matplotlib.figure import Figure
 
     from eval.io import atomic_write
@@ -50,7 +52,9 @@ def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path) -> Pat
             rows = side.get("curve", [])
             ax.plot([r["timesteps"] for r in rows], [r["rms_lateral_m"] for r in rows], marker="o", ms=3,
                     label=f"seed {seed}")
-        ax.set_title(agent)
+        if expert_rms_m is not None:
+            ax.axhline(expert_rms_m, color="k", ls="--", lw=1, label="clothoid expert")
+        ax.set_title(agent if agent != "bc" else "bc (after cloning)")
         ax.set_xlabel("env steps")
         ax.set_ylabel("validation RMS lateral error (m)")
         ax.set_yscale("log")
@@ -99,9 +103,15 @@ def main(args: argparse.Namespace) -> int:
     if not curves:
         args.parser.error("no models found; train them with `make train`")
     out = Path(args.out)
-    print(f"wrote {plot_curves(curves, out / 'learning_curves.png')}")
+    from agents import make_controller
+
     if not args.no_rank:
         result = rank_check(curves)
+        expert = next(p["rms_lateral_m"] for p in result["points"] if p["who"] == "clothoid")
+    else:
+        expert = common.validate(make_controller("clothoid"))["rms_lateral_m"]
+    print(f"wrote {plot_curves(curves, out / 'learning_curves.png', expert)}")
+    if not args.no_rank:
         text = json.dumps(result, indent=1) + "\n"
         atomic_write(out / "rank_check.json", lambda fh: fh.write(text))
         print(f"rank check: Spearman {result['spearman']:.3f} over {result['n']} controllers and checkpoints "
