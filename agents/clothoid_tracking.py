@@ -40,7 +40,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller
+from agents.base import Controller, check_state
 from clothoid import fit_g2
 from envs.path import ReferencePath
 from envs.vehicle import VehicleParams, VehicleState
@@ -258,6 +258,7 @@ class ClothoidTrackingController(Controller):
 
     # -- Algorithm 1 ------------------------------------------------------------------------------
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        check_state(state)  # a named ValueError for a non-finite field, called through action() or not
         params = self.params
         path = self.path
         # Step 1: no usable reference path -> the previous cycle's command.

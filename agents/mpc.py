@@ -92,7 +92,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller
+from agents.base import Controller, check_state
 from envs.actuator import servo_step
 from envs.dynamics import arc_step
 from envs.path import ReferencePath
@@ -399,6 +399,7 @@ class MPCController(Controller):
         return eps
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        check_state(state)  # a named ValueError for a non-finite field, called through action() or not
         if not self.has_path():
             return self.last_command
         self.cycle_count += 1

@@ -23,7 +23,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller
+from agents.base import Controller, check_state
 from envs.path import ReferencePath
 from envs.vehicle import VehicleState
 
@@ -75,6 +75,7 @@ class PurePursuitController(Controller):
         self.last_lookahead = (math.nan, math.nan)
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        check_state(state)  # a named ValueError for a non-finite field, called through action() or not
         if not self.has_path():
             return self.last_command
         path = self.path

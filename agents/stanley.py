@@ -17,7 +17,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller
+from agents.base import Controller, check_state
 from envs.vehicle import VehicleState
 
 
@@ -40,6 +40,7 @@ class StanleyController(Controller):
         self.softening = float(softening)
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
+        check_state(state)  # a named ValueError for a non-finite field, called through action() or not
         if not self.has_path():
             return self.last_command
         L = self.params.wheelbase_m

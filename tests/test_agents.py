@@ -204,3 +204,38 @@ def test_action_adapter_saturates_and_rejects_nan():
     assert P.action_to_steering_wheel(P.steering_wheel_to_action(1.0)) == pytest.approx(1.0, rel=1e-6)
     with pytest.raises(ValueError, match="finite"):
         P.steering_wheel_to_action(float("nan"))
+
+
+# -- issue 13: named errors and bounded work -----------------------------------------------------
+_GOOD_STATE = dict(x=10.0, y=0.5, heading=0.1, speed=4.0, front_wheel_angle=0.0, steering_wheel_angle=0.0)
+
+
+@pytest.mark.parametrize("field, bad", [("heading", math.inf), ("heading", -math.inf), ("heading", math.nan),
+                                        ("x", math.nan), ("speed", math.inf)])
+@pytest.mark.parametrize("name", ["clothoid", "pure-pursuit", "stanley", "mpc"])
+def test_a_non_finite_state_is_a_named_error_in_every_controller(name, field, bad):
+    """An infinite heading gave "math domain error" in the clothoid, Stanley and MPC controllers."""
+    ctrl = make_controller(name)
+    ctrl.reset(_straight_path(), P)
+    state = VehicleState(**{**_GOOD_STATE, field: bad})
+    for call in (ctrl.act, ctrl.action):  # the controller itself and the env adapter alike
+        with pytest.raises(ValueError, match=rf"VehicleState\.{field} must be finite"):
+            call(state)
+
+
+def test_the_clothoid_cycle_is_bounded_at_any_speed():
+    """The preview interval grows as interval_time * v (it took 2.8 s and 270 MB a cycle at 3e4 m/s):
+    the candidates are capped, and at the env's top speed the interval ends with the path."""
+    from agents.clothoid_tracking import MAX_CANDIDATES
+    from envs.config import MAX_SPEED_KPH
+
+    path = _straight_path(300.0)
+    ctrl = make_controller("clothoid")
+    ctrl.reset(path, P)
+    for v in (MAX_SPEED_KPH / 3.6, 1e4, 3e4):
+        ctrl.act(VehicleState(**{**_GOOD_STATE, "speed": v}))
+        assert 1 <= ctrl.cycle.n_candidates <= MAX_CANDIDATES
+    v = MAX_SPEED_KPH / 3.6
+    floor = 3.0 * min_first_arc_length(v) + ctrl.candidate_spacing  # what Eq. 12 needs of three arcs
+    assert ctrl.interval_length(path.length - 20.0, v) <= max(20.0, floor)
+    assert ctrl.interval_length(0.0, v) == pytest.approx(ctrl.interval_time * v)
