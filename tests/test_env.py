@@ -114,6 +114,24 @@ def test_action_clipping_and_non_finite():
             env.step(bad)
 
 
+
+@pytest.mark.parametrize("bad", ["0.5", np.array(["0.5"]), np.array([0.5 + 0.1j]), np.array([0.5 + 0j]), 0.5j,
+                                 np.array([True]), [None], np.array([0.5], dtype=object)])
+def test_string_bool_complex_and_object_actions_are_refused(bad):
+    """Issue 13: complex actions were cut to their real part with only a ComplexWarning, and "0.5"
+    was parsed; now each is a ValueError before numpy converts it, and the env state is unchanged."""
+    import warnings
+
+    env = make({"track": STRAIGHT})
+    env.reset(seed=0)
+    before = env.unwrapped.dynamics.x
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning on the way to the error
+        with pytest.raises(ValueError, match="action must be a real number"):
+            env.step(bad)
+    assert env.unwrapped.dynamics.x == before
+    env.step(np.array([0.5], np.float32))  # a real action still steps
+
 # ---------------------------------------------------------------------------------------------
 def _servo_reference(t, target, tau, rate):
     """Closed-form response from 0 of d theta/dt = clip((target - theta)/tau, +-rate)."""

@@ -173,6 +173,8 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     (["--set", "oops"], ["key=value"]),
     (["--speeds", "10", "-5"], ["bad speed", "-5"]),
     (["--speeds", "fast"], ["bad speed", "fast"]),
+    (["--speeds", "1e-3"], ["bad speed", "1e-3", "from 2 to 150"]),  # positive, but hours of steps a lap
+    (["--out", "/dev/null/x"], ["--out", "'/dev/null' is not a writable folder"]),  # refused before any run
     (["--seeds", "0"], ["--seeds"]),
 ])
 def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
