@@ -168,14 +168,16 @@ SETTLE_BAND_M = 0.1
 
 def settle_distance(lateral_error_m: ArrayLike, s_m: ArrayLike, band_m: float = SETTLE_BAND_M) -> float:
     """Arc length (m) driven from the start until |lateral error| stays within ``band_m`` for the rest
-    of the run: 0 for a run that never leaves the band, NaN for one that does not settle before it ends."""
+    of the run: 0 for a run that never leaves the band, NaN for one that does not settle before it ends
+    or settles behind its start (a car that turned round and follows the path backwards)."""
     e = np.abs(_signal(lateral_error_m, "lateral_error_m"))
     s = _signal(s_m, "s_m")
     outside = np.flatnonzero(e > band_m)
     if not outside.size:
         return 0.0
     last = outside[-1]
-    return float(s[last + 1] - s[0]) if last + 1 < e.size else float("nan")
+    gained = float(s[last + 1] - s[0]) if last + 1 < e.size else float("nan")
+    return gained if gained >= 0.0 else float("nan")
 
 
 #: Every metric of a run, in the order of the results' columns.

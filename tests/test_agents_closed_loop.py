@@ -34,8 +34,14 @@ def test_completes_paper_track(name, speed_kph):
 RECOVERY_DISTANCE_M = 200.0
 
 
-@pytest.mark.parametrize("scenario", ["recovery-5m", "recovery-10m", "recovery-45deg"])
-@pytest.mark.parametrize("name", ["clothoid", "pure-pursuit", "stanley"])
+_MPC_TURNS_BACK = pytest.mark.xfail(strict=True, reason="issue 13, open: from 10 m the MPC crosses the path, turns "
+                                    "round and follows it backwards until the time limit")
+
+
+@pytest.mark.parametrize("name, scenario", [
+    *[(n, sc) for n in ("clothoid", "pure-pursuit", "stanley") for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
+    ("mpc", "recovery-5m"), pytest.param("mpc", "recovery-10m", marks=_MPC_TURNS_BACK), ("mpc", "recovery-45deg"),
+])
 def test_every_controller_recovers(name, scenario):
     """Started 5 m or 10 m beside a straight, or 45 degrees off its heading, the car comes back to
     within 0.1 m and stays (eval.metrics.settle_distance), in at most RECOVERY_DISTANCE_M."""
@@ -45,7 +51,7 @@ def test_every_controller_recovers(name, scenario):
     sc = SCENARIOS[scenario]
     result = run_episode(name, sc.track, 20.0, overrides=sc.config)
     row = result.row
-    assert row["completed"], f"{name} left the road in {scenario}"
+    assert row["completed"], f"{name} did not complete {scenario}: {row['outcome']}"
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
 
 

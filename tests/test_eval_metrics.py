@@ -71,3 +71,12 @@ def test_empty_or_nan_signal_is_an_error(bad):
 def test_time_must_increase():
     with pytest.raises(ValueError, match="increasing"):
         metrics.rms_rate([0.0, 1.0], [0.0, 0.0])
+
+
+def test_settle_distance_by_hand():
+    s = np.arange(6.0)
+    assert metrics.settle_distance([0.0, 0.05, -0.05, 0.0, 0.0, 0.0], s) == 0.0   # never leaves the band
+    assert metrics.settle_distance([5.0, 2.0, 0.5, 0.05, 0.0, 0.0], s) == 3.0      # within 0.1 m from s = 3
+    assert math.isnan(metrics.settle_distance([5.0, 2.0, 0.5, 0.05, 0.0, 0.3], s))  # leaves it again at the end
+    # turned round: it settles 8 m behind its start, following the path backwards -- not a recovery
+    assert math.isnan(metrics.settle_distance([10.0, 4.0, 0.5, 0.0, 0.0, 0.0], [0.0, 1.0, -2.0, -8.0, -9.0, -10.0]))
