@@ -24,8 +24,9 @@ from these and evaluated in NumPy; nothing is unpickled. :func:`to_sb3` rebuilds
 from them (for fine-tuning, ``PPO.save``, ``rl_zoo3.enjoy`` or ``evaluate_policy``).
 
 Foreign SB3 ``.zip`` files are pickles: SB3 unpickles their ``data`` member with cloudpickle, which
-can run arbitrary code. :func:`load_sb3_zip` loads one only with ``trust=True`` (``--trust-model`` on
-the command line), for files the user vouches for.
+can run arbitrary code. :func:`load_sb3_zip` loads one only with ``trust=True``, for files the user
+vouches for. No command line loads a foreign ``.zip`` (``eval compare`` and ``train`` read the
+weights-only models), so there is no flag for it.
 
 Default models are resolved inside the installed package only (:data:`MODEL_DIR`), never in the
 working directory.
@@ -340,7 +341,7 @@ def load_sb3_zip(path: PathLike, trust: bool = False):
     """
     if not trust:
         raise ValueError(f"refusing to load {str(path)!r}: an SB3 .zip is unpickled with cloudpickle, which can run "
-                         f"arbitrary code; pass trust=True (--trust-model) only for a file you trust, or use the "
+                         f"arbitrary code; pass trust=True only for a file you trust, or use the "
                          f"weights-only .pt models of `python -m train`")
     from stable_baselines3 import PPO
     try:

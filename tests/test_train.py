@@ -207,8 +207,32 @@ def test_a_crafted_sb3_zip_is_refused_without_trust(tmp_path):
                                                          ":serialized:": pickle.dumps(_Payload()).hex()}}))
     with pytest.raises(ValueError, match="trust=True"):
         make_controller("sb3", model_path=str(path))
+    with pytest.raises(ValueError, match="not found"):  # the issue's reproducer: a .zip given to "ppo"
+        make_controller("ppo", model_path=str(path))
     assert not _Payload.marker.exists()
     assert "sb3" not in __import__("agents").ready_controllers()
+
+
+def test_default_models_are_never_resolved_in_the_working_directory(tmp_path, monkeypatch):
+    """A folder holding agents/models/ppo/seed0.pt (+ .json) is not where `eval compare` looks."""
+    from agents import ready_controllers
+
+    _Payload.marker = tmp_path / "ran_cwd"
+    planted = tmp_path / "untrusted" / "agents" / "models" / "ppo" / "seed0.pt"
+    planted.parent.mkdir(parents=True)
+    with zipfile.ZipFile(planted, "w") as z:
+        z.writestr("data", pickle.dumps(_Payload()))
+    planted.with_suffix(".json").write_text(json.dumps({"format": 1, "agent": "ppo", "observation_shape": [59]}))
+    package = Path(learned.__file__).resolve().parent / "models"
+    monkeypatch.setattr(learned, "MODEL_DIR", tmp_path / "package-models")  # a package without models
+    monkeypatch.chdir(planted.parents[3])
+    assert model_paths("ppo", 0)[0] == tmp_path / "package-models" / "ppo" / "seed0.pt"
+    assert "ppo" not in ready_controllers()
+    with pytest.raises(ValueError, match="package-models"):
+        make_controller("ppo")
+    assert not _Payload.marker.exists()
+    monkeypatch.undo()
+    assert model_paths("ppo", 0)[0].parent.parent == package  # the default: inside the installed package
 
 
 def test_export_to_sb3_loads_with_ppo_load_and_evaluate_policy(model_dir, tmp_path):
