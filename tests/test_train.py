@@ -64,8 +64,13 @@ def test_demos_are_deterministic_and_written_whole(tmp_path):
     b = demos.collect_episodes(1, seed=5, max_steps=80)
     np.testing.assert_array_equal(a[0]["observations"], b[0]["observations"])
     np.testing.assert_array_equal(a[0]["actions"], b[0]["actions"])
+    dead = 999_999_999  # no such process: folders a killed write left behind
+    (tmp_path / f".staging-{dead}-abc" / "x").mkdir(parents=True)
+    old_copy = tmp_path / demos.DATASET_ID
+    (old_copy.parent / f".old-{old_copy.name}-{dead}").mkdir(parents=True)
     demos.write_dataset(a, tmp_path)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".staging")]
+    assert [p.name for p in old_copy.parent.iterdir()] == [old_copy.name]
     with pytest.raises(ValueError, match="no Minari dataset.*python -m train demos"):
         demos.load_demos(tmp_path / "nothing")
     with pytest.raises(ValueError, match="episodes"):
@@ -165,6 +170,15 @@ def test_saving_cleans_up_a_killed_write(tmp_path):
     common.save_model(model.policy, tmp_path / "seed0.pt", {"agent": "bc", "observation_shape": [59]})
     assert not stale.exists() and (tmp_path / "seed0.json").is_file()
     load_model(tmp_path / "seed0.pt")
+
+
+def test_a_checkpoint_write_cleans_up_a_killed_one(tmp_path):
+    stale = tmp_path / ".ppo_seed0_last.pt.999999999.abc.tmp"
+    stale.write_bytes(b"partial")
+    model = bc.build_ppo(0)
+    ppo.save_checkpoint(model, tmp_path / "ppo_seed0_last.pt", [], {})
+    assert not stale.exists() and (tmp_path / "ppo_seed0_last.pt").is_file()
+    assert ppo.load_checkpoint(model, tmp_path / "ppo_seed0_last.pt") is not None
 
 
 def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path):

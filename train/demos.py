@@ -113,6 +113,20 @@ def collect_episodes(episodes: int, seed: int = 0, noise: float = 0.05, noise_ta
     return out
 
 
+def _remove_stale_folders(out: Path, final: Path) -> None:
+    """Delete the staging and old-dataset folders that a killed :func:`write_dataset` left behind
+    (those of processes that no longer run)."""
+    import re
+
+    from eval.io import process_alive
+
+    for folder, pattern in ((out, r"^\.staging-(\d+)-"), (final.parent, rf"^\.old-{re.escape(final.name)}-(\d+)$")):
+        for p in (folder.glob(".*") if folder.is_dir() else ()):
+            m = re.match(pattern, p.name)
+            if m and p.is_dir() and int(m.group(1)) != os.getpid() and not process_alive(int(m.group(1))):
+                shutil.rmtree(p, ignore_errors=True)
+
+
 def write_dataset(episodes: List[Dict[str, Any]], out: os.PathLike = DEFAULT_OUT, dataset_id: str = DATASET_ID,
                   config: Optional[Mapping[str, Any]] = None, description: str = "") -> Path:
     """Write ``episodes`` as the Minari dataset ``dataset_id`` under ``out``; returns its folder.
@@ -127,7 +141,8 @@ def write_dataset(episodes: List[Dict[str, Any]], out: os.PathLike = DEFAULT_OUT
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     final = out / dataset_id
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=out))
+    _remove_stale_folders(out, final)
+    staging = Path(tempfile.mkdtemp(prefix=f".staging-{os.getpid()}-", dir=out))
     try:
         env = make_env(train_env_config(config))
         buffers = [EpisodeBuffer(id=i, seed=ep["seed"], observations=ep["observations"], actions=ep["actions"],

@@ -218,8 +218,10 @@ def save_checkpoint(model, path: Path, curve, best) -> None:
 
     import torch
 
-    from eval.io import atomic_write
+    from eval.io import atomic_write, remove_stale_temporaries
 
+    if path.parent.is_dir():
+        remove_stale_temporaries(path.parent)  # left by a checkpoint write that was killed
     payload = {"policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict(),
                "num_timesteps": int(model.num_timesteps), "curve_json": json.dumps(curve),
                "best_json": json.dumps({k: v for k, v in best.items() if k != "state"}),
