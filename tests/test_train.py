@@ -64,8 +64,13 @@ def test_demos_are_deterministic_and_written_whole(tmp_path):
     b = demos.collect_episodes(1, seed=5, max_steps=80)
     np.testing.assert_array_equal(a[0]["observations"], b[0]["observations"])
     np.testing.assert_array_equal(a[0]["actions"], b[0]["actions"])
+    dead = 999_999_999  # no such process: folders a killed write left behind
+    (tmp_path / f".staging-{dead}-abc" / "x").mkdir(parents=True)
+    old_copy = tmp_path / demos.DATASET_ID
+    (old_copy.parent / f".old-{old_copy.name}-{dead}").mkdir(parents=True)
     demos.write_dataset(a, tmp_path)
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".staging")]
+    assert [p.name for p in old_copy.parent.iterdir()] == [old_copy.name]
     with pytest.raises(ValueError, match="no Minari dataset.*python -m train demos"):
         demos.load_demos(tmp_path / "nothing")
     with pytest.raises(ValueError, match="episodes"):
@@ -167,6 +172,15 @@ def test_saving_cleans_up_a_killed_write(tmp_path):
     load_model(tmp_path / "seed0.pt")
 
 
+def test_a_checkpoint_write_cleans_up_a_killed_one(tmp_path):
+    stale = tmp_path / ".ppo_seed0_last.pt.999999999.abc.tmp"
+    stale.write_bytes(b"partial")
+    model = bc.build_ppo(0)
+    ppo.save_checkpoint(model, tmp_path / "ppo_seed0_last.pt", [], {})
+    assert not stale.exists() and (tmp_path / "ppo_seed0_last.pt").is_file()
+    assert ppo.load_checkpoint(model, tmp_path / "ppo_seed0_last.pt") is not None
+
+
 def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path):
     weights = tmp_path / "bc" / "seed0.pt"
     weights.parent.mkdir()
@@ -207,8 +221,32 @@ def test_a_crafted_sb3_zip_is_refused_without_trust(tmp_path):
                                                          ":serialized:": pickle.dumps(_Payload()).hex()}}))
     with pytest.raises(ValueError, match="trust=True"):
         make_controller("sb3", model_path=str(path))
+    with pytest.raises(ValueError, match="not found"):  # the issue's reproducer: a .zip given to "ppo"
+        make_controller("ppo", model_path=str(path))
     assert not _Payload.marker.exists()
     assert "sb3" not in __import__("agents").ready_controllers()
+
+
+def test_default_models_are_never_resolved_in_the_working_directory(tmp_path, monkeypatch):
+    """A folder holding agents/models/ppo/seed0.pt (+ .json) is not where `eval compare` looks."""
+    from agents import ready_controllers
+
+    _Payload.marker = tmp_path / "ran_cwd"
+    planted = tmp_path / "untrusted" / "agents" / "models" / "ppo" / "seed0.pt"
+    planted.parent.mkdir(parents=True)
+    with zipfile.ZipFile(planted, "w") as z:
+        z.writestr("data", pickle.dumps(_Payload()))
+    planted.with_suffix(".json").write_text(json.dumps({"format": 1, "agent": "ppo", "observation_shape": [59]}))
+    package = Path(learned.__file__).resolve().parent / "models"
+    monkeypatch.setattr(learned, "MODEL_DIR", tmp_path / "package-models")  # a package without models
+    monkeypatch.chdir(planted.parents[3])
+    assert model_paths("ppo", 0)[0] == tmp_path / "package-models" / "ppo" / "seed0.pt"
+    assert "ppo" not in ready_controllers()
+    with pytest.raises(ValueError, match="package-models"):
+        make_controller("ppo")
+    assert not _Payload.marker.exists()
+    monkeypatch.undo()
+    assert model_paths("ppo", 0)[0].parent.parent == package  # the default: inside the installed package
 
 
 def test_export_to_sb3_loads_with_ppo_load_and_evaluate_policy(model_dir, tmp_path):
