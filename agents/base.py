@@ -94,6 +94,22 @@ class Controller(ABC):
         return self.params.steering_wheel_to_action(self.act(state, observation))
 
 
+def recovery_curvature(path: "ReferencePath", x: float, y: float, heading: float, s_target: float,
+                       max_curvature: float) -> float:
+    """The curvature (1/m) of the arc from the pose (x, y, heading) through the path point at arc
+    length ``s_target``: kappa = 2 sin(alpha) / d (the pure-pursuit geometry of paper Eq. 16, alpha
+    the target's bearing from the heading, d its distance), within +-``max_curvature``.
+
+    The recovery of the controllers that lose their model far off the path (the clothoid
+    controller when no G2 candidate is valid, the MPC beyond its linearisation): steering on it
+    brings the car back from any offset or heading.
+    """
+    tx, ty, _, _ = path.interpolate(s_target)
+    alpha = math.atan2(ty - y, tx - x) - heading
+    kappa = 2.0 * math.sin(alpha) / max(math.hypot(tx - x, ty - y), 1e-6)
+    return min(max_curvature, max(-max_curvature, kappa))
+
+
 _STATE_FIELDS = ("x", "y", "heading", "speed", "front_wheel_angle", "steering_wheel_angle")
 
 

@@ -40,7 +40,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller, check_state
+from agents.base import Controller, check_state, recovery_curvature
 from clothoid import fit_g2
 from envs.path import ReferencePath
 from envs.vehicle import VehicleParams, VehicleState
@@ -300,11 +300,7 @@ class ClothoidTrackingController(Controller):
             # interval) ahead: kappa = 2 sin(alpha) / d, Eq. 16's geometry, within the steering limit,
             # until the car is back within a fifth of the thresholds.
             reach = max(s_length, self.recovery_reach * abs(proj.lateral_error))
-            tx, ty, _, _ = path.interpolate(s_start + reach)
-            alpha = math.atan2(ty - yg, tx - xg) - thg
-            kappa_r = 2.0 * math.sin(alpha) / max(math.hypot(tx - xg, ty - yg), 1e-6)
-            kmax_geo = params.max_curvature
-            kappa_r = min(kmax_geo, max(-kmax_geo, kappa_r))
+            kappa_r = recovery_curvature(path, xg, yg, thg, s_start + reach, params.max_curvature)
             dkappa = math.nan
             fallback = False
             chosen_s = s_start + reach

@@ -92,7 +92,7 @@ from typing import Optional
 
 import numpy as np
 
-from agents.base import Controller, check_state
+from agents.base import Controller, check_state, recovery_curvature
 from envs.actuator import servo_step
 from envs.dynamics import arc_step
 from envs.path import ReferencePath
@@ -170,12 +170,15 @@ class MPCController(Controller):
     def __init__(self, t1: Optional[float] = None, horizon_s: float = 2.0, fine_steps: int = 10,
                  coarse_step_s: float = 0.05, q_yaw: float = 0.05, r_rate: float = 0.1,
                  terminal_s: float = 0.5, use_speed_profile: bool = True, max_iter: int = 1000,
-                 time_limit_s: float = 0.0, eps: float = 1e-5) -> None:
+                 time_limit_s: float = 0.0, eps: float = 1e-5, recovery_threshold: float = 2.0,
+                 recovery_yaw_threshold: float = 1.0, recovery_reach: float = 4.0) -> None:
         super().__init__()
         if not self.ready():
             raise ImportError("the 'mpc' controller needs OSQP: pip install -e '.[control]'")
         for key, value in dict(horizon_s=horizon_s, coarse_step_s=coarse_step_s, q_yaw=q_yaw, r_rate=r_rate,
-                               terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps).items():
+                               terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps,
+                               recovery_threshold=recovery_threshold, recovery_yaw_threshold=recovery_yaw_threshold,
+                               recovery_reach=recovery_reach).items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise ValueError(f"mpc parameter {key} must be a finite number >= 0, got {value!r}")
         if horizon_s <= 0 or coarse_step_s <= 0 or eps <= 0:
@@ -197,6 +200,11 @@ class MPCController(Controller):
         self.max_iter = int(max_iter)
         self.time_limit_s = float(time_limit_s)
         self.eps = float(eps)
+        self.recovery_threshold = float(recovery_threshold)
+        self.recovery_yaw_threshold = float(recovery_yaw_threshold)
+        self.recovery_reach = float(recovery_reach)
+        self.recovery_count = 0
+        self._recovering = False
         self.t1 = 0.1 if t1 is None else float(t1)
         self.cycle = MPCCycle()
         self.fallback_count = 0
@@ -214,6 +222,8 @@ class MPCController(Controller):
         self.cycle = MPCCycle()
         self.fallback_count = 0
         self.cycle_count = 0
+        self.recovery_count = 0
+        self._recovering = False
         self._n_delay = int(round(self.t1 / self.dt))
         self._pipe: deque = deque([0.0] * self._n_delay)  # the env's delay line starts full of zeros
         self._tau = tau = float(params.steer_time_constant_s)
@@ -412,6 +422,12 @@ class MPCController(Controller):
         x, y, h, theta0, v0 = self._predict_delay(state)
         proj = self.project(x, y, h)
         s0, e0, psi0 = float(proj.s), float(proj.lateral_error), float(proj.yaw_error)
+        if self._recovering:  # stay until back within a fifth of the thresholds
+            self._recovering = abs(e0) > 0.2 * self.recovery_threshold or abs(psi0) > 0.2 * self.recovery_yaw_threshold
+        else:
+            self._recovering = abs(e0) > self.recovery_threshold or abs(psi0) > self.recovery_yaw_threshold
+        if self._recovering:
+            return self._recover(x, y, h, s0, e0, psi0, theta0, v0)
         # Steps 2-3: roll out and linearise about the nominal leads.
         eps_bar = self._nominal(s0, theta0, v0)
         e_bar, p_bar, th_bar, jac = self._rollout(s0, e0, psi0, theta0, v0, eps_bar)
@@ -462,6 +478,27 @@ class MPCController(Controller):
         self.last_command = command
         self.cycle = MPCCycle((x, y, h), s0, e0, psi0, theta0, status, iters, t_run, not ok, cost, command,
                               float(np.max(np.abs(e_pred))))
+        return command
+
+    def _recover(self, x: float, y: float, h: float, s0: float, e0: float, psi0: float, theta0: float,
+                 v0: float) -> float:
+        """Beyond the linearisation (more than ``recovery_threshold`` off the path or
+        ``recovery_yaw_threshold`` off its heading, the small-error model of step 2 no longer holds and
+        the plan can follow the path backwards): steer on the recovery arc to the path point
+        ``recovery_reach`` |e| (at least the horizon's distance) ahead (:func:`agents.base.recovery_curvature`),
+        from the delayed pose. The plan restarts from the feed-forward once back."""
+        self.recovery_count += 1
+        reach = max(v0 * self.horizon_s, self.recovery_reach * abs(e0), 1.0)
+        kappa = recovery_curvature(self.path, x, y, h, s0 + reach, self.params.max_curvature)
+        target = self._K * math.atan(self._L * kappa)
+        command = self.params.action_to_steering_wheel(self.params.steering_wheel_to_action(target))
+        self._plan_eps, self._plan_y = None, None
+        if self._n_delay:
+            self._pipe.append(command)
+            self._pipe.popleft()
+        self.last_command = command
+        self.cycle = MPCCycle((x, y, h), s0, e0, psi0, theta0, "recovery", 0, 0.0, False, math.nan, command,
+                              abs(e0))
         return command
 
     def _solve(self, solver):

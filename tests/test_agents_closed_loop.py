@@ -34,13 +34,9 @@ def test_completes_paper_track(name, speed_kph):
 RECOVERY_DISTANCE_M = 200.0
 
 
-_MPC_TURNS_BACK = pytest.mark.xfail(strict=True, reason="issue 13, open: from 10 m the MPC crosses the path, turns "
-                                    "round and follows it backwards until the time limit")
-
-
 @pytest.mark.parametrize("name, scenario", [
-    *[(n, sc) for n in ("clothoid", "pure-pursuit", "stanley") for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
-    ("mpc", "recovery-5m"), pytest.param("mpc", "recovery-10m", marks=_MPC_TURNS_BACK), ("mpc", "recovery-45deg"),
+    *[(n, sc) for n in ("clothoid", "pure-pursuit", "stanley", "mpc")
+      for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
 ])
 def test_every_controller_recovers(name, scenario):
     """Started 5 m or 10 m beside a straight, or 45 degrees off its heading, the car comes back to
@@ -53,6 +49,11 @@ def test_every_controller_recovers(name, scenario):
     row = result.row
     assert row["completed"], f"{name} did not complete {scenario}: {row['outcome']}"
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
+
+
+def test_the_mpc_recovery_never_fires_near_the_path():
+    info, max_lat, ctrl = drive("mpc", 20)
+    assert ctrl.recovery_count == 0 and info["completed"]
 
 
 def test_the_clothoid_recovery_never_fires_near_the_path():
