@@ -16,7 +16,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 import importlib
 import math
-from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Union
+from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Tuple, Union
 
 import numpy as np
 
@@ -32,6 +32,13 @@ class Controller(ABC):
 
     #: Registry name, e.g. ``"clothoid"``.
     name: str = ""
+
+    #: Env config keys whose values this controller supports, each with its closed range
+    #: ``(lo, hi)`` in the key's unit (e.g. ``{"comm_delay_s": (0.0, 0.2)}``): a learned controller
+    #: declares the range its model's observations were trained on. ``python -m eval sweep`` refuses
+    #: (exit status 2, before any run) a value outside it for a run of this controller. Empty (the
+    #: default): no key is limited.
+    config_range: Dict[str, Tuple[float, float]] = {}
 
     def __init__(self) -> None:
         self.path: Optional[ReferencePath] = None
@@ -138,6 +145,14 @@ def _factory(name: str) -> Callable[..., Controller]:
         factory = getattr(importlib.import_module(module), attr)
         _REGISTRY[name] = factory
     return factory
+
+
+def controller_factory(name: str) -> Callable[..., Controller]:
+    """The factory (usually the class) registered as ``name``; ``ValueError`` listing the known names."""
+    try:
+        return _factory(name)
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; known controllers: {', '.join(available_controllers())}") from None
 
 
 def ready_controllers() -> list[str]:

@@ -1,5 +1,5 @@
-"""Command line: ``python -m eval compare ...``, ``python -m eval bound ...`` and
-``python -m eval bench [clothoid|controllers|env|tracks|all]``."""
+"""Command line: ``python -m eval compare ...``, ``python -m eval sweep ...``, ``python -m eval bound ...``
+and ``python -m eval bench [clothoid|controllers|env|tracks|sweep|all]``."""
 from __future__ import annotations
 
 import argparse
@@ -10,7 +10,7 @@ from envs import headless
 
 #: bench target -> its module (each has ``run(quick)`` and ``format_table(result)``).
 BENCH_TARGETS = {"clothoid": "eval.bench_clothoid", "controllers": "eval.bench_controllers", "env": "eval.bench_env",
-                 "tracks": "eval.bench_tracks"}
+                 "tracks": "eval.bench_tracks", "sweep": "eval.bench_sweep"}
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -43,6 +43,9 @@ def main(argv: list[str] | None = None) -> int:
     bench.set_defaults(func=_bench)
 
     compare.add_arguments(sub.add_parser("compare", help="compare controllers (the paper's Table 1)"))
+
+    from eval import sweep
+    sweep.add_arguments(sub.add_parser("sweep", help="robustness sweeps over config keys and controller parameters"))
 
     from eval import bound as bound_mod  # casadi is imported only when a bound is solved
     bound_mod.add_arguments(sub.add_parser("bound", help="the physical limit: an offline optimal-control bound"))

@@ -7,6 +7,7 @@ made without pyplot, so drawing them never changes the backend of a notebook or 
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence, Union
 
@@ -134,3 +135,123 @@ def write_figures(folder, runs: Sequence[Any], speeds_kph: Sequence[float], cont
                      folder.path(f"figures/{stem}.png"))
             save_png(plot_plan(traces, reference, title, controllers=controllers, completed=completed),
                      folder.path(f"figures/{stem}_plan.png"))
+
+
+# --------------------------------------------------------------------------------------------------
+# sweeps: metrics against a swept key, one line per controller, a 95 % band over seeds
+# --------------------------------------------------------------------------------------------------
+#: Confidence level of the bands of the sweep figures.
+BAND_LEVEL = 0.95
+
+
+def confidence_band(values: Sequence[float], level: float = BAND_LEVEL):
+    """``(mean, lo, hi)`` of the finite ``values``: Student's t interval of the mean at ``level``,
+    ``mean -+ t_{(1+level)/2, n-1} * s / sqrt(n)`` (s the sample standard deviation). With one
+    value the band is that value; with none, all three are NaN."""
+    x = np.asarray([v for v in values if v is not None], dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return (float("nan"),) * 3
+    mean = float(np.mean(x))
+    if x.size < 2:
+        return mean, mean, mean
+    from scipy.stats import t
+
+    half = float(t.ppf(0.5 + level / 2.0, x.size - 1) * np.std(x, ddof=1) / np.sqrt(x.size))
+    return mean, mean - half, mean + half
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+def plot_sweep(rows: Sequence[Mapping[str, Any]], key: str, metric_names: Sequence[str], title: str = "",
+               lines: Optional[Sequence[str]] = None) -> Figure:
+    """Each metric against ``key``: one panel per metric, one line per ``row["line"]`` (e.g. a
+    controller), the mean over the rows at each value with its :func:`confidence_band` shaded.
+
+    Args:
+        rows: runs.csv rows (of one track, speed and combination of the other swept keys) with a
+            ``line`` label each; failed rows and rows without a numeric ``key`` are left out.
+        key: the swept key (the x axis); metric_names: names of :data:`eval.metrics.METRICS`.
+        lines: the line labels in legend order (default: order of appearance).
+
+    A point where a run left the road is drawn as a cross: its metrics cover the samples up to the exit.
+    """
+    from eval.metrics import METRICS
+
+    docs = {m.name: m.doc for m in METRICS}
+    rows = [r for r in rows if r.get("status") == "ok" and _number(r.get(key))]
+    names = list(lines) if lines is not None else list(dict.fromkeys(r["line"] for r in rows))
+    colours = _colours(names)
+    ncols = 2 if len(metric_names) > 1 else 1
+    nrows = -(-len(metric_names) // ncols)
+    fig = Figure(figsize=(5.2 * ncols, 3.4 * nrows + 0.6))
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax, metric in zip(axes, metric_names):
+        for name in names:
+            mine = [r for r in rows if r["line"] == name]
+            xs = sorted({float(r[key]) for r in mine})
+            if not xs:
+                continue
+            stats = [confidence_band([r.get(metric) for r in mine if float(r[key]) == x]) for x in xs]
+            mean = np.array([s[0] for s in stats])
+            ax.plot(xs, mean, "-o", color=colours[name], lw=1.2, ms=3.5, label=name)
+            ax.fill_between(xs, [s[1] for s in stats], [s[2] for s in stats], color=colours[name], alpha=0.2, lw=0)
+            off = [i for i, x in enumerate(xs) if any(float(r[key]) == x and r.get("outcome") == "left_road"
+                                                      for r in mine)]
+            if off:
+                ax.plot([xs[i] for i in off], mean[off], "x", color=colours[name], ms=9, mew=2)
+        ax.set_xlabel(key)
+        ax.set_ylabel(docs.get(metric, metric), fontsize=8)
+        ax.grid(True, lw=0.3, alpha=0.6)
+    for ax in axes[len(metric_names):]:
+        ax.set_visible(False)
+    axes[0].legend(loc="best", fontsize=7)
+    fig.suptitle((title + "\n" if title else "") + f"mean over seeds, {BAND_LEVEL:.0%} t band; x: left the road",
+                 fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def write_sweep_figures(folder, rows: Sequence[Mapping[str, Any]], plan, metric_names: Sequence[str],
+                        max_figures: int = 60) -> list:
+    """A :func:`plot_sweep` figure for each swept key with two or more numeric values and each
+    track, speed and combination of the other swept env keys: ``figures/<key>__<track>_<speed>kph
+    [__<other>=<value>...].png``. Lines: controller, with its swept parameters in the label (so
+    ``clothoid t1=0.05`` is a line of its own). Returns the files' ``figures/`` paths (at most
+    ``max_figures``).
+
+    Args:
+        folder: an :class:`eval.outputs.OutputFolder`; rows: runs.csv rows; plan: the
+            :class:`eval.sweep.SweepPlan`.
+    """
+    from eval.outputs import slug, speed_tag
+
+    env_keys = [a.key for a in plan.axes if a.controller is None]
+    written: list = []
+    for axis in plan.axes:
+        if sum(_number(v) for v in axis.values) < 2:
+            continue
+        others = [k for k in env_keys if k != axis.key]
+        chosen = [r for r in rows if axis.controller is None or r["controller"] == axis.controller]
+        labelled = []
+        for r in chosen:
+            params = [f"{k.split('.', 1)[1]}={r[k]}" for k in r
+                      if "." in k and k.split(".", 1)[0] == r["controller"] and k != axis.key and k in plan.keys]
+            labelled.append({**r, "line": " ".join([r["controller"], *params])})
+        lines = list(dict.fromkeys(r["line"] for r in labelled))
+        groups: dict = {}
+        for r in labelled:
+            ctx = (r["track"], r["speed_kph"], tuple((k, json.dumps(r.get(k))) for k in others))
+            groups.setdefault(ctx, []).append(r)
+        for (track, speed, ctx), members in groups.items():
+            if len(written) >= max_figures:
+                return written
+            extra = "".join(f"__{slug(k)}={slug(v)}" for k, v in ctx)
+            name = f"figures/{slug(axis.key)}__{slug(track)}_{speed_tag(speed)}kph{extra}.png"
+            title = f"{track}, speed limit {speed:g} km/h" + "".join(f", {k}={v}" for k, v in ctx)
+            save_png(plot_sweep(members, axis.key, metric_names, title, lines=[n for n in lines if any(
+                m["line"] == n for m in members)]), folder.path(name))
+            written.append(name)
+    return written

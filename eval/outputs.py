@@ -50,18 +50,19 @@ def reference_name(track_label: str) -> str:
     return f"{slug(track_label)}_reference.csv"
 
 
-def check_out_dir(out: Union[str, os.PathLike]) -> Path:
+def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's") -> Path:
     """``out`` as a :class:`Path` if a comparison may write it; ``ValueError`` saying why not.
 
     It may be a new folder (whose parent is, or can be made, a writable folder), an empty folder or
-    a previous comparison's output (it holds ``results.json``), which is replaced as a whole.
+    a previous output (it holds ``marker``, default ``results.json``: a comparison's), which is
+    replaced as a whole; ``what`` names such an output in the message.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / MARKER).is_file():
-        raise ValueError(f"--out {str(out)!r} holds files that are not a comparison's outputs "
-                         f"(no {MARKER}); choose a new or empty folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
+        raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
+                         f"(no {marker}); choose a new or empty folder")
     parent = out.resolve().parent
     probe = parent
     while not probe.exists():
@@ -75,11 +76,11 @@ class OutputFolder:
     """A staging folder beside ``out`` that replaces ``out`` as a whole on :meth:`commit`.
 
     Use as a context manager: on an exception the staging folder is removed and ``out`` is left
-    as it was. Stale staging folders of processes that no longer run are removed on entry.
+    as it was. ``marker`` and ``what`` are those of :func:`check_out_dir`. Stale staging folders of processes that no longer run are removed on entry.
     """
 
-    def __init__(self, out: Union[str, os.PathLike]) -> None:
-        self.out = check_out_dir(out)
+    def __init__(self, out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's") -> None:
+        self.out = check_out_dir(out, marker, what)
         self.parent = self.out.resolve().parent
         self.staging = self.parent / f".{self.out.name}.staging-{os.getpid()}"
 
