@@ -142,8 +142,10 @@ def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
         address: ``None`` starts a local cluster (``num_cpus`` CPUs, default all); ``"auto"`` joins
             the cluster running on this node (``ray start``); ``"host:port"`` joins that one.
         num_cpus: CPUs of a local cluster (ignored when joining one).
-        timeout_s: the most seconds to wait: an explicit address whose port does not answer within it,
-            or a connection that has not completed within it, is an error, not a hang.
+        timeout_s: the most seconds to wait when joining: an explicit address whose port does not
+            answer within it, or a connection that has not completed within it, is an error, not a
+            hang. (Starting a local cluster is not bounded by it: Ray's processes must be started
+            from this thread, and Ray bounds its own start.)
 
     Raises:
         ValueError: Ray is not installed, or the cluster cannot be reached (the message says which
@@ -171,6 +173,14 @@ def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
         kwargs.update(num_cpus=num_cpus, runtime_env={"env_vars": {"PYTHONPATH": path}})
+    where = "a new local cluster" if address is None else repr(address)
+    if address is None:
+        # in this thread: Ray's local processes die with the thread that started them (PDEATHSIG)
+        try:
+            ray.init(**kwargs)
+        except Exception as exc:
+            raise ValueError(f"cannot start {where} of Ray: {type(exc).__name__}: {exc}") from None
+        return ray
     outcome: Dict[str, Any] = {}
 
     def init() -> None:
@@ -179,10 +189,10 @@ def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
         except BaseException as exc:  # handed to the caller's thread
             outcome["error"] = exc
 
+    # joining starts no process of ours, so a thread bounds the wait
     thread = threading.Thread(target=init, daemon=True)
     thread.start()
-    thread.join(timeout_s if address is not None else max(timeout_s, 120.0))
-    where = "a new local cluster" if address is None else repr(address)
+    thread.join(timeout_s)
     if thread.is_alive():
         raise ValueError(f"Ray did not connect to {where} within {timeout_s:g} s")
     if "error" in outcome:
