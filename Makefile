@@ -1,5 +1,7 @@
 # Entry points; each creates .venv on first use.
 #   make compare   the side-by-side comparison of the controllers (the main job)
+#   make sweep     max and RMS lateral error against the delay, 0-0.3 s, every classical controller and mpc
+#                  (results/sweep-delay/; the figure copied to docs/figures/delay_sweep.png)
 #   make test      the test suite
 #   make train     behaviour cloning + PPO -> agents/models/ppo_lane_following.zip (ARGS: python -m train ppo options)
 PYTHON ?= python3
@@ -8,20 +10,28 @@ PY     := $(VENV)/bin/python
 export SDL_VIDEODRIVER ?= offscreen
 export MPLBACKEND ?= Agg
 
-.PHONY: compare test bench train setup clean
+.PHONY: compare sweep test bench train setup clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	# torch first and pinned: 2.13.0 is a CPU build on the project machines.
 	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e '.[test,control]'
+	$(PY) -m pip install -q -e '.[test,control,ray]'
 	touch $@
 
 setup: $(VENV)/.installed
 
 compare: setup
 	$(PY) -m eval compare $(ARGS)
+
+# About 2 minutes of compute (28 runs); rerunning reuses the finished runs.
+SWEEP_OUT ?= results/sweep-delay
+sweep: setup
+	$(PY) -m eval sweep --grid comm_delay_s=0:0.3:0.05 --controllers clothoid pure-pursuit stanley mpc \
+		--track paper --speeds 15 --seeds 1 --out $(SWEEP_OUT) $(ARGS)
+	mkdir -p docs/figures
+	cp $(SWEEP_OUT)/report/figures/comm_delay_s__paper_15kph.png docs/figures/delay_sweep.png
 
 bench: setup
 	$(PY) -m eval bench all $(ARGS)

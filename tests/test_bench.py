@@ -17,7 +17,7 @@ def test_bench_all_quick_writes_json(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
-    assert set(report) == {"clothoid", "controllers", "env", "tracks"}
+    assert set(report) == {"clothoid", "controllers", "env", "tracks", "sweep"}
     clothoid = report["clothoid"]
     assert "pyclothoids" in clothoid["anchors"]
     for st in clothoid["sets"]:
