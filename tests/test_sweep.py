@@ -53,6 +53,17 @@ class _DelayLimited(Controller):
         return self.params.steering_ratio * (-self.gain * p.lateral_error - p.yaw_error)
 
 
+class _KillsWorker(Controller):
+    """Kills its own process on its first cycle (test only): a worker dying mid-run."""
+
+    name = "test-kills-worker"
+
+    def act(self, state, observation=None):
+        import os
+        import signal
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 @pytest.fixture(scope="module", autouse=True)
 def _test_controllers():
     """Register the test controllers for this module only, before any (forked) worker starts."""
@@ -60,6 +71,7 @@ def _test_controllers():
         mp.setattr(agents.base, "_REGISTRY", dict(agents.base._REGISTRY))
         register_controller("test-raises", _Raises)
         register_controller("test-delay-limited", _DelayLimited)
+        register_controller("test-kills-worker", _KillsWorker)
         yield
 
 
@@ -224,6 +236,17 @@ def test_a_failing_run_is_recorded_and_the_sweep_goes_on(tmp_path, capsys):
     code = main(["sweep", "--grid", "comm_delay_s=0,0.1", "--controllers", "test-raises", "stanley",
                  "--jobs", "1", "--out", str(out), "--no-figures", *SHORT_ARGS])
     assert code == 1 and "2 computed, 2 reused" in capsys.readouterr().err
+
+
+def test_a_killed_worker_ends_the_sweep_with_an_error_not_a_hang(tmp_path, capsys):
+    out = tmp_path / "s"
+    code = main(["sweep", "--grid", "comm_delay_s=0:0.3:0.1", "--controllers", "stanley", "test-kills-worker",
+                 "--jobs", "2", "--out", str(out), "--no-figures", *SHORT_ARGS])
+    assert code == 1
+    assert "a worker process died" in capsys.readouterr().err
+    assert not (out / "report").exists()  # no report that looks whole
+    for p in (out / "runs").glob("*.json"):  # what was stored is whole
+        assert json.loads(p.read_text())["status"] == "ok"
 
 
 # -- determinism, env reuse, output format -----------------------------------------------------------
