@@ -25,13 +25,13 @@ setup: $(VENV)/.installed
 compare: setup
 	$(PY) -m eval compare $(ARGS)
 
-# About 2 minutes of compute (28 runs); rerunning reuses the finished runs.
+# Under 2 minutes of compute (28 runs, about 100 CPU-s); rerunning reuses the finished runs.
 SWEEP_OUT ?= results/sweep-delay
 sweep: setup
 	$(PY) -m eval sweep --grid comm_delay_s=0:0.3:0.05 --controllers clothoid pure-pursuit stanley mpc \
-		--track paper --speeds 15 --seeds 1 --out $(SWEEP_OUT) $(ARGS)
+		--track paper --speeds 20 --seeds 1 --out $(SWEEP_OUT) $(ARGS)
 	mkdir -p docs/figures
-	cp $(SWEEP_OUT)/report/figures/comm_delay_s__paper_15kph.png docs/figures/delay_sweep.png
+	cp $(SWEEP_OUT)/report/figures/comm_delay_s__paper_20kph.png docs/figures/delay_sweep.png
 
 bench: setup
 	$(PY) -m eval bench all $(ARGS)

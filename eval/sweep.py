@@ -70,7 +70,7 @@ MAX_FIGURES = 60
 #: Fields of a runs.csv row before the swept keys, and after the metrics.
 ROW_HEAD: Tuple[str, ...] = ("run_id", "status", "controller", "track", "speed_kph", "seed")
 ROW_TAIL: Tuple[str, ...] = ("completed", "outcome", *metrics.METRIC_NAMES, "control_rate_hz", "path_length_m",
-                             "run_s", "error")
+                             "run_s", "cpu_s", "error")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -389,12 +389,13 @@ def execute_run(run: SweepRun) -> Dict[str, Any]:
     The env comes from :func:`eval.executor.cached_env` (one per full config and worker). The
     record: ``format``, ``id``, ``status`` (``"ok"`` or ``"failed"``), ``spec``, ``row`` (the
     results row of :func:`eval.runner.run_episode`) or ``error`` and ``traceback``, ``run_s`` (s,
-    the worker's wall time for the run, env included) and ``worker`` (host:pid).
+    the worker's wall time for the run, env included), ``cpu_s`` (s, the worker process's CPU time
+    for it) and ``worker`` (host:pid).
     """
     from eval.executor import cached_env
     from eval.runner import run_episode
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     record: Dict[str, Any] = {"format": FORMAT_VERSION, "id": run.run_id, "spec": describe(run)}
     try:
         env = cached_env(run.track, run.speed_kph, run.overrides)
@@ -404,6 +405,7 @@ def execute_run(run: SweepRun) -> Dict[str, Any]:
     except Exception as exc:
         record.update(status="failed", error=f"{type(exc).__name__}: {exc}", traceback=traceback.format_exc())
     record["run_s"] = time.perf_counter() - t0
+    record["cpu_s"] = time.process_time() - c0
     record["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return record
 
@@ -540,6 +542,7 @@ def _row(plan: SweepPlan, run: SweepRun, record: Optional[Mapping[str, Any]]) ->
         return row
     row["status"] = record["status"]
     row["run_s"] = record.get("run_s")
+    row["cpu_s"] = record.get("cpu_s")
     if record["status"] == "ok":
         data = record["row"]
         row.update({k: data.get(k) for k in ROW_TAIL if k in data})
@@ -591,7 +594,7 @@ def write_report(plan: SweepPlan, rows: Sequence[Mapping[str, Any]], out: Path,
                    for f in failed],
         "failed_total": sum(r.get("status") == "failed" for r in rows),
         "columns": cols, "metrics": {m.name: m.doc for m in metrics.METRICS},
-        "timing_fields": [*metrics.TIMING_METRICS, "run_s"], "figure_metrics": list(FIGURE_METRICS),
+        "timing_fields": [*metrics.TIMING_METRICS, "run_s", "cpu_s"], "figure_metrics": list(FIGURE_METRICS),
     }
     figures_s = 0.0
     with outputs.OutputFolder(out / REPORT_DIR, REPORT_MARKER, "a sweep report's") as folder:

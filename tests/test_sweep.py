@@ -24,7 +24,7 @@ from eval.__main__ import main
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"time_limit_factor": 0.03, "initial_lateral_offset_m": 0.3}
 BASE = dict(tracks=["straight"], speeds_kph=[20.0], overrides=SHORT)
-TIMING = {"mean_cycle_time_s", "run_s"}
+TIMING = {"mean_cycle_time_s", "run_s", "cpu_s"}
 SHORT_ARGS = ["--track", "straight", "--speeds", "20", "--set", "time_limit_factor=0.03",
               "--set", "initial_lateral_offset_m=0.3", "--no-progress"]
 
@@ -122,6 +122,14 @@ def test_bad_grids_exit_2_before_anything_runs(tmp_path, capsys, grid, message):
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_an_unknown_set_key_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--grid", "comm_delay_s=0,0.1", "--set", "no_such_key=1", "--controllers", "stanley",
+              "--out", str(tmp_path / "s"), *SHORT_ARGS])
+    assert exc.value.code == 2 and "no_such_key" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
 
 
 def test_a_key_swept_twice_or_also_set_is_refused():
