@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import heapq
-import math
 import tempfile
 import time
 from pathlib import Path
@@ -132,11 +131,9 @@ def run(quick: bool = False, ray: bool = True) -> dict:
     figures_s = None
     configs = [("local, 1 worker", "local", 1), ("local, 2 workers", "local", 2)]
     if ray:
-        try:
-            import ray as _ray  # noqa: F401
+        import importlib.util
+        if importlib.util.find_spec("ray") is not None:
             configs.append(("ray, 2 CPUs (local cluster)", "ray", 2))
-        except ImportError:
-            pass
     for name, executor, jobs in configs:
         extra: Dict[str, Any] = {}
         if executor == "ray":
@@ -216,7 +213,8 @@ def format_table(result: dict) -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """``python -m eval.bench_sweep --project RUNS_CSV [--runs 1000] [--nodes 1 2 4] [--cpus-per-node 16]
-    [--overhead-ms 5] [--io-ms 1] [--startup-s 10]``: the projection from a finished sweep's run times."""
+    [--overhead-ms 5] [--io-ms 1] [--startup-s 10] [--column cpu_s|run_s]``: the projection
+    (:func:`project`) from a finished sweep's run times."""
     import pandas as pd
 
     parser = argparse.ArgumentParser(prog="python -m eval.bench_sweep", description=main.__doc__)
@@ -227,14 +225,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--overhead-ms", type=float, default=5.0, help="per-run overhead (ms); bench sweep measures it")
     parser.add_argument("--io-ms", type=float, default=1.0, help="driver's result I/O per run (ms)")
     parser.add_argument("--startup-s", type=float, default=0.0, help="cluster start or join (s)")
+    parser.add_argument("--column", choices=("cpu_s", "run_s"),
+                        help="which time of each run to use; default: cpu_s where every run has it, else run_s")
     args = parser.parse_args(argv)
     df = pd.read_csv(args.project)
-    times = df.loc[df["status"] == "ok", "run_s"].to_numpy(dtype=float)
+    ok = df[df["status"] == "ok"]
+    # the CPU time of a run is what a dedicated CPU takes; the wall time also counts a loaded machine's waits
+    column = args.column or ("cpu_s" if "cpu_s" in ok and ok["cpu_s"].notna().all() else "run_s")
+    times = ok[column].to_numpy(dtype=float) if column in ok else np.array([])
     if not times.size or not np.all(np.isfinite(times)):
-        parser.error(f"{args.project} has no finished runs with a run_s")
+        parser.error(f"{args.project} has no finished runs with a {column}")
     rows = project(times, args.runs, args.nodes, args.cpus_per_node, args.overhead_ms / 1e3, args.io_ms / 1e3,
                    args.startup_s)
-    print(f"{args.runs} runs, drawn in order from the {times.size} run times of {args.project} "
+    print(f"{args.runs} runs, drawn in order from the {times.size} run times ({column}) of {args.project} "
           f"(mean {times.mean():.2f} s, largest {times.max():.2f} s); {args.overhead_ms:g} ms overhead and "
           f"{args.io_ms:g} ms driver I/O per run; start {args.startup_s:g} s")
     print(f"| nodes ({args.cpus_per_node} CPUs each) | batch | predicted wall (s) | work / CPUs (s) | largest run (s) "

@@ -24,7 +24,7 @@ import socket
 import threading
 from collections import OrderedDict
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from eval.plan import RunSpec
 from eval.runner import EpisodeResult, env_config, run_episode

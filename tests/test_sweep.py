@@ -18,7 +18,7 @@ pytest.importorskip("envs.lane_following", reason="the env is not built yet")
 
 import agents.base
 from agents import Controller, register_controller
-from eval import executor, io, metrics, runner, sweep
+from eval import executor, metrics, runner, sweep
 from eval.__main__ import main
 
 ROOT = Path(__file__).resolve().parents[1]
