@@ -55,17 +55,19 @@ def simulate(run_times_s: Sequence[float], workers: int, overhead_s: float = 0.0
              startup_s: float = 0.0, batch: int = 1) -> float:
     """Predicted wall time (s) of a sweep: a list scheduler over ``workers`` identical workers.
 
-    Runs go out in order, ``batch`` at a time, each to the worker that frees first; a batch costs
-    the sum of its ``run_times_s`` plus ``overhead_s`` per run (scheduling and transfer, s). The
+    Runs go out in the batches of :func:`eval.executor.batches` (``batch`` runs at most, strided,
+    as the Ray executor sends them), each to the worker that frees first; a batch costs the sum of
+    its ``run_times_s`` plus ``overhead_s`` per run (scheduling and transfer, s). The
     driver stores results one at a time at ``driver_s`` each (result I/O, s), so it caps throughput
     at ``1 / driver_s``. ``startup_s`` (cluster start or join) comes first.
     """
+    from eval.executor import batches
+
     times = [float(t) for t in run_times_s]
     free = [0.0] * max(1, int(workers))
     heapq.heapify(free)
     ends = []
-    for i in range(0, len(times), max(1, int(batch))):
-        chunk = times[i:i + batch]
+    for chunk in batches(times, batch):
         start = heapq.heappop(free)
         end = start + sum(chunk) + overhead_s * len(chunk)
         heapq.heappush(free, end)

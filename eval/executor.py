@@ -7,7 +7,7 @@ the executor and ``jobs`` change the wall time and nothing else. Two layers:
   yielded in completion order, by the ``"local"`` executor (in this process for ``jobs == 1``,
   else a :class:`concurrent.futures.ProcessPoolExecutor`, whose killed worker raises
   ``BrokenProcessPool`` instead of hanging) or the ``"ray"`` executor (Ray imported only then;
-  tasks sent in batches to amortize Ray's per-task cost).
+  tasks sent in strided batches, :func:`batches`, to amortize Ray's per-task cost).
 - :func:`run_specs` runs a comparison's :class:`eval.plan.RunSpec` s through it with a progress bar.
 
 Workers keep one env per full env config (:func:`cached_env`, at most :data:`ENV_CACHE_SIZE`):
@@ -166,7 +166,8 @@ def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
         except OSError as exc:
             raise ValueError(f"cannot reach the Ray cluster at {address!r} within {timeout_s:g} s: {exc}; "
                              "start it with `ray start --head` or pass --address auto on a node of it") from None
-    kwargs: Dict[str, Any] = {"address": address, "include_dashboard": False, "log_to_driver": False,
+    # "local": a new local cluster even where `ray start` runs one (or left its address file)
+    kwargs: Dict[str, Any] = {"address": address or "local", "include_dashboard": False, "log_to_driver": False,
                               "logging_level": "ERROR"}
     if address is None:
         # a local cluster runs this checkout's code (the same as the driver's, even un-installed)
@@ -206,6 +207,14 @@ def default_batch(n_tasks: int, workers: int) -> int:
     return max(1, min(20, math.ceil(n_tasks / max(1, 4 * workers))))
 
 
+def batches(tasks: Sequence[Any], size: int) -> List[List[Any]]:
+    """``tasks`` in ``ceil(len / size)`` batches of at most ``size``, strided (batch j holds tasks
+    j, j + B, j + 2B, ...): neighbours in a sweep's order (often runs of one controller, alike in
+    length) spread over batches, so no batch is all long runs."""
+    n = max(1, math.ceil(len(tasks) / max(1, int(size))))
+    return [list(tasks[j::n]) for j in range(n) if tasks[j::n]]
+
+
 def _ray_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int, address: Optional[str],
              batch: Optional[int], timeout_s: float) -> Iterator[Any]:
     ray = connect_ray(address, num_cpus=None if jobs <= 0 else jobs, timeout_s=timeout_s)
@@ -213,7 +222,7 @@ def _ray_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int, address:
     size = batch or default_batch(len(tasks), workers)
     remote = ray.remote(num_cpus=1)(_run_batch)
     fn_ref = ray.put(fn)
-    refs = [remote.remote(fn_ref, list(tasks[i:i + size])) for i in range(0, len(tasks), size)]
+    refs = [remote.remote(fn_ref, chunk) for chunk in batches(tasks, size)]
     try:
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
