@@ -108,6 +108,7 @@ def test_grid_lists_json_lists_and_controller_params():
     ("comm_delay_s=0.3:0:0.1", "is below lo"),
     ("comm_delay_s=a:b:0.1", "is not a number"),
     ("comm_delay_s=0,-0.1", "comm_delay_s"),           # outside the schema's bounds
+    ("comm_delay_s=0,0.005", "whole number of simulation steps"),  # a point the env refuses
     ("position_noise_std=0,,0.1", "empty value"),
     ("dynamics=kinematic,bicycle", "dynamics"),
     ("track=paper,straight", "use --track"),
