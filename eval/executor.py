@@ -68,7 +68,8 @@ def run_spec(spec: RunSpec) -> Tuple[int, EpisodeResult]:
                              overrides=spec.overrides, track_label=spec.track_label,
                              controller_kwargs=None if spec.model_seed is None else {"seed": spec.model_seed})
     except Exception as exc:  # a controller bug, not a bad argument (those fail in the plan)
-        raise RuntimeError(f"run failed: {spec.controller}{'' if spec.model_seed is None else f' (model seed {spec.model_seed})'} on {spec.track_label} at {spec.speed_kph:g} km/h, "
+        model = "" if spec.model_seed is None else f" (model seed {spec.model_seed})"
+        raise RuntimeError(f"run failed: {spec.controller}{model} on {spec.track_label} at {spec.speed_kph:g} km/h, "
                            f"seed {spec.seed}: {type(exc).__name__}: {exc}") from exc
     return spec.index, result
 
