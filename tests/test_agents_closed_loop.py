@@ -51,6 +51,19 @@ def test_every_controller_recovers(name, scenario):
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
 
 
+@pytest.mark.parametrize("scenario", ["recovery-5m", "recovery-10m", "recovery-45deg"])
+@pytest.mark.parametrize("name", ["ppo", "bc", "bc-ppo", "residual-ppo"])
+def test_every_learned_agent_recovers(name, scenario):
+    """The same recovery scenarios for the shipped models (seed 0), which never trained on them."""
+    from eval.plan import SCENARIOS
+    from eval.runner import run_episode
+
+    sc = SCENARIOS[scenario]
+    row = run_episode(name, sc.track, 20.0, overrides=sc.config, controller_kwargs={"seed": 0}).row
+    assert row["completed"], f"{name} did not complete {scenario}: {row['outcome']}"
+    assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
+
+
 def test_the_mpc_recovery_never_fires_near_the_path():
     info, max_lat, ctrl = drive("mpc", 20)
     assert ctrl.recovery_count == 0 and info["completed"]
