@@ -1,6 +1,6 @@
 # Entry points; each creates .venv on first use.
 #   make compare   the side-by-side comparison of the controllers (the main job)
-#   make sweep     max and RMS lateral error against the delay, 0-0.3 s, every classical controller and mpc
+#   make sweep     max and RMS lateral error against the delay, 0-0.3 s, every controller
 #                  (results/sweep-delay/; the figure copied to docs/figures/delay_sweep.png)
 #   make test      the test suite
 #   make train     every shipped model: demos, then bc, ppo, bc-ppo, residual-ppo for seeds 0-2 -> agents/models/
@@ -26,13 +26,15 @@ setup: $(VENV)/.installed
 compare: setup
 	$(PY) -m eval compare $(ARGS)
 
-# Under 2 minutes of compute (28 runs, about 100 CPU-s); rerunning reuses the finished runs.
+# Under 2 minutes of compute (56 runs: every controller, the learned ones with their seed-0 model);
+# rerunning reuses the finished runs.
 SWEEP_OUT ?= results/sweep-delay
 sweep: setup
-	$(PY) -m eval sweep --grid comm_delay_s=0:0.3:0.05 --controllers clothoid pure-pursuit stanley mpc \
-		--track paper --speeds 20 --seeds 1 --out $(SWEEP_OUT) $(ARGS)
+	$(PY) -m eval sweep --grid comm_delay_s=0:0.3:0.05 \
+		--controllers clothoid pure-pursuit stanley mpc ppo bc bc-ppo residual-ppo \
+		--track double-lane-change --speeds 20 --seeds 1 --out $(SWEEP_OUT) $(ARGS)
 	mkdir -p docs/figures
-	cp $(SWEEP_OUT)/report/figures/comm_delay_s__paper_20kph.png docs/figures/delay_sweep.png
+	cp $(SWEEP_OUT)/report/figures/comm_delay_s__double-lane-change_20kph.png docs/figures/delay_sweep.png
 
 bench: setup
 	$(PY) -m eval bench all $(ARGS)
