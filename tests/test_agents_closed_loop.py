@@ -51,8 +51,12 @@ def test_every_controller_recovers(name, scenario):
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
 
 
+_PPO_NO_RECOVERY = pytest.mark.xfail(strict=True, reason="issue 13/10, open: PPO from scratch trained only from "
+                                     "on-path starts; seed 0 leaves the road in the recovery scenarios")
+
+
 @pytest.mark.parametrize("scenario", ["recovery-5m", "recovery-10m", "recovery-45deg"])
-@pytest.mark.parametrize("name", ["ppo", "bc", "bc-ppo", "residual-ppo"])
+@pytest.mark.parametrize("name", [pytest.param("ppo", marks=_PPO_NO_RECOVERY), "bc", "bc-ppo", "residual-ppo"])
 def test_every_learned_agent_recovers(name, scenario):
     """The same recovery scenarios for the shipped models (seed 0), which never trained on them."""
     from eval.plan import SCENARIOS
