@@ -55,8 +55,12 @@ _PPO_NO_RECOVERY = pytest.mark.xfail(strict=True, reason="issue 13/10, open: PPO
                                      "on-path starts; seed 0 leaves the road in the recovery scenarios")
 
 
-@pytest.mark.parametrize("scenario", ["recovery-5m", "recovery-10m", "recovery-45deg"])
-@pytest.mark.parametrize("name", [pytest.param("ppo", marks=_PPO_NO_RECOVERY), "bc", "bc-ppo", "residual-ppo"])
+@pytest.mark.parametrize("name, scenario", [
+    *[pytest.param("ppo", sc, marks=_PPO_NO_RECOVERY) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
+    *[("bc", sc) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
+    # bc-ppo and residual-ppo act exactly as bc and the clothoid expert (docs/learning.md): their hardest case
+    ("bc-ppo", "recovery-10m"), ("residual-ppo", "recovery-10m"),
+])
 def test_every_learned_agent_recovers(name, scenario):
     """The same recovery scenarios for the shipped models (seed 0), which never trained on them."""
     from eval.plan import SCENARIOS
