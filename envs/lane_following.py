@@ -248,6 +248,12 @@ class LaneFollowingEnv(gym.Env):
         if "speed_limit_kph" in drawn:
             self._fixed_profile = None
 
+    @staticmethod
+    def observation_shape(config: Dict[str, Any]) -> Tuple[int]:
+        """The observation's shape under ``config`` (missing keys take their defaults), without building the env."""
+        offsets = config.get("preview_offsets_m", ENV_CONFIG.keys["preview_offsets_m"].default)
+        return (N_FIXED_OBS + 4 * int(np.asarray(offsets, dtype=float).size),)
+
     def observation_layout(self) -> list:
         """Names of the observation entries, in order."""
         names = ["speed", "steering_wheel_angle"] + [f"steering_wheel_in_{t:g}s" for t in STEER_PREVIEW_S]

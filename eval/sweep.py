@@ -228,6 +228,23 @@ def _check_config_range(controller: str, overrides: Mapping[str, Any]) -> None:
                              f"supports (its config_range): drop the value or the controller")
 
 
+def _check_observation_shapes(controller: str, configs: Sequence[Mapping[str, Any]]) -> None:
+    """``ValueError`` naming both shapes if a grid point changes the observation a learned model reads."""
+    from agents import make_controller
+    from agents.base import controller_factory
+    from envs.lane_following import LaneFollowingEnv
+
+    if not hasattr(controller_factory(controller), "check_observation"):
+        return
+    ctrl = make_controller(controller)
+    for o in configs:
+        try:
+            ctrl.check_observation(LaneFollowingEnv.observation_shape(o))
+        except ValueError as exc:
+            shown = {k: o[k] for k in ("preview_offsets_m",) if k in o}
+            raise ValueError(f"grid point {shown}: {exc}") from None
+
+
 # --------------------------------------------------------------------------------------------------
 # the plan
 # --------------------------------------------------------------------------------------------------
@@ -354,6 +371,7 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
         for full in per_track.values():
             for o in full:
                 _check_config_range(name, o)
+        _check_observation_shapes(name, [o for full in per_track.values() for o in full])
     runs: List[SweepRun] = []
     set_point = {k: v for k, v in overrides.items() if k not in seen}
     for label, track in base.tracks:

@@ -152,6 +152,20 @@ def test_config_range_refuses_values_the_model_does_not_support(tmp_path, capsys
     assert not (tmp_path / "s").exists()
 
 
+def test_a_grid_that_changes_a_learned_models_observation_exits_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--grid", "preview_offsets_m=[[1,2,4,6,8,10,12,15,20,25]]", "--controllers", "bc",
+              "--out", str(tmp_path / "s"), *SHORT_ARGS])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "'bc' model reads observations of shape (59,), the env gives (63,)" in err
+    assert not (tmp_path / "s").exists()
+    with pytest.raises(SystemExit) as exc:  # beyond the delays the observation covers
+        main(["sweep", "--grid", "comm_delay_s=0.1,0.6", "--controllers", "bc", "--out", str(tmp_path / "t"),
+              *SHORT_ARGS])
+    assert exc.value.code == 2
+
+
 def test_controller_param_grid_applies_to_its_controller_only(tmp_path):
     plan = _plan(["comm_delay_s=0,0.1", "test-delay-limited.gain=0.2,1.0"],
                  controllers=["stanley", "test-delay-limited"])
