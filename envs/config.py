@@ -23,8 +23,11 @@ MAX_SPEED_KPH = 150.0
 MAX_FREQUENCY_HZ = 1000
 
 
-#: The config keys ``randomize`` may draw per episode (the plant's actuation and the speed limit).
-RANDOMIZABLE_KEYS = ("comm_delay_s", "steer_time_constant_s", "max_steering_wheel_rate", "speed_limit_kph")
+#: The config keys ``randomize`` may draw per episode: the plant's actuation, the speed limit, and the
+#: start's offset from the path (for learning to recover).
+PLANT_KEYS = ("comm_delay_s", "steer_time_constant_s", "max_steering_wheel_rate", "speed_limit_kph")
+START_KEYS = ("initial_lateral_offset_m", "initial_yaw_offset_rad")
+RANDOMIZABLE_KEYS = PLANT_KEYS + START_KEYS
 
 
 def _check_randomize(c: Dict[str, Any]) -> None:
@@ -45,6 +48,9 @@ def _check_randomize(c: Dict[str, Any]) -> None:
         lo, hi = key.check(rng[0]), key.check(rng[1])
         if not lo <= hi:
             raise ValueError(f"config['randomize'][{name!r}] = {rng!r}: lo must not exceed hi")
+        if name == "initial_lateral_offset_m" and max(abs(lo), abs(hi)) >= c["max_lateral_error_m"]:
+            raise ValueError(f"config['randomize'][{name!r}] = {rng!r} must lie inside max_lateral_error_m "
+                             f"({c['max_lateral_error_m']!r}): the episode would start off the road")
         out[name] = (float(lo), float(hi))
     c["randomize"] = out
 

@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from clothoid import wrap_angle
 from envs.actuator import SteeringActuator
-from envs.config import ENV_CONFIG
+from envs.config import ENV_CONFIG, PLANT_KEYS
 from envs.dynamics import make_dynamics
 from envs.path import ReferencePath
 from envs.speed_profile import SpeedProfile
@@ -222,8 +222,8 @@ class LaneFollowingEnv(gym.Env):
         except ValueError as exc:
             raise ValueError(f"config: {exc}") from None
         p = self.vehicle_params
-        self.plant = {k: float(c[k]) for k in ("comm_delay_s", "steer_time_constant_s", "max_steering_wheel_rate",
-                                                "speed_limit_kph")}
+        self.plant = {k: float(c[k]) for k in PLANT_KEYS}
+        self._start_offset = (float(c["initial_lateral_offset_m"]), float(c["initial_yaw_offset_rad"]))
         self._v_limit = float(c["speed_limit_kph"]) * KPH
         self._swa_max = p.max_steering_wheel_angle_rad
         self._kmax = p.max_curvature
@@ -288,8 +288,8 @@ class LaneFollowingEnv(gym.Env):
         self.speed_profile = profile
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
         x0, y0, h0, _ = self.path.interpolate(0.0)
-        off = float(c["initial_lateral_offset_m"])
-        self.dynamics.reset(x0 - off * math.sin(h0), y0 + off * math.cos(h0), h0 + float(c["initial_yaw_offset_rad"]))
+        off, yaw_off = self._start_offset
+        self.dynamics.reset(x0 - off * math.sin(h0), y0 + off * math.cos(h0), h0 + yaw_off)
         self.actuator.reset(0.0)
         self.speed = profile.initial_speed
         self.time = 0.0
