@@ -6,8 +6,10 @@
 One pass, top to bottom (:func:`train`):
 
 1. **The env**: ``n_envs`` training envs (:mod:`train.common`: random roads, the plant drawn per
-   episode) in a ``DummyVecEnv`` with SB3's ``VecMonitor``; for ``residual-ppo`` each is wrapped in
-   :class:`ResidualEnv`, whose action is a correction to the clothoid expert's.
+   episode, with the agent's own changes of :data:`AGENTS`: ``ppo`` acts at 20 Hz and starts off the
+   path) in a ``DummyVecEnv`` with SB3's ``VecMonitor``; for ``residual-ppo`` each is wrapped in
+   :class:`ResidualEnv`, whose action is a correction to the clothoid expert's. Validation, and every
+   evaluation, runs the env's default plant (policy at 100 Hz, on-path start).
 2. **The model**: SB3 ``PPO`` with the hyperparameters of ``train/hyperparams/ppo.yml`` (rl-zoo3
    format) and the agent's changes (:data:`AGENTS`):
 
@@ -49,7 +51,11 @@ from train import common
 
 #: Each agent's changes to the YAML's hyperparameters, and its training schedule.
 AGENTS: Dict[str, Dict[str, Any]] = {
-    "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0},
+    "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0,
+            # the policy acts at 20 Hz while training (gamma 0.98 then looks about 2.5 s ahead, not 0.5 s),
+            # and episodes start up to 1 m and 0.4 rad off the path, so it also learns to come back
+            "env": {"policy_frequency": 20},
+            "randomize": {"initial_lateral_offset_m": (-1.0, 1.0), "initial_yaw_offset_rad": (-0.4, 0.4)}},
     "bc-ppo": {"timesteps": 400_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0},
     "residual-ppo": {"timesteps": 400_000, "max_wall_s": 15 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
@@ -100,11 +106,21 @@ def make_residual_env(env, residual_scale: float):
     return ResidualEnv(env)
 
 
+def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """The agent's training env: the YAML's, then the agent's ``env`` keys and extra ``randomize`` ranges
+    (:data:`AGENTS`), then ``config`` (validated)."""
+    base = common.train_env_config()
+    agent = {**settings.get("env", {})}
+    if settings.get("randomize"):
+        agent["randomize"] = {**(base.get("randomize") or {}), **settings["randomize"]}
+    return common.train_env_config({**agent, **(config or {})})
+
+
 def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any],
                  config: Optional[Mapping[str, Any]] = None):
     from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
 
-    env_config = common.train_env_config(config)
+    env_config = agent_env_config(settings, config)
 
     def thunk():
         env = common.make_env(env_config)
@@ -303,6 +319,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     weights = Path(out) if out else model_paths(agent, seed)[0]
     times = clock.read()
     meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
+                train_env=agent_env_config(settings, config),
                 settings={k: v for k, v in settings.items()}, curve=curve,
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m")},
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
