@@ -478,6 +478,21 @@ def test_randomize_draws_the_plant_per_episode_and_is_seeded():
             make({"randomize": bad})
 
 
+def test_randomize_draws_the_start_offset_inside_the_road():
+    cfg = {"track": "random", "randomize": {"initial_lateral_offset_m": (-1.0, 1.0),
+                                            "initial_yaw_offset_rad": (-0.4, 0.4)}}
+    env = make(cfg)
+    starts = [env.reset(seed=s)[1] for s in range(6)]
+    for info in starts:
+        assert abs(info["lateral_error"]) <= 1.0 + 1e-9 and abs(info["yaw_error"]) <= 0.4 + 1e-9
+    assert len({round(i["lateral_error"], 9) for i in starts}) == 6  # drawn per episode
+    assert make(cfg).reset(seed=4)[1]["lateral_error"] == starts[4]["lateral_error"]  # seeded
+    with pytest.raises(ValueError, match="inside max_lateral_error_m"):
+        make({"randomize": {"initial_lateral_offset_m": (-2.0, 1.0)}})
+    with pytest.raises(ValueError, match="initial_yaw_offset_rad"):
+        make({"randomize": {"initial_yaw_offset_rad": (0.0, 4.0)}})
+
+
 def test_initial_offset_and_random_track_redrawn():
     env = make({"track": "random", "initial_lateral_offset_m": 0.5, "initial_yaw_offset_rad": 0.1})
     _, i1 = env.reset(seed=1)

@@ -126,6 +126,20 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
         [r["timesteps"] for r in side["curve"]][:-1]
 
 
+def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
+    yaml_env = common.train_env_config()
+    ppo_env = ppo.agent_env_config(ppo.AGENTS["ppo"])
+    assert ppo_env["policy_frequency"] == 20 and yaml_env.get("policy_frequency", 100) == 100
+    assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
+    for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
+        assert tuple(ppo_env["randomize"][key]) == tuple(rng)
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo.agent_env_config(ppo.AGENTS["residual-ppo"]) == ppo_env
+    assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
+    assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
+    meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
+    assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so
+
+
 def test_residual_ppo_starts_as_the_expert(tmp_path):
     side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
                      out=str(tmp_path / "r.pt"), critic_warmup=10_000, **QUIET)
