@@ -51,23 +51,19 @@ def test_every_controller_recovers(name, scenario):
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
 
 
-_PPO_NO_RECOVERY = pytest.mark.xfail(strict=True, reason="issue 13/10, open: PPO from scratch trained only from "
-                                     "on-path starts; seed 0 leaves the road in the recovery scenarios")
-
-
-@pytest.mark.parametrize("name, scenario", [
-    *[pytest.param("ppo", sc, marks=_PPO_NO_RECOVERY) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
-    *[("bc", sc) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
-    # bc-ppo and residual-ppo act exactly as bc and the clothoid expert (docs/learning.md): their hardest case
-    ("bc-ppo", "recovery-10m"), ("residual-ppo", "recovery-10m"),
+@pytest.mark.parametrize("name, scenario, seed", [
+    *[("ppo", sc, k) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg") for k in range(3)],
+    *[("bc", sc, 0) for sc in ("recovery-5m", "recovery-10m", "recovery-45deg")],
+    ("bc-ppo", "recovery-10m", 0), ("residual-ppo", "recovery-10m", 0),
 ])
-def test_every_learned_agent_recovers(name, scenario):
-    """The same recovery scenarios for the shipped models (seed 0), which never trained on them."""
+def test_every_learned_agent_recovers(name, scenario, seed):
+    """The same recovery scenarios for the shipped models. They trained from starts at most 1 m and
+    0.4 rad off the path (train.ppo.TRAIN_ENV; bc never off it), never 5 m, 10 m or 45 degrees."""
     from eval.plan import SCENARIOS
     from eval.runner import run_episode
 
     sc = SCENARIOS[scenario]
-    row = run_episode(name, sc.track, 20.0, overrides=sc.config, controller_kwargs={"seed": 0}).row
+    row = run_episode(name, sc.track, 20.0, overrides=sc.config, controller_kwargs={"seed": seed}).row
     assert row["completed"], f"{name} did not complete {scenario}: {row['outcome']}"
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
 

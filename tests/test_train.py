@@ -330,14 +330,7 @@ def test_models_are_shipped_for_every_agent_and_three_seeds():
             assert meta["command"] and meta["versions"] and meta["curve"] and meta["times"]["wall_s"] > 0
 
 
-#: Shipped models that do not complete `paper` at 10 km/h (issue 10, open): PPO from scratch leaves
-#: the road at the first 6 m turn with seeds 0 and 2 (docs/learning.md). Strict: flags a fix.
-_PPO_LEAVES_PAPER = pytest.mark.xfail(strict=True, reason="ppo seeds 0 and 2 leave paper at its first 6 m turn")
-
-
-@pytest.mark.parametrize("agent, seed", [
-    pytest.param(a, k, marks=_PPO_LEAVES_PAPER if (a, k) in (("ppo", 0), ("ppo", 2)) else ())
-    for a in AGENTS for k in range(3)])
+@pytest.mark.parametrize("agent, seed", [(a, k) for a in AGENTS for k in range(3)])
 def test_every_shipped_model_loads_acts_deterministically_and_completes_paper(agent, seed):
     env = common.make_env({"track": "paper", "speed_limit_kph": 10})
     actions = []
