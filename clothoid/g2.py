@@ -101,11 +101,12 @@ CLOSED_ITER = 6  #: evaluations of the closed-form fallback
 FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also runs from the fallback start
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
-# Evaluation strategy only (no effect on any result): below COMPACT_MIN runs, finished runs stay
-# in the arrays until they are a quarter of them; while padding every arc to the largest node
-# count adds at most PAD_WASTE node evaluations, the arcs are integrated in one padded pass
-# (else grouped by node count, CHUNK arcs a call).
-COMPACT_MIN = 64
+# Evaluation strategy only (no effect on any result): finished runs stay in the arrays, stepping
+# unused, until they are a quarter of them or COMPACT_MIN runs; one node count for every arc is
+# that rule's pass; while padding every arc to the largest node count adds at most PAD_WASTE node
+# evaluations, the arcs are integrated in one padded pass (else grouped by node count, CHUNK arcs
+# a call).
+COMPACT_MIN = 32
 PAD_WASTE = 1024
 CHUNK = 1024
 
@@ -115,28 +116,36 @@ _G1_T, _G1_W = gl(6, 1)[0][1], gl(6, 1)[1][:, 0]  # the fixed 6-node rule of the
 # Gauss-Legendre moments M_0..M_2 of the arcs (clothoid/_quad.py), each arc its own node count
 # --------------------------------------------------------------------------------------------
 
-_Arcs = list  # [(c, b, a)] * 3: the phase coefficients of S0, SM, S1, each an array (M,)
-
+# The arcs' phase coefficients are one float array coef (3, 3, M): coef[q, i, j] is coefficient
+# q (c|b|a) of arc i (S0, SM, S1) of problem j.
+#
 # The rules of GL_TABLE padded to its largest node count (node 0, weight 0 beyond a rule's own
-# nodes): column r holds GL_TABLE row r, _ROW[n] is the row of node count n.
+# nodes): column r holds GL_TABLE row r, _ROW[n] is the row of node count n.  The weights come
+# twice (the last axis), once for the real and once for the imaginary part of e^{i phase}.
 _ROW = np.zeros(GL_TABLE[-1][0] + 1, np.intp)
 _PAD_T = np.zeros((GL_TABLE[-1][0], len(GL_TABLE)))  # nodes t
 _PAD_T2 = np.zeros_like(_PAD_T)  # t^2 / 2
-_PAD_W = np.zeros((GL_TABLE[-1][0], 3, len(GL_TABLE)))  # weights times t^k, k = 0, 1, 2
+_PAD_W = np.zeros((GL_TABLE[-1][0], 3, len(GL_TABLE), 2))  # weights times t^k, k = 0, 1, 2
 for _r, (_n, _) in enumerate(GL_TABLE):
     _ROW[_n] = _r
     _PAD_T[:_n, _r], _PAD_T2[:_n, _r] = gl(_n)[0][1:]
-    _PAD_W[:_n, :, _r] = gl(_n)[1]
+    _PAD_W[:_n, :, _r] = gl(_n)[1][:, :, None]
+
+
+def _rule(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The n-node rule shaped for ``_gl_sums``: t (n, 1), t^2/2 (n, 1), weights (n, 3, 1, 1)."""
+    (_, t, t2h), w = gl(n)
+    return t[:, None], t2h[:, None], w[:, :, None, None]
 
 
 class _Nodes:
     """The quadrature node count of each arc of each problem, and how the arcs are integrated.
 
     ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
-    Where padding costs little (PAD_WASTE) they are integrated in one pass, each padded to the
-    largest count (``padded``: the arcs' nodes, t^2/2 and weights from the padded tables); else
-    they are sorted by node count (``order``), so that each count's arcs form one slice
-    (``groups``: [(n, lo, hi)] in the sorted order).
+    Where all arcs have one count, or padding costs little (PAD_WASTE), they are integrated in one
+    pass (``padded``: that rule, or each arc padded to the largest count, its nodes, t^2/2 and
+    weights from the padded tables); else they are sorted by node count (``order``), so that each
+    count's arcs form one slice (``groups``: [(n, lo, hi)] in the sorted order).
     """
 
     __slots__ = ("count", "padded", "order", "groups")
@@ -144,10 +153,15 @@ class _Nodes:
     def __init__(self, count: np.ndarray) -> None:
         self.count = count
         flat = count.ravel()
-        nmax = int(flat.max()) if flat.size else 0
-        if nmax * flat.size - int(flat.sum()) <= PAD_WASTE:
+        nmax = int(flat.max()) if flat.size else GL_TABLE[0][0]
+        waste = nmax * flat.size - int(flat.sum())
+        if not waste:  # one count: its rule
+            self.padded = _rule(nmax)
+            return
+        if waste <= PAD_WASTE:
             rows = _ROW[flat]
-            self.padded = (_PAD_T[:nmax, rows], _PAD_T2[:nmax, rows], _PAD_W[:nmax, :, rows])
+            self.padded = (_PAD_T[:nmax].take(rows, axis=1), _PAD_T2[:nmax].take(rows, axis=1),
+                           _PAD_W[:nmax].take(rows, axis=2))  # (C-ordered, unlike fancy indexing's result)
             return
         rows = _ROW[flat].astype(np.int8)
         self.padded, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
@@ -155,61 +169,60 @@ class _Nodes:
         self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
 
 
-def _quad_moments(arcs: _Arcs, nodes: _Nodes, nk: int = 3) -> np.ndarray:
-    """Gauss-Legendre moments M_0..M_{nk-1} (nk <= 3) of the three arcs: complex (arc, k, M).
+def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3) -> np.ndarray:
+    """Gauss-Legendre moments M_0..M_{nk-1} (nk <= 3) of the arcs coef (3, 3, M): complex (arc, k, M).
 
     The padded pass adds, after an arc's own terms, terms of weight 0, which leave its sums
-    unchanged: both passes give the same bits, and an arc's moments depend on nothing but its own
+    unchanged: every pass gives the same bits, and an arc's moments depend on nothing but its own
     phase and node count.
     """
-    size = arcs[0][0].size
-    coef = np.array(arcs).transpose(1, 0, 2).reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
-    if nodes.padded is not None:  # one padded pass
+    size = coef.shape[2]
+    flat = coef.reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
+    res = np.empty((nk, 3 * size), complex)
+    if nodes.padded is not None:  # one pass
         t, t2h, w = nodes.padded
-        res = _gl_sums(coef, t, t2h, w[:, :nk])
+        _gl_sums(flat, t, t2h, w[:, :nk], res.view(float).reshape(nk, 3 * size, 2))
     else:  # by node count, in sorted order, a chunk of arcs a call
-        coef = coef[:, nodes.order]
-        res_sorted = np.empty((nk, 3 * size), complex)
+        flat = flat[:, nodes.order]
+        res_sorted = np.empty_like(res)
+        out = res_sorted.view(float).reshape(nk, 3 * size, 2)
         for n, lo, hi in nodes.groups:
-            (_, t, t2h), w = gl(n)
+            t, t2h, w = _rule(n)
+            w = w[:, :nk]
             for start in range(lo, hi, CHUNK):
                 part = slice(start, min(start + CHUNK, hi))
-                res_sorted[:, part] = _gl_sums(coef[:, part], t[:, None], t2h[:, None], w[:, :nk, None])
-        res = np.empty_like(res_sorted)
+                _gl_sums(flat[:, part], t, t2h, w, out[:, part])
         res[:, nodes.order] = res_sorted
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
-def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """sum_j w[j, k] e^{i (c + b t_j + a t_j^2/2)} for arcs coef = (c|b|a, K): complex (k, K).
+def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
+    """out[k, j] = sum_n w[n, k] e^{i (c + b t_n + a t_n^2/2)} for arcs coef = (c|b|a, K), in place.
 
-    t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K) or
-    (n, k, 1).  The sum over the nodes runs along the leading axis: sequentially, in the order of
-    the nodes, for every arc alike.
+    t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K, 2) or
+    (n, k, 1, 1); out: float (k, K, 2), the real and imaginary parts (a complex array's floats).
+    The sum over the nodes runs along the leading axis: sequentially, in the order of the nodes,
+    for every arc alike.
     """
     c, b, a = coef
     phase = t * b  # (node, arc)
     phase += c
     phase += t2h * a
-    e = np.empty((2,) + phase.shape)
-    np.cos(phase, out=e[0])
-    np.sin(phase, out=e[1])
-    r = np.add.reduce(e[:, :, None] * w, axis=1)  # (re|im, k, arc)
-    out = np.empty(r.shape[1:], complex)
-    out.real, out.imag = r[0], r[1]
-    return out
+    e = np.empty(phase.shape + (2,))  # (node, arc, cos|sin)
+    np.cos(phase, out=e[..., 0])
+    np.sin(phase, out=e[..., 1])
+    np.add.reduce(e[:, None] * w, axis=0, out=out)
 
 
-def _closed_m0(arcs: _Arcs) -> np.ndarray:
-    """M_0 of the three arcs in closed form (clothoid.fresnel): complex (arc, M).
+def _closed_m0(coef: np.ndarray) -> np.ndarray:
+    """M_0 of the three arcs coef (3, 3, M) in closed form (clothoid.fresnel): complex (arc, M).
 
     One problem per call: the closed form's series lengths follow the largest argument of a call,
     so a batched call would make a problem's last bits depend on the others.
     """
-    coef = np.array(arcs)  # (arc, c|b|a, M)
     out = np.empty((3, coef.shape[2]), complex)
     for j in range(coef.shape[2]):
-        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j].T))[0]
+        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j]))[0]
     return out
 
 
@@ -217,64 +230,97 @@ def _closed_m0(arcs: _Arcs) -> np.ndarray:
 # The normalized problem, the residual and Newton's step
 # --------------------------------------------------------------------------------------------
 
+_FIELDS = ("th0", "th1", "k0", "k1", "s0", "s1", "h0", "q0", "q1", "h1", "dd2", "e0", "f1", "s0k0", "s1k1")
+
 
 class _Problem:
     """Normalized data of M problems and the constants of the Newton iteration (s0, s1 fixed).
 
-    Fields are 1-D float arrays of length M: th0, th1 (rad), k0, k1 (the curvatures times
-    lambda), s0, s1 (the outer lengths, normalized), and products of them used in every step.
+    Fields are rows of one float array ``rows`` (field, M), so that taking problems is one index:
+    th0, th1 (rad), k0, k1 (the curvatures times lambda), s0, s1 (the outer lengths, normalized),
+    and products of them used in every step; ``cx``: s0, s1, h0, q0, q1 as complex rows (5, M),
+    the factors of the complex products.
     """
 
-    _FIELDS = ("th0", "th1", "k0", "k1", "s0", "s1")
-    __slots__ = _FIELDS + ("h0", "h1", "dd2", "e0", "f1", "s0k0", "s1k1", "q0", "q1")
+    __slots__ = ("rows", "cx") + _FIELDS
 
-    def __init__(self, th0, th1, k0, k1, s0, s1) -> None:
-        self.th0, self.th1, self.k0, self.k1, self.s0, self.s1 = th0, th1, k0, k1, s0, s1
-        self.h0, self.h1 = 0.5 * s0, 0.5 * s1
-        self.dd2 = 2.0 * (th1 - th0) - (s0 * k0 + s1 * k1)  # 2 D
-        self.e0 = th0 + self.h0 * k0  # thA = e0 + h0 u
-        self.f1 = th1 - self.h1 * k1  # thB = f1 - h1 v
-        self.s0k0, self.s1k1 = s0 * k0, s1 * k1
-        self.q0, self.q1 = 0.5 * s0 * s0, s1 * s1
+    def __init__(self, rows: np.ndarray) -> None:
+        self.rows = rows
+        (self.th0, self.th1, self.k0, self.k1, self.s0, self.s1, self.h0, self.q0, self.q1, self.h1,
+         self.dd2, self.e0, self.f1, self.s0k0, self.s1k1) = rows
+        self.cx = rows[4:9].astype(complex)
+
+    @classmethod
+    def new(cls, th0, th1, k0, k1, s0, s1) -> "_Problem":
+        rows = np.empty((len(_FIELDS), s0.size))
+        h0, h1 = 0.5 * s0, 0.5 * s1
+        rows[:] = (th0, th1, k0, k1, s0, s1, h0, h0 * s0, s1 * s1, h1,
+                   2.0 * (th1 - th0) - (s0 * k0 + s1 * k1),  # 2 D
+                   th0 + h0 * k0,  # thA = e0 + h0 u
+                   th1 - h1 * k1,  # thB = f1 - h1 v
+                   s0 * k0, s1 * k1)
+        return cls(rows)
 
     def take(self, idx: np.ndarray) -> "_Problem":
         """The problems idx (an index array)."""
-        return _Problem(*(getattr(self, f)[idx] for f in self._FIELDS))
+        return _Problem(self.rows[:, idx])
 
     def join(self, other: "_Problem") -> "_Problem":
         """These problems followed by ``other``'s."""
-        return _Problem(*(np.concatenate([getattr(self, f), getattr(other, f)]) for f in self._FIELDS))
+        return _Problem(np.concatenate([self.rows, other.rows], axis=1))
 
 
-def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray) -> tuple[_Arcs, tuple]:
-    """v from the heading balance (1) and the arcs' phase coefficients (c, b, a).
+def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray, coef: np.ndarray | None = None) -> tuple[np.ndarray, tuple]:
+    """v from the heading balance (1) and the arcs' phase coefficients coef (c|b|a, arc, M).
 
-    Returns (arcs, (s1 + sM, v, s0 + sM)), the latter reused by the Jacobian.
+    ``coef``: an array to fill, its S0 c and b rows (th0, s0 K0) already set.  Returns (coef,
+    (s1 + sM, v, s0 + sM)), the latter reused by the Jacobian.
     """
-    den = p.s1 + sm
-    s0m = p.s0 + sm
+    s0m, den = p.rows[4:6] + sm  # s0 + sM, s1 + sM
     v = (p.dd2 - s0m * u) / den
-    smu = sm * u
-    s1v = p.s1 * v
-    arcs = [
-        (p.th0, p.s0k0, p.s0 * u - p.s0k0),  # S0
-        (p.e0 + p.h0 * u, smu, sm * v - smu),  # SM, starting at thA
-        (p.f1 - p.h1 * v, s1v, p.s1k1 - s1v),  # S1, starting at thB
-    ]
-    return arcs, (den, v, s0m)
+    if coef is None:
+        coef = np.empty((3, 3, sm.size))
+        coef[0, 0], coef[1, 0] = p.th0, p.s0k0
+    c, b, a = coef
+    # S0: (th0, s0 K0, s0 u - s0 K0)
+    np.multiply(p.s0, u, out=a[0])
+    a[0] -= p.s0k0
+    # SM, starting at thA: (e0 + h0 u, sM u, sM v - sM u)
+    np.multiply(p.h0, u, out=c[1])
+    c[1] += p.e0
+    np.multiply(sm, u, out=b[1])
+    np.multiply(sm, v, out=a[1])
+    a[1] -= b[1]
+    # S1, starting at thB: (f1 - h1 v, s1 v, s1 K1 - s1 v)
+    np.multiply(p.h1, v, out=c[2])
+    np.subtract(p.f1, c[2], out=c[2])
+    np.multiply(p.s1, v, out=b[2])
+    np.subtract(p.s1k1, b[2], out=a[2])
+    return coef, (den, v, s0m)
 
 
-def _arc_slopes(arcs: _Arcs) -> np.ndarray:
+def _arc_slopes(coef: np.ndarray) -> np.ndarray:
     """Largest phase slope max |phi'(t)| = max(|b|, |a + b|) of each arc: (arc, M)."""
-    return np.array([np.maximum(np.abs(b), np.abs(a + b)) for _, b, a in arcs])
+    return np.maximum(np.abs(coef[1]), np.abs(coef[2] + coef[1]))
 
 
-def _residual(p: _Problem, sm: np.ndarray, m0: np.ndarray) -> np.ndarray:
-    """F = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 (complex; zero when the arcs reach P1)."""
-    return p.s0 * m0[0] + sm * m0[1] + p.s1 * m0[2] - 2.0
+def _lengths(s0: np.ndarray, sm: np.ndarray, s1: np.ndarray) -> np.ndarray:
+    """The arcs' lengths as complex rows (3, M), the factors of ``_residual``."""
+    lc = np.empty((3, sm.size), complex)
+    lc[0], lc[1], lc[2] = s0, sm, s1
+    return lc
 
 
-def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _residual(lc: np.ndarray, m0: np.ndarray) -> np.ndarray:
+    """F = s0 M_0(S0) + sM M_0(SM) + s1 M_0(S1) - 2 (complex; zero when the arcs reach P1), from
+    the lengths lc (``_lengths``) and M_0 (arc, M); the three terms summed in that order."""
+    f = np.add.reduce(lc * m0, axis=0)
+    f -= 2.0
+    return f
+
+
+def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
+              smc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """dF/dsM and dF/du from the quadrature moments m[arc][k], as (js, su): dF/dsM = js, dF/du = i su.
 
     Summing d(L M_0)/dq = L i (c_q M_0 + b_q M_1 + a_q M_2/2) + L_q M_0 (B&F 2015, Eq. 14) over
@@ -283,14 +329,17 @@ def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndar
 
         dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
         dF/dsM = M_0(SM) + i [sM (u M_1 + (v - u + sM v_s)/2 M_2)(SM) + v_s W1]
+
+    ``smc``: sM as complex (the factor of the complex products).
     """
     den, v, s0m = aux
     ma, mm, mb = m
+    _, _, h0, q0, q1 = p.cx
     g = -s0m / den
     v_s = -(u + v) / den
-    w1 = p.q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
-    su = p.q0 * ma[2] + sm * (p.h0 * mm[0] + sm * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
-    ss = sm * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1
+    w1 = q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
+    su = q0 * ma[2] + smc * (h0 * mm[0] + smc * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
+    ss = smc * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1
     return mm[0] + 1j * ss, su
 
 
@@ -305,10 +354,10 @@ def _solve_2x2(js: np.ndarray, su: np.ndarray, r: np.ndarray) -> tuple[np.ndarra
 
 
 def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
-          f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+          f: np.ndarray, smc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One safeguarded Newton step, J d = -F: sM at most halves, and u moves the joint heading by
     at most ~pi/4."""
-    ds, du = _solve_2x2(*_jacobian(p, sm, u, aux, m), f)
+    ds, du = _solve_2x2(*_jacobian(p, sm, u, aux, m, smc), f)
     du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
     return np.maximum(sm + ds, 0.5 * sm), u + np.minimum(np.maximum(du, -du_max), du_max)
 
@@ -316,6 +365,21 @@ def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
 # --------------------------------------------------------------------------------------------
 # Newton's method from both starts, the check, the closed-form fallback
 # --------------------------------------------------------------------------------------------
+
+
+class _Work:
+    """The buffers of ``_newton`` for a set of runs: the arcs' coefficients (their constant S0 c
+    and b rows set), the lengths as complex rows (s0, s1 set: ``_lengths``), the node counts."""
+
+    __slots__ = ("coef", "lc", "nodes")
+
+    def __init__(self, p: _Problem, count: np.ndarray) -> None:
+        size = count.shape[1]
+        self.coef = np.empty((3, 3, size))
+        self.coef[0, 0], self.coef[1, 0] = p.th0, p.s0k0
+        self.lc = np.empty((3, size), complex)
+        self.lc[0], self.lc[2] = p.cx[:2]
+        self.nodes = _Nodes(count)
 
 
 def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None) -> tuple:
@@ -327,6 +391,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     returned point.  ``launch`` = (at, fallback start (sM, u), its node counts): each run still
     iterating after its evaluation ``at`` gets a companion run, the same problem from the
     fallback start, which then iterates alongside (runs do not interact: see ``_newton_both``).
+    A finished run may stay in the arrays and go on stepping; nothing of it is used.
 
     Returns, per run (0..M-1 from the start, M + j the fallback run of problem j where launched),
     sM, u, F, M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
@@ -336,25 +401,30 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     out_sm, out_u, out_f = np.full(runs, np.nan), np.full(runs, np.nan), np.full(runs, np.nan, complex)
     out_m0, out_it = np.full((3, runs), np.nan, complex), np.zeros(runs, np.intp)
     launched = np.zeros(size, bool)
-    run = np.arange(size)  # each active run's id
-    run_it = np.zeros(size, np.intp)  # its evaluations so far
+    run = np.arange(size)  # each run's id
+    born = np.zeros(size, np.intp)  # the iteration after which it started (its evaluations: it - born)
     live = np.ones(size, bool)  # not finished
-    nodes = _Nodes(count)
+    nlive = size
+    work = _Work(p, count)
     for it in range(1, 2 * MAX_ITER + 1):
-        run_it += 1
-        arcs, aux = _arcs(p, sm, u)
-        m = _quad_moments(arcs, nodes)
-        f = _residual(p, sm, m[:, 0])
-        done = live & (~(np.abs(f) > NEWTON_TOL) | (run_it >= MAX_ITER))
+        coef, aux = _arcs(p, sm, u, work.coef)
+        m = _quad_moments(coef, work.nodes)
+        lc = work.lc
+        lc[1] = sm
+        f = _residual(lc, m[:, 0])
+        going = np.abs(f) > NEWTON_TOL
+        if it >= MAX_ITER:
+            going &= it - born < MAX_ITER
+        done = live > going  # live and not going on
         if done.any():
             fin = np.flatnonzero(done)
             r = run[fin]
-            out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], run_it[fin]
-            live &= ~done
-            if not live.any():
+            out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], it - born[fin]
+            live &= going
+            nlive -= fin.size
+            if not nlive:
                 break
-        step_sm, step_u = _step(p, sm, u, aux, m, f)
-        sm, u = (step_sm, step_u) if live.all() else (np.where(live, step_sm, sm), np.where(live, step_u, u))
+        sm, u = _step(p, sm, u, aux, m, f, lc[1])
         if launch is not None and it == launch[0]:  # companion runs from the fallback start
             loc = np.flatnonzero(live)
             j = run[loc]  # their problems (all runs are still from the start)
@@ -362,15 +432,16 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             p = p.join(p.take(loc))
             sm, u = np.concatenate([sm, launch[1][0][j]]), np.concatenate([u, launch[1][1][j]])
             count = np.concatenate([count, launch[2][:, j]], axis=1)
-            run, run_it = np.concatenate([run, size + j]), np.concatenate([run_it, np.zeros(j.size, np.intp)])
+            run, born = np.concatenate([run, size + j]), np.concatenate([born, np.full(j.size, it)])
             live = np.concatenate([live, np.ones(j.size, bool)])
-            nodes = _Nodes(count)
-        dead = live.size - np.count_nonzero(live)
-        if dead and (live.size > COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
+            nlive += j.size
+            work = _Work(p, count)
+        dead = live.size - nlive
+        if dead and (dead >= COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
             keep = np.flatnonzero(live)
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
-            run, run_it, live = run[keep], run_it[keep], live[keep]
-            nodes = _Nodes(count)
+            run, born, live = run[keep], born[keep], live[keep]
+            work = _Work(p, count)
     return out_sm, out_u, out_f, out_m0, out_it, launched
 
 
@@ -382,9 +453,10 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int) ->
     evals = np.zeros(sm.size, np.intp)
     f = m0 = None
     for it in range(1, max_iter + 1):
-        arcs, aux = _arcs(p, sm, u)
-        m0_new = _closed_m0(arcs)
-        f_new = _residual(p, sm, m0_new)
+        coef, aux = _arcs(p, sm, u)
+        m0_new = _closed_m0(coef)
+        lc = _lengths(p.s0, sm, p.s1)
+        f_new = _residual(lc, m0_new)
         if f is None:
             f, m0 = f_new, m0_new
         else:  # the finished problems keep their last evaluation
@@ -393,8 +465,8 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int) ->
         done = done | (np.abs(f) <= CHECK_TOL)
         if it == max_iter or done.all():
             break
-        m = _quad_moments(arcs, _Nodes(nodes_each(_arc_slopes(arcs))))
-        step_sm, step_u = _step(p, sm, u, aux, m, f)
+        m = _quad_moments(coef, _Nodes(nodes_each(_arc_slopes(coef))))
+        step_sm, step_u = _step(p, sm, u, aux, m, f, lc[1])
         sm, u = np.where(done, sm, step_sm), np.where(done, u, step_u)
     return sm, u, f, m0, evals
 
@@ -407,21 +479,20 @@ def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.nda
 
     Returns (converged, extra evaluations) per run; sm, u, f and m0 are updated in place.
     """
-    arcs = _arcs(p, sm, u)[0]
-    slopes = _arc_slopes(arcs)
+    coef = _arcs(p, sm, u)[0]
+    slopes = _arc_slopes(coef)
     too_long = p.s0 + sm + p.s1 > QUAD_LENGTH_MAX
     redo = np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[count]).any(axis=0))
     if redo.any():
         closed = redo & (too_long | (slopes > SLOPE_MAX).any(axis=0))
         quad = np.flatnonzero(redo & ~closed)
         if quad.size:  # more nodes
-            sub = [tuple(x[quad] for x in arc) for arc in arcs]
-            m0[:, quad] = _quad_moments(sub, _Nodes(nodes_each(slopes[:, quad])), 1)[:, 0]
+            m0[:, quad] = _quad_moments(coef[:, :, quad], _Nodes(nodes_each(slopes[:, quad])), 1)[:, 0]
         closed = np.flatnonzero(closed)
         if closed.size:  # beyond the table, or too long for the quadrature's error bound
-            m0[:, closed] = _closed_m0([tuple(x[closed] for x in arc) for arc in arcs])
+            m0[:, closed] = _closed_m0(coef[:, :, closed])
         redo = np.flatnonzero(redo)
-        f[redo] = _residual(p.take(redo), sm[redo], m0[:, redo])
+        f[redo] = _residual(_lengths(p.s0[redo], sm[redo], p.s1[redo]), m0[:, redo])
     conv = np.abs(f) <= CHECK_TOL
     extra = np.zeros(sm.size, np.intp)
     near = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
@@ -539,15 +610,15 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
         kk0, kk1 = np.where(valid, kk0, 0.0), np.where(valid, kk1, 0.0)
 
     s0, s1, start, fallback = _initial_guess(th0, th1, kk0, kk1)
-    p = _Problem(th0, th1, kk0, kk1, s0, s1)
+    p = _Problem.new(th0, th1, kk0, kk1, s0, s1)
     sm, u, conv, m0, evals = _newton_both(p, start, fallback)
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
-    arcs, _ = _arcs(p, sm, u)
+    coef, _ = _arcs(p, sm, u)
     rot = lam * (np.cos(phi) + 1j * np.sin(phi))  # normalized -> world displacement
     pos = x0 + 1j * y0
     segs = []
-    for (c, b, a), ln, mi in zip(arcs, (s0, sm, s1), m0):
+    for (c, b, a), ln, mi in zip(coef.transpose(1, 0, 2), (s0, sm, s1), m0):
         big = lam * ln
         segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
         pos = pos + rot * (ln * mi)

@@ -320,12 +320,12 @@ def test_quadrature_table_meets_its_error_bound():
         e = rng.uniform(-slope, slope, 3 * m)  # the slope at t = 1
         b[:4], e[:4] = [slope, -slope, slope, 0.0], [slope, slope, -slope, slope]
         a, c = e - b, rng.uniform(-math.pi, math.pi, 3 * m)
-        arcs = [(c[i::3], b[i::3], a[i::3]) for i in range(3)]
+        arcs = np.array([c, b, a]).reshape(3, m, 3).transpose(0, 2, 1).copy()  # (c|b|a, arc, problem)
         quad = g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)))  # (arc, k, problem)
         exact = moments(3, np.array([c, b, a])).reshape(3, m, 3).transpose(2, 0, 1)
         assert np.abs(quad - exact).max() < 1e-12, (n, slope)
         assert np.array_equal(g2._quad_moments(arcs, g2._Nodes(np.full((3, m), n)), 1)[:, 0], quad[:, 0])
-        few = [tuple(v[:5] for v in arc) for arc in arcs]  # the padded pass (5 problems, counts 6 and n)
+        few = arcs[:, :, :5].copy()  # the padded pass (5 problems, counts 6 and n)
         count = np.full((3, 5), n)
         count[0] = 6
         padded = g2._quad_moments(few, g2._Nodes(count))
