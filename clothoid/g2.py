@@ -253,12 +253,21 @@ class _Problem:
     @classmethod
     def new(cls, th0, th1, k0, k1, s0, s1) -> "_Problem":
         rows = np.empty((len(_FIELDS), s0.size))
-        h0, h1 = 0.5 * s0, 0.5 * s1
-        rows[:] = (th0, th1, k0, k1, s0, s1, h0, h0 * s0, s1 * s1, h1,
-                   2.0 * (th1 - th0) - (s0 * k0 + s1 * k1),  # 2 D
-                   th0 + h0 * k0,  # thA = e0 + h0 u
-                   th1 - h1 * k1,  # thB = f1 - h1 v
-                   s0 * k0, s1 * k1)
+        r_th0, r_th1, r_k0, r_k1, r_s0, r_s1, h0, q0, q1, h1, dd2, e0, f1, s0k0, s1k1 = rows
+        r_th0[:], r_th1[:], r_k0[:], r_k1[:], r_s0[:], r_s1[:] = th0, th1, k0, k1, s0, s1
+        np.multiply(0.5, s0, out=h0)
+        np.multiply(0.5, s1, out=h1)
+        np.multiply(h0, s0, out=q0)  # s0^2 / 2
+        np.multiply(s1, s1, out=q1)
+        np.multiply(s0, k0, out=s0k0)
+        np.multiply(s1, k1, out=s1k1)
+        np.subtract(th1, th0, out=dd2)
+        dd2 *= 2.0
+        dd2 -= s0k0 + s1k1  # 2 D
+        np.multiply(h0, k0, out=e0)
+        e0 += th0  # thA = e0 + h0 u
+        np.multiply(h1, k1, out=f1)
+        np.subtract(th1, f1, out=f1)  # thB = f1 - h1 v
         return cls(rows)
 
     def take(self, idx: np.ndarray) -> "_Problem":
@@ -270,32 +279,37 @@ class _Problem:
         return _Problem(np.concatenate([self.rows, other.rows], axis=1))
 
 
-def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray, coef: np.ndarray | None = None) -> tuple[np.ndarray, tuple]:
+def _arc_buffer(p: _Problem) -> tuple[np.ndarray, list]:
+    """An array for the arcs' coefficients of p's problems, its S0 c and b rows (th0, s0 K0) set,
+    and its rows [c0, c1, c2, b0, b1, b2, a0, a1, a2] (views)."""
+    coef = np.empty((3, 3, p.rows.shape[1]))
+    coef[0, 0], coef[1, 0] = p.th0, p.s0k0
+    return coef, [coef[q, i] for q in range(3) for i in range(3)]
+
+
+def _arcs(p: _Problem, sm: np.ndarray, u: np.ndarray, buf: tuple | None = None) -> tuple[np.ndarray, tuple]:
     """v from the heading balance (1) and the arcs' phase coefficients coef (c|b|a, arc, M).
 
-    ``coef``: an array to fill, its S0 c and b rows (th0, s0 K0) already set.  Returns (coef,
-    (s1 + sM, v, s0 + sM)), the latter reused by the Jacobian.
+    ``buf``: an ``_arc_buffer`` to fill.  Returns (coef, (s1 + sM, v, s0 + sM)), the latter reused
+    by the Jacobian.
     """
     s0m, den = p.rows[4:6] + sm  # s0 + sM, s1 + sM
     v = (p.dd2 - s0m * u) / den
-    if coef is None:
-        coef = np.empty((3, 3, sm.size))
-        coef[0, 0], coef[1, 0] = p.th0, p.s0k0
-    c, b, a = coef
+    coef, (_, c1, c2, _, b1, b2, a0, a1, a2) = _arc_buffer(p) if buf is None else buf
     # S0: (th0, s0 K0, s0 u - s0 K0)
-    np.multiply(p.s0, u, out=a[0])
-    a[0] -= p.s0k0
+    np.multiply(p.s0, u, out=a0)
+    a0 -= p.s0k0
     # SM, starting at thA: (e0 + h0 u, sM u, sM v - sM u)
-    np.multiply(p.h0, u, out=c[1])
-    c[1] += p.e0
-    np.multiply(sm, u, out=b[1])
-    np.multiply(sm, v, out=a[1])
-    a[1] -= b[1]
+    np.multiply(p.h0, u, out=c1)
+    c1 += p.e0
+    np.multiply(sm, u, out=b1)
+    np.multiply(sm, v, out=a1)
+    a1 -= b1
     # S1, starting at thB: (f1 - h1 v, s1 v, s1 K1 - s1 v)
-    np.multiply(p.h1, v, out=c[2])
-    np.subtract(p.f1, c[2], out=c[2])
-    np.multiply(p.s1, v, out=b[2])
-    np.subtract(p.s1k1, b[2], out=a[2])
+    np.multiply(p.h1, v, out=c2)
+    np.subtract(p.f1, c2, out=c2)
+    np.multiply(p.s1, v, out=b2)
+    np.subtract(p.s1k1, b2, out=a2)
     return coef, (den, v, s0m)
 
 
@@ -330,7 +344,8 @@ def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndar
         dF/du  = i [s0^2/2 M_2(S0) + sM (s0/2 M_0 + sM (M_1 + (g - 1)/2 M_2))(SM) + g W1]
         dF/dsM = M_0(SM) + i [sM (u M_1 + (v - u + sM v_s)/2 M_2)(SM) + v_s W1]
 
-    ``smc``: sM as complex (the factor of the complex products).
+    ``smc``: sM as complex (the factor of the complex products).  Returns complex (2, M): rows
+    js, su.
     """
     den, v, s0m = aux
     ma, mm, mb = m
@@ -338,28 +353,32 @@ def _jacobian(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndar
     g = -s0m / den
     v_s = -(u + v) / den
     w1 = q1 * (mb[1] - 0.5 * (mb[0] + mb[2]))
-    su = q0 * ma[2] + smc * (h0 * mm[0] + smc * (mm[1] + (0.5 * g - 0.5) * mm[2])) + g * w1
+    jac = np.empty((2, sm.size), complex)
+    np.add(q0 * ma[2] + smc * (h0 * mm[0] + smc * (mm[1] + (0.5 * g - 0.5) * mm[2])), g * w1, out=jac[1])  # su
     ss = smc * (u * mm[1] + (0.5 * (v - u + sm * v_s)) * mm[2]) + v_s * w1
-    return mm[0] + 1j * ss, su
+    np.add(mm[0], 1j * ss, out=jac[0])  # js
+    return jac
 
 
-def _solve_2x2(js: np.ndarray, su: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The real (ds, du) with ds js + du (i su) = -r (r complex: two real equations).
+def _solve_2x2(jac: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The real (ds, du) with ds js + du (i su) = -r (r complex: two real equations), jac = (js, su).
 
     Cross with conj(i su) and conj(js), using Im(i z) = Re(z): with D = Re(conj(js) su),
-    ds = -Re(conj(su) r) / D and du = -Im(conj(js) r) / D.
+    ds = -Re(conj(su) r) / D = Re(conj(su) r) / (-D) and du = Im(conj(js) r) / (-D).
     """
-    det = (js.conjugate() * su).real
-    return -(su.conjugate() * r).real / det, -(js.conjugate() * r).imag / det
+    cj = jac.conjugate()
+    mdet = -(cj[0] * jac[1]).real
+    cr = cj[::-1] * r  # conj(su) r, conj(js) r
+    return cr[0].real / mdet, cr[1].imag / mdet
 
 
 def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
           f: np.ndarray, smc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One safeguarded Newton step, J d = -F: sM at most halves, and u moves the joint heading by
     at most ~pi/4."""
-    ds, du = _solve_2x2(*_jacobian(p, sm, u, aux, m, smc), f)
+    ds, du = _solve_2x2(_jacobian(p, sm, u, aux, m, smc), f)
     du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
-    return np.maximum(sm + ds, 0.5 * sm), u + np.minimum(np.maximum(du, -du_max), du_max)
+    return np.maximum(sm + ds, 0.5 * sm), u + np.clip(du, -du_max, du_max)
 
 
 # --------------------------------------------------------------------------------------------
@@ -371,12 +390,11 @@ class _Work:
     """The buffers of ``_newton`` for a set of runs: the arcs' coefficients (their constant S0 c
     and b rows set), the lengths as complex rows (s0, s1 set: ``_lengths``), the node counts."""
 
-    __slots__ = ("coef", "lc", "nodes")
+    __slots__ = ("arcs", "lc", "nodes")
 
     def __init__(self, p: _Problem, count: np.ndarray) -> None:
         size = count.shape[1]
-        self.coef = np.empty((3, 3, size))
-        self.coef[0, 0], self.coef[1, 0] = p.th0, p.s0k0
+        self.arcs = _arc_buffer(p)
         self.lc = np.empty((3, size), complex)
         self.lc[0], self.lc[2] = p.cx[:2]
         self.nodes = _Nodes(count)
@@ -407,7 +425,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     nlive = size
     work = _Work(p, count)
     for it in range(1, 2 * MAX_ITER + 1):
-        coef, aux = _arcs(p, sm, u, work.coef)
+        coef, aux = _arcs(p, sm, u, work.arcs)
         m = _quad_moments(coef, work.nodes)
         lc = work.lc
         lc[1] = sm
