@@ -392,40 +392,52 @@ class _Work:
 
     __slots__ = ("arcs", "lc", "nodes")
 
-    def __init__(self, p: _Problem, count: np.ndarray) -> None:
+    def __init__(self, p: _Problem, count: np.ndarray, arcs: tuple | None = None) -> None:
         size = count.shape[1]
-        self.arcs = _arc_buffer(p)
+        self.arcs = _arc_buffer(p) if arcs is None else arcs
         self.lc = np.empty((3, size), complex)
         self.lc[0], self.lc[2] = p.cx[:2]
         self.nodes = _Nodes(count)
 
 
-def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None) -> tuple:
+def _counts(p: _Problem, sm: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """The node counts (arc, M) of the arcs at (sM, u)."""
+    return nodes_each(_arc_slopes(_arcs(p, sm, u)[0]))
+
+
+def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launch: tuple | None = None,
+            first: tuple | None = None) -> tuple:
     """Newton on (sM, u) by quadrature, each arc with its own node count ``count`` (arc, M).
 
     A run is one problem iterated from one start.  Each iteration evaluates F at the current
     point and then steps; a run stops on an evaluation with |F| <= NEWTON_TOL (or a non-finite
     F: it never recovers), or after MAX_ITER evaluations, so F and M_0 returned belong to the
-    returned point.  ``launch`` = (at, fallback start (sM, u), its node counts): each run still
-    iterating after its evaluation ``at`` gets a companion run, the same problem from the
-    fallback start, which then iterates alongside (runs do not interact: see ``_newton_both``).
-    A finished run may stay in the arrays and go on stepping; nothing of it is used.
+    returned point.  ``launch`` = (at, fallback start (sM, u)): each run still iterating after
+    its evaluation ``at`` gets a companion run, the same problem from the fallback start, which
+    then iterates alongside (runs do not interact: see ``_newton_both``).  ``first``: the arcs at
+    the start already made, (``_arc_buffer``, aux).  A finished run may stay in the arrays and go
+    on stepping; nothing of it is used.
 
     Returns, per run (0..M-1 from the start, M + j the fallback run of problem j where launched),
     sM, u, F, M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
     """
     size = sm.size
     runs = 2 * size if launch is not None else size
-    out_sm, out_u, out_f = np.full(runs, np.nan), np.full(runs, np.nan), np.full(runs, np.nan, complex)
-    out_m0, out_it = np.full((3, runs), np.nan, complex), np.zeros(runs, np.intp)
+    # (every run is recorded when it stops; the fallback slots of problems never launched stay unset)
+    out_sm, out_u, out_f = np.empty(runs), np.empty(runs), np.empty(runs, complex)
+    out_m0, out_it = np.empty((3, runs), complex), np.empty(runs, np.intp)
     launched = np.zeros(size, bool)
     run = np.arange(size)  # each run's id
     born = np.zeros(size, np.intp)  # the iteration after which it started (its evaluations: it - born)
     live = np.ones(size, bool)  # not finished
     nlive = size
-    work = _Work(p, count)
+    work = _Work(p, count, None if first is None else first[0])
     for it in range(1, 2 * MAX_ITER + 1):
-        coef, aux = _arcs(p, sm, u, work.arcs)
+        if first is not None:
+            coef, aux = first[0][0], first[1]
+            first = None
+        else:
+            coef, aux = _arcs(p, sm, u, work.arcs)
         m = _quad_moments(coef, work.nodes)
         lc = work.lc
         lc[1] = sm
@@ -447,9 +459,11 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             loc = np.flatnonzero(live)
             j = run[loc]  # their problems (all runs are still from the start)
             launched[j] = True
-            p = p.join(p.take(loc))
-            sm, u = np.concatenate([sm, launch[1][0][j]]), np.concatenate([u, launch[1][1][j]])
-            count = np.concatenate([count, launch[2][:, j]], axis=1)
+            pj = p.take(loc)
+            smj, uj = launch[1][0][j], launch[1][1][j]
+            p = p.join(pj)
+            count = np.concatenate([count, _counts(pj, smj, uj)], axis=1)
+            sm, u = np.concatenate([sm, smj]), np.concatenate([u, uj])
             run, born = np.concatenate([run, size + j]), np.concatenate([born, np.full(j.size, it)])
             live = np.concatenate([live, np.ones(j.size, bool)])
             nlive += j.size
@@ -495,7 +509,8 @@ def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.nda
     for the final arcs (GL_TABLE), the closed form beyond them, and, where |F| then misses
     CHECK_TOL although it is within NEAR_TOL, Newton on the closed-form residual.
 
-    Returns (converged, extra evaluations) per run; sm, u, f and m0 are updated in place.
+    Returns (converged, extra evaluations) per run, and the arcs at the returned (sM, u) (None
+    where the closed-form fallback moved some); sm, u, f and m0 are updated in place.
     """
     coef = _arcs(p, sm, u)[0]
     slopes = _arc_slopes(coef)
@@ -511,14 +526,18 @@ def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.nda
             m0[:, closed] = _closed_m0(coef[:, :, closed])
         redo = np.flatnonzero(redo)
         f[redo] = _residual(_lengths(p.s0[redo], sm[redo], p.s1[redo]), m0[:, redo])
-    conv = np.abs(f) <= CHECK_TOL
+    af = np.abs(f)
+    conv = af <= CHECK_TOL
     extra = np.zeros(sm.size, np.intp)
-    near = np.flatnonzero(~conv & (np.abs(f) <= NEAR_TOL))
+    if conv.all():
+        return conv, extra, coef
+    near = np.flatnonzero(~conv & (af <= NEAR_TOL))
     if near.size:  # nearly there: Newton on the closed-form residual, on those runs only
         smn, un, fn, m0n, itn = _newton_closed(p.take(near), sm[near], u[near], CLOSED_ITER)
         sm[near], u[near], f[near], m0[:, near], extra[near] = smn, un, fn, m0n, itn
         conv[near] = np.abs(fn) <= CHECK_TOL
-    return conv, extra
+        coef = None
+    return conv, extra, coef
 
 
 def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
@@ -528,30 +547,38 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
     not iterate alone twice in a row, a problem still iterating after FALLBACK_AT evaluations
     gets its fallback run at once, beside the first (``_newton``'s launch); the other failures
     get theirs afterwards.  Returns (sM, u, converged, M_0 (arc, M), evaluations per problem:
-    both runs' where the fallback's result is used).
+    both runs' where the fallback's result is used, the arcs at the returned (sM, u) or None).
     """
     size = p.th0.size
-    count = nodes_each(_arc_slopes(_arcs(p, *start)[0]))
-    count_fb = nodes_each(_arc_slopes(_arcs(p, *fallback)[0]))
-    sm, u, f, m0, evals, launched = _newton(p, *start, count, (FALLBACK_AT, fallback, count_fb))
+    buf = _arc_buffer(p)
+    aux = _arcs(p, *start, buf)[1]
+    count = nodes_each(_arc_slopes(buf[0]))
+    sm, u, f, m0, evals, launched = _newton(p, *start, count, (FALLBACK_AT, fallback), (buf, aux))
     sm_s, u_s, f_s, m0_s, ev_s = sm[:size], u[:size], f[:size], m0[:, :size], evals[:size]  # (views)
-    conv, extra = _check(p, sm_s, u_s, f_s, m0_s, count)
+    conv, extra, coef = _check(p, sm_s, u_s, f_s, m0_s, count)
     ev_s += extra
+    if conv.all():
+        return sm_s, u_s, conv, m0_s, ev_s, coef
     j = np.flatnonzero(~conv & launched)  # the launched fallback runs' results where the start's failed
     if j.size:
         r = size + j
+        pj = p.take(j)
         smj, uj, fj, m0j = sm[r], u[r], f[r], m0[:, r]
-        convj, extraj = _check(p.take(j), smj, uj, fj, m0j, count_fb[:, j])
+        convj, extraj, _ = _check(pj, smj, uj, fj, m0j, _counts(pj, fallback[0][j], fallback[1][j]))
         sm_s[j], u_s[j], conv[j], m0_s[:, j] = smj, uj, convj, m0j
         ev_s[j] += evals[r] + extraj
+        coef = None
     late = np.flatnonzero(~conv & ~launched)  # failures without a fallback run yet: theirs now
     if late.size:
         pl = p.take(late)
-        sml, ul, fl, m0l, evl, _ = _newton(pl, fallback[0][late], fallback[1][late], count_fb[:, late])
-        convl, extral = _check(pl, sml, ul, fl, m0l, count_fb[:, late])
+        sml, ul = fallback[0][late], fallback[1][late]
+        count_l = _counts(pl, sml, ul)
+        sml, ul, fl, m0l, evl, _ = _newton(pl, sml, ul, count_l)
+        convl, extral, _ = _check(pl, sml, ul, fl, m0l, count_l)
         sm_s[late], u_s[late], conv[late], m0_s[:, late] = sml, ul, convl, m0l
         ev_s[late] += evl + extral
-    return sm_s, u_s, conv, m0_s, ev_s
+        coef = None
+    return sm_s, u_s, conv, m0_s, ev_s, coef
 
 
 def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndarray) -> tuple:
@@ -629,10 +656,11 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
 
     s0, s1, start, fallback = _initial_guess(th0, th1, kk0, kk1)
     p = _Problem.new(th0, th1, kk0, kk1, s0, s1)
-    sm, u, conv, m0, evals = _newton_both(p, start, fallback)
+    sm, u, conv, m0, evals, coef = _newton_both(p, start, fallback)
 
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
-    coef, _ = _arcs(p, sm, u)
+    if coef is None:
+        coef = _arcs(p, sm, u)[0]
     rot = lam * (np.cos(phi) + 1j * np.sin(phi))  # normalized -> world displacement
     pos = x0 + 1j * y0
     segs = []
