@@ -598,17 +598,17 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
     phase = th0[:, None] + _G1_T * ((delta - a)[:, None] + _G1_T * a[:, None])
     x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)  # (each row by itself)
     length = 2.0 / np.maximum(x0, 1e-3)  # chord 2
-    ka = (delta - a) / length  # G1 curvature at the start and at the end
-    kb = (delta + a) / length
+    kab = np.empty((2, length.size))  # G1 curvature at the start and at the end
+    np.subtract(delta, a, out=kab[0])
+    np.add(delta, a, out=kab[1])
+    kab /= length
+    ka, kb = kab
     l3 = length / 3.0
-
-    def outer(k_end, k_g1):
-        # the paper's limits: turning by the curvature mismatch <= D_MIN, total <= D_MAX
-        s = np.minimum(l3, 2.0 * D_MIN / np.maximum(np.abs(k_end - k_g1), 1e-300))
-        return np.minimum(s, 2.0 * D_MAX / np.maximum(np.abs(k_end) + np.abs(k_g1), 1e-300))
-
-    s0 = outer(k0, ka)
-    s1 = outer(k1, kb)
+    # the outer lengths s0, s1 by the paper's limits: turning by the curvature mismatch <= D_MIN,
+    # total <= D_MAX (both ends in one pass)
+    k_end = np.stack((k0, k1))
+    s01 = np.minimum(l3, 2.0 * D_MIN / np.maximum(np.abs(k_end - kab), 1e-300))
+    s0, s1 = np.minimum(s01, 2.0 * D_MAX / np.maximum(np.abs(k_end) + np.abs(kab), 1e-300))
     sm = length - s0 - s1
     u0 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
     # u from the small-deflection linearization about the G1 curve: with the same length and a
@@ -627,8 +627,8 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     """The algorithm on 1-D arrays (each of length M, or 1 for a value shared by all problems):
     normalize, start, Newton from both starts with the check, the world frame.
 
-    Returns (ok (M,), segments [(x0, y0, theta0, kappa0, dkappa, length)] * 3, total length (M,),
-    evaluations per problem (M,)).
+    Returns (ok (M,), fields (19, M): the segments' (x0, y0, theta0, kappa0, dkappa, length) * 3
+    and the total length, evaluations per problem (M,)).
     """
     dx, dy = x1 - x0, y1 - y0
     d = np.hypot(dx, dy)
@@ -661,15 +661,19 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     # world-frame segments: lengths scale by lambda, curvature by 1/lambda, sharpness 1/lambda^2
     if coef is None:
         coef = _arcs(p, sm, u)[0]
+    fields = np.empty((19, size))
     rot = lam * (np.cos(phi) + 1j * np.sin(phi))  # normalized -> world displacement
     pos = x0 + 1j * y0
-    segs = []
-    for (c, b, a), ln, mi in zip(coef.transpose(1, 0, 2), (s0, sm, s1), m0):
-        big = lam * ln
-        segs.append((pos.real, pos.imag, c + phi, b / big, a / (big * big), big))
+    for i, ((c, b, a), ln, mi) in enumerate(zip(coef.transpose(1, 0, 2), (s0, sm, s1), m0)):
+        px, py, th, kap, dk, big = fields[6 * i : 6 * i + 6]
+        np.multiply(lam, ln, out=big)
+        px[:], py[:] = pos.real, pos.imag  # (a shared start state broadcasts)
+        np.add(c, phi, out=th)
+        np.divide(b, big, out=kap)
+        np.divide(a, big * big, out=dk)
         pos = pos + rot * (ln * mi)
     # end conditions, re-checked in the world frame (position from the checked M_0)
-    _, _, c2, kap2, dk2, l2 = segs[2]
+    c2, kap2, dk2, l2 = fields[14:18]
     th_end = c2 + l2 * (kap2 + 0.5 * dk2 * l2)
     k_end = kap2 + dk2 * l2
     ok = valid & conv & (np.abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale)
@@ -677,7 +681,8 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     ok = ok & (np.abs(k_end - k1) * d <= 1e-9 * (1.0 + np.abs(k1) * d))
     total = s0 + sm + s1
     ok = ok & (s0 > 0.0) & (sm > 0.0) & (s1 > 0.0) & (total <= 2.0 * MAX_LENGTH_RATIO)
-    return ok, segs, lam * total, evals
+    np.multiply(lam, total, out=fields[18])
+    return ok, fields, evals
 
 
 # --------------------------------------------------------------------------------------------
@@ -765,12 +770,10 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
         seg = Clothoid._unchecked(*(nan.copy() for _ in range(6)))
         return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ok, segs, total, evals = _solve(*flat_args(arrs, shape))
-        fields = np.empty((19, ok.size))  # 3 x 6 segment fields, total length
-        for i, f in enumerate([f for sg in segs for f in sg] + [total]):
-            fields[i] = f  # (a shared start state broadcasts)
-        ok = ok & np.isfinite(fields).all(axis=0)
-    fields[:, ~ok] = np.nan
+        ok, fields, evals = _solve(*flat_args(arrs, shape))  # fields: 3 x 6 segment fields, total length
+        ok &= np.isfinite(fields).all(axis=0)
+    if not ok.all():
+        fields[:, ~ok] = np.nan
     iterations = int(evals.max())
     if shape == ():  # eight scalars: Python floats and a bool
         vals = fields[:, 0].tolist()
