@@ -419,13 +419,15 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     on stepping; nothing of it is used.
 
     Returns, per run (0..M-1 from the start, M + j the fallback run of problem j where launched),
-    sM, u, F, M_0 (arc, runs) and the evaluation count, and which problems got a fallback run.
+    sM, u, F, M_0 (arc, runs) and the evaluation count, which problems got a fallback run, and
+    the runs' arcs (3, 3, runs).
     """
     size = sm.size
     runs = 2 * size if launch is not None else size
     # (every run is recorded when it stops; the fallback slots of problems never launched stay unset)
     out_sm, out_u, out_f = np.empty(runs), np.empty(runs), np.empty(runs, complex)
     out_m0, out_it = np.empty((3, runs), complex), np.empty(runs, np.intp)
+    out_coef = np.empty((3, 3, runs))
     launched = np.zeros(size, bool)
     run = np.arange(size)  # each run's id
     born = np.zeros(size, np.intp)  # the iteration after which it started (its evaluations: it - born)
@@ -450,6 +452,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             fin = np.flatnonzero(done)
             r = run[fin]
             out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], it - born[fin]
+            out_coef[:, :, r] = coef[:, :, fin]
             live &= going
             nlive -= fin.size
             if not nlive:
@@ -474,7 +477,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
             run, born, live = run[keep], born[keep], live[keep]
             work = _Work(p, count)
-    return out_sm, out_u, out_f, out_m0, out_it, launched
+    return out_sm, out_u, out_f, out_m0, out_it, launched, out_coef
 
 
 def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int) -> tuple:
@@ -504,15 +507,15 @@ def _newton_closed(p: _Problem, sm: np.ndarray, u: np.ndarray, max_iter: int) ->
 
 
 def _check(p: _Problem, sm: np.ndarray, u: np.ndarray, f: np.ndarray, m0: np.ndarray,
-           count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The check after Newton (each run with its node counts ``count``), in place: F by rules valid
-    for the final arcs (GL_TABLE), the closed form beyond them, and, where |F| then misses
-    CHECK_TOL although it is within NEAR_TOL, Newton on the closed-form residual.
+           count: np.ndarray, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The check after Newton (each run with its node counts ``count`` and its arcs ``coef`` at
+    (sM, u)), in place: F by rules valid for the final arcs (GL_TABLE), the closed form beyond
+    them, and, where |F| then misses CHECK_TOL although it is within NEAR_TOL, Newton on the
+    closed-form residual.
 
     Returns (converged, extra evaluations) per run, and the arcs at the returned (sM, u) (None
     where the closed-form fallback moved some); sm, u, f and m0 are updated in place.
     """
-    coef = _arcs(p, sm, u)[0]
     slopes = _arc_slopes(coef)
     too_long = p.s0 + sm + p.s1 > QUAD_LENGTH_MAX
     redo = np.isfinite(f) & (too_long | (slopes > SLOPE_BOUND[count]).any(axis=0))
@@ -553,9 +556,9 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
     buf = _arc_buffer(p)
     aux = _arcs(p, *start, buf)[1]
     count = nodes_each(_arc_slopes(buf[0]))
-    sm, u, f, m0, evals, launched = _newton(p, *start, count, (FALLBACK_AT, fallback), (buf, aux))
+    sm, u, f, m0, evals, launched, arcs = _newton(p, *start, count, (FALLBACK_AT, fallback), (buf, aux))
     sm_s, u_s, f_s, m0_s, ev_s = sm[:size], u[:size], f[:size], m0[:, :size], evals[:size]  # (views)
-    conv, extra, coef = _check(p, sm_s, u_s, f_s, m0_s, count)
+    conv, extra, coef = _check(p, sm_s, u_s, f_s, m0_s, count, arcs[:, :, :size])
     ev_s += extra
     if conv.all():
         return sm_s, u_s, conv, m0_s, ev_s, coef
@@ -564,7 +567,7 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
         r = size + j
         pj = p.take(j)
         smj, uj, fj, m0j = sm[r], u[r], f[r], m0[:, r]
-        convj, extraj, _ = _check(pj, smj, uj, fj, m0j, _counts(pj, fallback[0][j], fallback[1][j]))
+        convj, extraj, _ = _check(pj, smj, uj, fj, m0j, _counts(pj, fallback[0][j], fallback[1][j]), arcs[:, :, r])
         sm_s[j], u_s[j], conv[j], m0_s[:, j] = smj, uj, convj, m0j
         ev_s[j] += evals[r] + extraj
         coef = None
@@ -573,8 +576,8 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
         pl = p.take(late)
         sml, ul = fallback[0][late], fallback[1][late]
         count_l = _counts(pl, sml, ul)
-        sml, ul, fl, m0l, evl, _ = _newton(pl, sml, ul, count_l)
-        convl, extral, _ = _check(pl, sml, ul, fl, m0l, count_l)
+        sml, ul, fl, m0l, evl, _, arcs_l = _newton(pl, sml, ul, count_l)
+        convl, extral, _ = _check(pl, sml, ul, fl, m0l, count_l, arcs_l)
         sm_s[late], u_s[late], conv[late], m0_s[:, late] = sml, ul, convl, m0l
         ev_s[late] += evl + extral
         coef = None
