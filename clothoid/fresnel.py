@@ -397,3 +397,51 @@ def moments(nk: int, coef: np.ndarray) -> np.ndarray:
     if anyneg:
         y *= sgn
     return x + 1j * y
+
+
+#: arcs per call of ``_m0_fresnel`` in ``m0_each``: its 2 z values per arc times _NCOEF within
+#: _pow_rows' running-product size (the path a single call of ``moments`` takes)
+_EACH_CHUNK = 512 // (2 * _NCOEF)
+
+
+def m0_each(coef: np.ndarray) -> np.ndarray:
+    """M_0 of G separate calls of :func:`moments` at once: ``m0_each(coef)[g]`` is
+    ``moments(1, coef[g])[0]`` to the last bit; coef (G, 3, n) (rows c, b, a), complex (G, n).
+
+    For a caller whose results must not depend on the batch around a problem (the G2 fit's check,
+    one call per problem): each call's regimes and series lengths are its own, as in ``moments``;
+    the elements of every call that take the Fresnel form go through it together (elementwise, in
+    chunks small enough that its powers are running products, as for one call's few elements),
+    and the series regime is evaluated call by call.
+    """
+    g_size, _, n = coef.shape
+    mid = _MID @ coef  # (G, 3, n): each call's own product
+    am = np.abs(mid[:, :2]).max(axis=2)  # (G, 2): each call's largest |a|, |b_m|
+    out = np.empty((g_size, n), complex)
+    series = (am[:, 0] < A_TAYLOR) & (am[:, 1] < B_SMALL)  # all in the series regime
+    for g in np.flatnonzero(series):
+        out[g] = _taylor_ab(1, mid[g], *am[g].tolist())[0]
+    rest = np.flatnonzero(~series)
+    if not rest.size:
+        return out
+    c, b, a = coef[rest].transpose(1, 0, 2)  # (G', n) each
+    sgn = np.where(a < 0.0, -1.0, 1.0)  # (a call without a < 0 is unchanged: x * 1 = x)
+    a, b, c = a * sgn, b * sgn, c * sgn
+    mid = mid[rest] * sgn[:, None, :]
+    taylor = (a < A_TAYLOR) & (np.abs(mid[:, 1]) < B_SMALL)
+    x = np.empty(a.shape)
+    y = np.empty(a.shape)
+    for i in np.flatnonzero(taylor.any(axis=1)):
+        it = np.flatnonzero(taylor[i])
+        midt = mid[i][:, it]
+        mt = _taylor_ab(1, midt, *np.abs(midt[:2]).max(axis=1).tolist())
+        x[i, it], y[i, it] = mt.real[0], mt.imag[0]
+    fres = np.flatnonzero(~taylor)  # (flat indices into (G', n))
+    ar, br, cr = a.ravel()[fres], b.ravel()[fres], c.ravel()[fres]
+    xf, yf = x.reshape(-1), y.reshape(-1)  # (views)
+    for lo in range(0, fres.size, _EACH_CHUNK):
+        part = slice(lo, lo + _EACH_CHUNK)
+        xf[fres[part]], yf[fres[part]] = _m0_fresnel(ar[part], br[part], cr[part])
+    y *= sgn
+    out[rest] = x + 1j * y
+    return out

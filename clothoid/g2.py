@@ -83,7 +83,7 @@ import numpy as np
 from clothoid._args import MAX_ANGLE, as_real_array, check_angles, check_arrays, flat_args, wrap_angle
 from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes_each
 from clothoid.curve import Clothoid
-from clothoid.fresnel import moments as _closed_moments
+from clothoid.fresnel import m0_each
 from clothoid.g1 import guess_a
 
 __all__ = ["fit_g2", "G2Result"]
@@ -217,13 +217,11 @@ def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, ou
 def _closed_m0(coef: np.ndarray) -> np.ndarray:
     """M_0 of the three arcs coef (3, 3, M) in closed form (clothoid.fresnel): complex (arc, M).
 
-    One problem per call: the closed form's series lengths follow the largest argument of a call,
-    so a batched call would make a problem's last bits depend on the others.
+    As one call per problem: the closed form's series lengths follow the largest argument of a
+    call, so a batched call would make a problem's last bits depend on the others
+    (``clothoid.fresnel.m0_each``).
     """
-    out = np.empty((3, coef.shape[2]), complex)
-    for j in range(coef.shape[2]):
-        out[:, j] = _closed_moments(1, np.ascontiguousarray(coef[:, :, j]))[0]
-    return out
+    return m0_each(np.ascontiguousarray(coef.transpose(2, 0, 1))).T
 
 
 # --------------------------------------------------------------------------------------------

@@ -196,3 +196,25 @@ def test_real_numbers_of_any_type_give_the_float_answer():
     x, y = generalized_fresnel(1, np.int64(2), np.float32(0.5))
     xr, yr = generalized_fresnel(1.0, 2.0, 0.5)
     assert np.array_equal(x, xr) and np.array_equal(y, yr)
+
+
+def test_m0_each_is_each_call_of_moments_to_the_bit():
+    """``m0_each`` (the G2 check's closed form for many problems at once) gives, for each group of
+    three phases, the bits of ``moments(1, .)`` called on that group alone: all in the series regime,
+    mixed, all in the Fresnel form, negative sharpness, straddling vertices, more groups than one
+    chunk of the Fresnel form."""
+    from clothoid.fresnel import m0_each, moments
+
+    rng = np.random.default_rng(31)
+    g = 400
+    scale = rng.choice([0.1, 0.8, 3.0, 30.0, 300.0], (g, 1, 3))  # per phase: series or Fresnel regime
+    coef = np.empty((g, 3, 3))
+    coef[:, 0] = rng.uniform(-math.pi, math.pi, (g, 3))  # c
+    coef[:, 1:] = rng.normal(size=(g, 2, 3)) * scale  # b, a
+    coef[:5, 1:] = 0.01  # some all in the series regime
+    coef[5:10, 2] = 0.0  # circular arcs
+    coef[10:15, 1], coef[10:15, 2] = -40.0, 60.0  # the vertex -b/a inside [0, 1]
+    out = m0_each(coef)
+    for j in range(g):
+        assert np.array_equal(out[j].view(np.uint64), moments(1, coef[j].copy())[0].view(np.uint64)), j
+    assert np.array_equal(m0_each(coef[7:8]), out[7:8])
