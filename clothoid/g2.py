@@ -76,6 +76,7 @@ one problem per call.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,34 +170,66 @@ class _Nodes:
         self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
 
 
-def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3) -> np.ndarray:
+class _Scratch:
+    """Buffers reused from one evaluation to the next (an evaluation's large temporaries would
+    otherwise go back to the allocator, and come back as fresh pages, every time)."""
+
+    __slots__ = ("bufs",)
+
+    def __init__(self) -> None:
+        self.bufs: dict = {}
+
+    def get(self, key: str, shape: tuple, dtype=float) -> np.ndarray:
+        """A C-ordered array of that shape (its contents undefined), the buffer ``key``'s."""
+        size = math.prod(shape)
+        buf = self.bufs.get(key)
+        if buf is None or buf.size < size:
+            buf = self.bufs[key] = np.empty(size, dtype)
+        return buf[:size].reshape(shape)
+
+
+_LOCAL = threading.local()
+
+
+def _scratch() -> _Scratch:
+    """This thread's ``_Scratch`` for ``_newton`` (kept from one fit to the next: a fit's buffers
+    would otherwise be fresh pages each time)."""
+    scratch = getattr(_LOCAL, "scratch", None)
+    if scratch is None:
+        scratch = _LOCAL.scratch = _Scratch()
+    return scratch
+
+
+def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratch | None = None) -> np.ndarray:
     """Gauss-Legendre moments M_0..M_{nk-1} (nk <= 3) of the arcs coef (3, 3, M): complex (arc, k, M).
 
     The padded pass adds, after an arc's own terms, terms of weight 0, which leave its sums
     unchanged: every pass gives the same bits, and an arc's moments depend on nothing but its own
-    phase and node count.
+    phase and node count.  With ``scratch`` the result lives in its buffers (until its next use).
     """
+    scratch = _Scratch() if scratch is None else scratch
     size = coef.shape[2]
     flat = coef.reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
-    res = np.empty((nk, 3 * size), complex)
+    res = scratch.get("res", (nk, 3 * size), complex)
     if nodes.padded is not None:  # one pass
         t, t2h, w = nodes.padded
-        _gl_sums(flat, t, t2h, w[:, :nk], res.view(float).reshape(nk, 3 * size, 2))
+        _gl_sums(flat, t, t2h, w[:, :nk], res.view(float).reshape(nk, 3 * size, 2), scratch)
     else:  # by node count, in sorted order, a chunk of arcs a call
-        flat = flat[:, nodes.order]
-        res_sorted = np.empty_like(res)
+        flat = np.take(flat, nodes.order, axis=1, out=scratch.get("flat", (3, 3 * size)), mode="clip")
+        res_sorted = scratch.get("sorted", (nk, 3 * size), complex)
         out = res_sorted.view(float).reshape(nk, 3 * size, 2)
         for n, lo, hi in nodes.groups:
             t, t2h, w = _rule(n)
             w = w[:, :nk]
             for start in range(lo, hi, CHUNK):
                 part = slice(start, min(start + CHUNK, hi))
-                _gl_sums(flat[:, part], t, t2h, w, out[:, part])
+                _gl_sums(flat[:, part], t, t2h, w, out[:, part], scratch)
         res[:, nodes.order] = res_sorted
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
-def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, out: np.ndarray) -> None:
+def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, out: np.ndarray,
+             scratch: _Scratch) -> None:
     """out[k, j] = sum_n w[n, k] e^{i (c + b t_n + a t_n^2/2)} for arcs coef = (c|b|a, K), in place.
 
     t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K, 2) or
@@ -205,13 +238,15 @@ def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, ou
     for every arc alike.
     """
     c, b, a = coef
-    phase = t * b  # (node, arc)
+    n, size = t.shape[0], coef.shape[1]
+    phase = np.multiply(t, b, out=scratch.get("phase", (n, size)))  # (node, arc)
     phase += c
-    phase += t2h * a
-    e = np.empty(phase.shape + (2,))  # (node, arc, cos|sin)
+    phase += np.multiply(t2h, a, out=scratch.get("tmp", (n, size)))
+    e = scratch.get("e", (n, size, 2))  # (node, arc, cos|sin)
     np.cos(phase, out=e[..., 0])
     np.sin(phase, out=e[..., 1])
-    np.add.reduce(e[:, None] * w, axis=0, out=out)
+    prod = np.multiply(e[:, None], w, out=scratch.get("prod", (n, w.shape[1], size, 2)))
+    np.add.reduce(prod, axis=0, out=out)
 
 
 def _closed_m0(coef: np.ndarray) -> np.ndarray:
@@ -277,10 +312,10 @@ class _Problem:
         return _Problem(np.concatenate([self.rows, other.rows], axis=1))
 
 
-def _arc_buffer(p: _Problem) -> tuple[np.ndarray, list]:
-    """An array for the arcs' coefficients of p's problems, its S0 c and b rows (th0, s0 K0) set,
-    and its rows [c0, c1, c2, b0, b1, b2, a0, a1, a2] (views)."""
-    coef = np.empty((3, 3, p.rows.shape[1]))
+def _arc_buffer(p: _Problem, coef: np.ndarray | None = None) -> tuple[np.ndarray, list]:
+    """An array (``coef``, or a new one) for the arcs' coefficients of p's problems, its S0 c and b
+    rows (th0, s0 K0) set, and its rows [c0, c1, c2, b0, b1, b2, a0, a1, a2] (views)."""
+    coef = np.empty((3, 3, p.rows.shape[1])) if coef is None else coef
     coef[0, 0], coef[1, 0] = p.th0, p.s0k0
     return coef, [coef[q, i] for q in range(3) for i in range(3)]
 
@@ -385,15 +420,16 @@ def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
 
 
 class _Work:
-    """The buffers of ``_newton`` for a set of runs: the arcs' coefficients (their constant S0 c
-    and b rows set), the lengths as complex rows (s0, s1 set: ``_lengths``), the node counts."""
+    """The buffers of ``_newton`` for a set of runs (in ``scratch``): the arcs' coefficients (their
+    constant S0 c and b rows set; or ``arcs``), the lengths as complex rows (s0, s1 set:
+    ``_lengths``), the node counts."""
 
     __slots__ = ("arcs", "lc", "nodes")
 
-    def __init__(self, p: _Problem, count: np.ndarray, arcs: tuple | None = None) -> None:
+    def __init__(self, p: _Problem, count: np.ndarray, scratch: _Scratch, arcs: tuple | None = None) -> None:
         size = count.shape[1]
-        self.arcs = _arc_buffer(p) if arcs is None else arcs
-        self.lc = np.empty((3, size), complex)
+        self.arcs = _arc_buffer(p, scratch.get("coef", (3, 3, size))) if arcs is None else arcs
+        self.lc = scratch.get("lc", (3, size), complex)
         self.lc[0], self.lc[2] = p.cx[:2]
         self.nodes = _Nodes(count)
 
@@ -431,14 +467,15 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     born = np.zeros(size, np.intp)  # the iteration after which it started (its evaluations: it - born)
     live = np.ones(size, bool)  # not finished
     nlive = size
-    work = _Work(p, count, None if first is None else first[0])
+    scratch = _scratch()
+    work = _Work(p, count, scratch, None if first is None else first[0])
     for it in range(1, 2 * MAX_ITER + 1):
         if first is not None:
             coef, aux = first[0][0], first[1]
             first = None
         else:
             coef, aux = _arcs(p, sm, u, work.arcs)
-        m = _quad_moments(coef, work.nodes)
+        m = _quad_moments(coef, work.nodes, 3, scratch)
         lc = work.lc
         lc[1] = sm
         f = _residual(lc, m[:, 0])
@@ -468,13 +505,13 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             run, born = np.concatenate([run, size + j]), np.concatenate([born, np.full(j.size, it)])
             live = np.concatenate([live, np.ones(j.size, bool)])
             nlive += j.size
-            work = _Work(p, count)
+            work = _Work(p, count, scratch)
         dead = live.size - nlive
         if dead and (dead >= COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
             keep = np.flatnonzero(live)
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
             run, born, live = run[keep], born[keep], live[keep]
-            work = _Work(p, count)
+            work = _Work(p, count, scratch)
     return out_sm, out_u, out_f, out_m0, out_it, launched, out_coef
 
 
