@@ -39,6 +39,9 @@ def gl(n: int, nk: int = 3) -> tuple[np.ndarray, np.ndarray]:
     return _CACHE[key]
 
 
+_NODES_OF = np.append(GL_NODES, GL_NODES[-1])  # by searchsorted's index: beyond the table, its last row
+
+
 def nodes_each(slope: np.ndarray) -> np.ndarray:
-    """Node count per problem for an array of phase slopes."""
-    return GL_NODES[np.minimum(np.searchsorted(GL_SLOPES, slope), len(GL_TABLE) - 1)]
+    """Node count per problem for an array of phase slopes (the last row's count beyond the table)."""
+    return _NODES_OF[np.searchsorted(GL_SLOPES, slope)]

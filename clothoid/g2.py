@@ -485,9 +485,13 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
         done = live > going  # live and not going on
         if done.any():
             fin = np.flatnonzero(done)
-            r = run[fin]
-            out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], it - born[fin]
-            out_coef[:, :, r] = coef[:, :, fin]
+            if fin.size == live.size:  # all the runs here
+                out_sm[run], out_u[run], out_f[run], out_m0[:, run], out_it[run] = sm, u, f, m[:, 0], it - born
+                out_coef[:, :, run] = coef
+            else:
+                r = run[fin]
+                out_sm[r], out_u[r], out_f[r], out_m0[:, r], out_it[r] = sm[fin], u[fin], f[fin], m[:, 0, fin], it - born[fin]
+                out_coef[:, :, r] = coef[:, :, fin]
             live &= going
             nlive -= fin.size
             if not nlive:
