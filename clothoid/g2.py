@@ -149,10 +149,10 @@ class _Nodes:
     count's arcs form one slice (``groups``: [(n, lo, hi)] in the sorted order).
     """
 
-    __slots__ = ("count", "padded", "order", "groups")
+    __slots__ = ("count", "padded", "order", "groups", "bufs")
 
     def __init__(self, count: np.ndarray) -> None:
-        self.count = count
+        self.count, self.bufs = count, None
         flat = count.ravel()
         nmax = int(flat.max()) if flat.size else GL_TABLE[0][0]
         waste = nmax * flat.size - int(flat.sum())
@@ -168,6 +168,17 @@ class _Nodes:
         self.padded, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
         ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
         self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
+
+    def pass_buffers(self, scratch: "_Scratch", nk: int) -> tuple:
+        """For the one pass: (its weights for nk moments, ``_gl_sums``' buffers, the result (nk, 3M)
+        complex), in ``scratch``, made once for these arcs."""
+        if self.bufs is None or self.bufs[0] is not scratch or self.bufs[1] != nk:
+            t, _, w = self.padded
+            n, size = t.shape[0], self.count.size
+            res = scratch.get("res", (nk, size), complex)
+            self.bufs = (scratch, nk, w[:, :nk], _gl_buffers(scratch, n, nk, size), res,
+                         res.view(float).reshape(nk, size, 2))
+        return self.bufs[2:]
 
 
 class _Scratch:
@@ -210,11 +221,12 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
     scratch = _Scratch() if scratch is None else scratch
     size = coef.shape[2]
     flat = coef.reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
-    res = scratch.get("res", (nk, 3 * size), complex)
     if nodes.padded is not None:  # one pass
-        t, t2h, w = nodes.padded
-        _gl_sums(flat, t, t2h, w[:, :nk], res.view(float).reshape(nk, 3 * size, 2), scratch)
+        t, t2h, _ = nodes.padded
+        w, bufs, res, out = nodes.pass_buffers(scratch, nk)
+        _gl_sums(flat, t, t2h, w, out, bufs)
     else:  # by node count, in sorted order, a chunk of arcs a call
+        res = scratch.get("res", (nk, 3 * size), complex)
         flat = np.take(flat, nodes.order, axis=1, out=scratch.get("flat", (3, 3 * size)), mode="clip")
         res_sorted = scratch.get("sorted", (nk, 3 * size), complex)
         out = res_sorted.view(float).reshape(nk, 3 * size, 2)
@@ -223,30 +235,35 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
             w = w[:, :nk]
             for start in range(lo, hi, CHUNK):
                 part = slice(start, min(start + CHUNK, hi))
-                _gl_sums(flat[:, part], t, t2h, w, out[:, part], scratch)
+                _gl_sums(flat[:, part], t, t2h, w, out[:, part], _gl_buffers(scratch, n, nk, part.stop - start))
         res[:, nodes.order] = res_sorted
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
+def _gl_buffers(scratch: _Scratch, n: int, nk: int, size: int) -> tuple:
+    """``_gl_sums``' temporaries for n nodes, nk moments and size arcs, in ``scratch``."""
+    phase, tmp = scratch.get("phase", (n, size)), scratch.get("tmp", (n, size))
+    e = scratch.get("e", (n, size, 2))  # (node, arc, cos|sin)
+    return phase, tmp, e[..., 0], e[..., 1], e[:, None], scratch.get("prod", (n, nk, size, 2))
+
+
 def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, out: np.ndarray,
-             scratch: _Scratch) -> None:
+             bufs: tuple) -> None:
     """out[k, j] = sum_n w[n, k] e^{i (c + b t_n + a t_n^2/2)} for arcs coef = (c|b|a, K), in place.
 
     t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K, 2) or
     (n, k, 1, 1); out: float (k, K, 2), the real and imaginary parts (a complex array's floats).
     The sum over the nodes runs along the leading axis: sequentially, in the order of the nodes,
-    for every arc alike.
+    for every arc alike.  ``bufs``: ``_gl_buffers``.
     """
     c, b, a = coef
-    n, size = t.shape[0], coef.shape[1]
-    phase = np.multiply(t, b, out=scratch.get("phase", (n, size)))  # (node, arc)
+    phase, tmp, cos, sin, e, prod = bufs
+    np.multiply(t, b, out=phase)  # (node, arc)
     phase += c
-    phase += np.multiply(t2h, a, out=scratch.get("tmp", (n, size)))
-    e = scratch.get("e", (n, size, 2))  # (node, arc, cos|sin)
-    np.cos(phase, out=e[..., 0])
-    np.sin(phase, out=e[..., 1])
-    prod = np.multiply(e[:, None], w, out=scratch.get("prod", (n, w.shape[1], size, 2)))
-    np.add.reduce(prod, axis=0, out=out)
+    phase += np.multiply(t2h, a, out=tmp)
+    np.cos(phase, out=cos)
+    np.sin(phase, out=sin)
+    np.add.reduce(np.multiply(e, w, out=prod), axis=0, out=out)
 
 
 def _closed_m0(coef: np.ndarray) -> np.ndarray:
