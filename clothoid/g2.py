@@ -697,15 +697,18 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
         t0 = np.where(np.abs(t0) > 64.0, wrap_angle(t0), t0)
     if np.abs(t1).max() > 64.0:
         t1 = np.where(np.abs(t1) > 64.0, wrap_angle(t1), t1)
-    th0 = wrap_angle(t0 - phi)
-    th1 = wrap_angle(t1 - phi)
-    size = max(th0.size, th1.size, k0.size, k1.size, d.size)
-    th0, th1, k0, k1, d = (v if v.size == size else np.broadcast_to(v, (size,)) for v in (th0, th1, k0, k1, d))
+    size = max(v.size for v in (x0, y0, t0, k0, x1, y1, t1, k1))
+    th = np.empty((2, size))
+    np.subtract(t0, phi, out=th[0])
+    np.subtract(t1, phi, out=th[1])
+    th0, th1 = th = wrap_angle(th)
+    k0, k1, d = (v if v.size == size else np.broadcast_to(v, (size,)) for v in (k0, k1, d))
     scale = np.maximum(np.maximum(np.abs(x0), np.abs(y0)), np.maximum(np.abs(x1), np.abs(y1)))
     valid = d > 64.0 * 2.2e-16 * scale
     # both headings straight back along the chord: ill-posed (the solutions on either side of
     # this configuration differ: an S-curve, or ever larger loops), reported as no solution
-    valid = valid & ((np.abs(th0) < math.pi - 1e-12) | (np.abs(th1) < math.pi - 1e-12))
+    ahead = np.abs(th) < math.pi - 1e-12
+    valid = valid & (ahead[0] | ahead[1])
     lam = 0.5 * d
     kk0, kk1 = k0 * lam, k1 * lam
     if not valid.all():  # replace invalid problems by a harmless one (finite iterations)
@@ -721,16 +724,19 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     if coef is None:
         coef = _arcs(p, sm, u)[0]
     fields = np.empty((19, size))
+    seg = fields[:18].reshape(3, 6, size)  # (arc, x0|y0|theta0|kappa0|dkappa|length, problem)
+    lengths = np.stack((s0, sm, s1))
+    big = np.multiply(lam, lengths, out=seg[:, 5])
+    np.add(coef[0], phi, out=seg[:, 2])
+    np.divide(coef[1], big, out=seg[:, 3])
+    np.divide(coef[2], big * big, out=seg[:, 4])
     rot = lam * (np.cos(phi) + 1j * np.sin(phi))  # normalized -> world displacement
-    pos = x0 + 1j * y0
-    for i, ((c, b, a), ln, mi) in enumerate(zip(coef.transpose(1, 0, 2), (s0, sm, s1), m0)):
-        px, py, th, kap, dk, big = fields[6 * i : 6 * i + 6]
-        np.multiply(lam, ln, out=big)
-        px[:], py[:] = pos.real, pos.imag  # (a shared start state broadcasts)
-        np.add(c, phi, out=th)
-        np.divide(b, big, out=kap)
-        np.divide(a, big * big, out=dk)
-        pos = pos + rot * (ln * mi)
+    pos = np.empty((4, size), complex)  # the arcs' start points, and the end
+    pos[0] = x0 + 1j * y0  # (a shared start state broadcasts)
+    np.multiply(rot, lengths * m0, out=pos[1:])
+    np.add.accumulate(pos, axis=0, out=pos)  # (each point from the one before)
+    seg[:, 0], seg[:, 1] = pos[:3].real, pos[:3].imag
+    pos = pos[3]
     # end conditions, re-checked in the world frame (position from the checked M_0)
     c2, kap2, dk2, l2 = fields[14:18]
     th_end = c2 + l2 * (kap2 + 0.5 * dk2 * l2)
