@@ -482,7 +482,8 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     launched = np.zeros(size, bool)
     run = np.arange(size)  # each run's id
     born = np.zeros(size, np.intp)  # the iteration after which it started (its evaluations: it - born)
-    live = np.ones(size, bool)  # not finished
+    live = np.empty(size, bool)  # not finished
+    live.fill(True)
     nlive = size
     scratch = _scratch()
     work = _Work(p, count, scratch, None if first is None else first[0])
@@ -665,7 +666,7 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
     l3 = length / 3.0
     # the outer lengths s0, s1 by the paper's limits: turning by the curvature mismatch <= D_MIN,
     # total <= D_MAX (both ends in one pass)
-    k_end = np.stack((k0, k1))
+    k_end = np.array((k0, k1))
     s01 = np.minimum(l3, 2.0 * D_MIN / np.maximum(np.abs(k_end - kab), 1e-300))
     s0, s1 = np.minimum(s01, 2.0 * D_MAX / np.maximum(np.abs(k_end) + np.abs(kab), 1e-300))
     sm = length - s0 - s1
@@ -725,7 +726,7 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
         coef = _arcs(p, sm, u)[0]
     fields = np.empty((19, size))
     seg = fields[:18].reshape(3, 6, size)  # (arc, x0|y0|theta0|kappa0|dkappa|length, problem)
-    lengths = np.stack((s0, sm, s1))
+    lengths = np.array((s0, sm, s1))
     big = np.multiply(lam, lengths, out=seg[:, 5])
     np.add(coef[0], phi, out=seg[:, 2])
     np.divide(coef[1], big, out=seg[:, 3])
