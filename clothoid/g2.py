@@ -70,8 +70,10 @@ One problem, any batch.  A single problem is a batch of one, and a problem's ans
 depend on the batch around it, to the last bit: every choice (node counts, when to stop, when
 to restart) is made per problem; the arithmetic is elementwise; the quadrature sums each arc's
 nodes in a fixed order (no matrix product, whose rounding can depend on the number of rows);
-and the closed form, whose series lengths follow the largest argument of a call, is evaluated
-one problem per call.
+and the closed form, whose series lengths follow the largest argument of a call, gives each
+problem what a call on that problem alone gives (``clothoid.fresnel.m0_each``).  Buffers for the
+large temporaries are kept per thread from one fit to the next (``_Scratch``); they hold no state
+that a result depends on.
 """
 from __future__ import annotations
 
@@ -186,9 +188,15 @@ class _Scratch:
     otherwise go back to the allocator, and come back as fresh pages, every time)."""
 
     __slots__ = ("bufs",)
+    KEEP = 1 << 23  #: bytes: a larger buffer is dropped after the fit that needed it (``trim``)
 
     def __init__(self) -> None:
         self.bufs: dict = {}
+
+    def trim(self) -> None:
+        """Drop the buffers larger than KEEP bytes (a huge batch's, not worth holding)."""
+        for key in [k for k, b in self.bufs.items() if b.nbytes > self.KEEP]:
+            del self.bufs[key]
 
     def get(self, key: str, shape: tuple, dtype=float) -> np.ndarray:
         """A C-ordered array of that shape (its contents undefined), the buffer ``key``'s."""
@@ -534,6 +542,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
             run, born, live = run[keep], born[keep], live[keep]
             work = _Work(p, count, scratch)
+    scratch.trim()
     return out_sm, out_u, out_f, out_m0, out_it, launched, out_coef
 
 
