@@ -105,13 +105,13 @@ FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also r
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 # Evaluation strategy only (no effect on any result): finished runs stay in the arrays, stepping
-# unused, until they are a quarter of them or COMPACT_MIN runs; one node count for every arc is
-# that rule's pass; while padding every arc to the largest node count adds at most PAD_WASTE node
-# evaluations, the arcs are integrated in one padded pass (else grouped by node count, CHUNK arcs
-# a call).
+# unused, until they are a quarter of them or COMPACT_MIN runs.  The arcs are integrated about
+# CHUNK_NODES node evaluations a call: all in one pass where they fit (with that rule if all have
+# one node count; else each padded to the largest count, if that adds at most PAD_WASTE node
+# evaluations), else grouped by node count.
 COMPACT_MIN = 32
 PAD_WASTE = 1024
-CHUNK = 1024
+CHUNK_NODES = 1 << 16
 
 _G1_T, _G1_W = gl(6, 1)[0][1], gl(6, 1)[1][:, 0]  # the fixed 6-node rule of the start's X_0
 
@@ -145,10 +145,11 @@ class _Nodes:
     """The quadrature node count of each arc of each problem, and how the arcs are integrated.
 
     ``count`` (arc, M) int.  The 3M arcs are handled flat (arc-major: index arc * M + problem).
-    Where all arcs have one count, or padding costs little (PAD_WASTE), they are integrated in one
-    pass (``padded``: that rule, or each arc padded to the largest count, its nodes, t^2/2 and
-    weights from the padded tables); else they are sorted by node count (``order``), so that each
-    count's arcs form one slice (``groups``: [(n, lo, hi)] in the sorted order).
+    Where all arcs fit one call (CHUNK_NODES) and have one count, or padding costs little
+    (PAD_WASTE), they are integrated in one pass (``padded``: that rule, or each arc padded to the
+    largest count, its nodes, t^2/2 and weights from the padded tables); else they are sorted by
+    node count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)] in
+    the sorted order).
     """
 
     __slots__ = ("count", "padded", "order", "groups", "bufs")
@@ -158,10 +159,11 @@ class _Nodes:
         flat = count.ravel()
         nmax = int(flat.max()) if flat.size else GL_TABLE[0][0]
         waste = nmax * flat.size - int(flat.sum())
-        if not waste:  # one count: its rule
+        one_pass = nmax * flat.size <= CHUNK_NODES
+        if not waste and one_pass:  # one count: its rule
             self.padded = _rule(nmax)
             return
-        if waste <= PAD_WASTE:
+        if waste <= PAD_WASTE and one_pass:
             rows = _ROW[flat]
             self.padded = (_PAD_T[:nmax].take(rows, axis=1), _PAD_T2[:nmax].take(rows, axis=1),
                            _PAD_W[:nmax].take(rows, axis=2))  # (C-ordered, unlike fancy indexing's result)
@@ -241,8 +243,9 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
         for n, lo, hi in nodes.groups:
             t, t2h, w = _rule(n)
             w = w[:, :nk]
-            for start in range(lo, hi, CHUNK):
-                part = slice(start, min(start + CHUNK, hi))
+            chunk = CHUNK_NODES // n
+            for start in range(lo, hi, chunk):
+                part = slice(start, min(start + chunk, hi))
                 _gl_sums(flat[:, part], t, t2h, w, out[:, part], _gl_buffers(scratch, n, nk, part.stop - start))
         res[:, nodes.order] = res_sorted
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
