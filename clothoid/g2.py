@@ -474,7 +474,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
     A run is one problem iterated from one start.  Each iteration evaluates F at the current
     point and then steps; a run stops on an evaluation with |F| <= NEWTON_TOL (or a non-finite
     F: it never recovers), or after MAX_ITER evaluations, so F and M_0 returned belong to the
-    returned point.  ``launch`` = (at, fallback start (sM, u)): each run still iterating after
+    returned point.  ``launch`` = (at, fallback start: ``_Fallback``): each run still iterating after
     its evaluation ``at`` gets a companion run, the same problem from the fallback start, which
     then iterates alongside (runs do not interact: see ``_newton_both``).  ``first``: the arcs at
     the start already made, (``_arc_buffer``, aux).  A finished run may stay in the arrays and go
@@ -531,7 +531,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             j = run[loc]  # their problems (all runs are still from the start)
             launched[j] = True
             pj = p.take(loc)
-            smj, uj = launch[1][0][j], launch[1][1][j]
+            smj, uj = launch[1].at(j)
             p = p.join(pj)
             count = np.concatenate([count, _counts(pj, smj, uj)], axis=1)
             sm, u = np.concatenate([sm, smj]), np.concatenate([u, uj])
@@ -636,14 +636,14 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
         r = size + j
         pj = p.take(j)
         smj, uj, fj, m0j = sm[r], u[r], f[r], m0[:, r]
-        convj, extraj, _ = _check(pj, smj, uj, fj, m0j, _counts(pj, fallback[0][j], fallback[1][j]), arcs[:, :, r])
+        convj, extraj, _ = _check(pj, smj, uj, fj, m0j, _counts(pj, *fallback.at(j)), arcs[:, :, r])
         sm_s[j], u_s[j], conv[j], m0_s[:, j] = smj, uj, convj, m0j
         ev_s[j] += evals[r] + extraj
         coef = None
     late = np.flatnonzero(~conv & ~launched)  # failures without a fallback run yet: theirs now
     if late.size:
         pl = p.take(late)
-        sml, ul = fallback[0][late], fallback[1][late]
+        sml, ul = fallback.at(late)
         count_l = _counts(pl, sml, ul)
         sml, ul, fl, m0l, evl, _, arcs_l = _newton(pl, sml, ul, count_l)
         convl, extral, _ = _check(pl, sml, ul, fl, m0l, count_l, arcs_l)
@@ -653,8 +653,23 @@ def _newton_both(p: _Problem, start: tuple, fallback: tuple) -> tuple:
     return sm_s, u_s, conv, m0_s, ev_s, coef
 
 
+class _Fallback:
+    """The fallback start (sM, u) of ``_initial_guess``, made for the problems that need it: the G1
+    curve cut at s0 and L - s1, u the G1 curvature at s0."""
+
+    __slots__ = ("sm", "ka", "kb", "s0", "length")
+
+    def __init__(self, sm, ka, kb, s0, length) -> None:
+        self.sm, self.ka, self.kb, self.s0, self.length = sm, ka, kb, s0, length
+
+    def at(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(sM, u) of the problems idx."""
+        ka = self.ka[idx]
+        return self.sm[idx], ka + (self.kb[idx] - ka) * (self.s0[idx] / self.length[idx])
+
+
 def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndarray) -> tuple:
-    """The start of Newton's method -> (s0, s1, start (sM, u), fallback start (sM, u)).
+    """The start of Newton's method -> (s0, s1, start (sM, u), fallback start: ``_Fallback``).
 
     1. G1 guess: B&F 2015's A(th0, th1) (``clothoid.g1.guess_a``, no Newton step), the phase
        th0 + (delta - A) t + A t^2 (t in [0, 1]), and its length L = 2 / X_0 with X_0 by a
@@ -667,12 +682,12 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
     """
     delta = th1 - th0
     a = guess_a(th0, th1)
-    phase = th0[:, None] + _G1_T * ((delta - a)[:, None] + _G1_T * a[:, None])
-    x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)  # (each row by itself)
-    length = 2.0 / np.maximum(x0, 1e-3)  # chord 2
-    kab = np.empty((2, length.size))  # G1 curvature at the start and at the end
+    kab = np.empty((2, delta.size))  # delta -+ A, then the G1 curvature at the start and at the end
     np.subtract(delta, a, out=kab[0])
     np.add(delta, a, out=kab[1])
+    phase = th0[:, None] + _G1_T * (kab[0][:, None] + _G1_T * a[:, None])
+    x0 = np.multiply(np.cos(phase), _G1_W, order="C").sum(axis=-1)  # (each row by itself)
+    length = 2.0 / np.maximum(x0, 1e-3)  # chord 2
     kab /= length
     ka, kb = kab
     l3 = length / 3.0
@@ -682,7 +697,6 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
     s01 = np.minimum(l3, 2.0 * D_MIN / np.maximum(np.abs(k_end - kab), 1e-300))
     s0, s1 = np.minimum(s01, 2.0 * D_MAX / np.maximum(np.abs(k_end) + np.abs(kab), 1e-300))
     sm = length - s0 - s1
-    u0 = ka + (kb - ka) * (s0 / length)  # the G1 curvature where S0 ends
     # u from the small-deflection linearization about the G1 curve: with the same length and a
     # heading error dth(s) = th_3arc(s) - th_G1(s) that varies slowly against the heading
     # itself, F ~ i e^{i th_mean} int dth ds, so ask for the same mean heading,
@@ -691,7 +705,7 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
     # linear in u, and solving it (th0 drops out) gives
     #   u = [delta (3 s0 + sM - s1) - L A - s0 K0 (L + s0 + sM) + s1 K1 (s1 + sM)] / ((s0 + sM) L).
     u = delta * (3.0 * s0 + sm - s1) - length * a - s0 * k0 * (length + s0 + sm) + s1 * k1 * (s1 + sm)
-    return s0, s1, (sm, u / ((s0 + sm) * length)), (sm, u0)
+    return s0, s1, (sm, u / ((s0 + sm) * length)), _Fallback(sm, ka, kb, s0, length)
 
 
 def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
