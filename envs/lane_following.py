@@ -105,7 +105,9 @@ class LaneFollowingEnv(gym.Env):
     about 0.2-0.5 per step, a good tracker above 0.95.
 
     **Randomization** (``randomize``, for training): at each reset, each listed key is drawn
-    uniformly from its range with the env's seeded generator; ``info["plant"]`` gives the values.
+    uniformly from its range with the env's seeded generator; ``info["plant"]`` gives the plant's
+    values. ``initial_lateral_offset_m`` and ``initial_yaw_offset_rad`` may be drawn too (the start
+    off the path, for learning to come back).
 
     **Termination**: ``completed`` when the projection reaches the end of the path; off-road when
     |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
