@@ -299,12 +299,23 @@ def _track_descriptor(track: Any) -> Any:
     return {"array": io.json_safe(getattr(track, "tolist", lambda: track)())}
 
 
+def _model_digest(controller: str, controller_kwargs: Mapping[str, Any]) -> Optional[str]:
+    """The SHA-256 of a learned controller's model file (None for the classical controllers)."""
+    from agents.learned import CONTROLLERS, model_paths, sha256_file
+
+    path = controller_kwargs.get("model_path")
+    if path is None and controller in CONTROLLERS:
+        path = model_paths(controller, int(controller_kwargs.get("seed", 0)))[0]
+    return sha256_file(path) if path is not None and Path(path).is_file() else None
+
+
 def run_id(controller: str, controller_kwargs: Mapping[str, Any], track_label: str, track: Any,
            speed_kph: float, seed: int, overrides: Mapping[str, Any]) -> str:
     """The hash (20 hex digits) of a run's full spec: :data:`FORMAT_VERSION`, the env id, the
     controller and its parameters, the track (its name; a CSV's path and content hash; an array's
-    points), the speed limit (km/h), the seed and the **complete** validated env config (defaults
-    included, so a changed default changes the id)."""
+    points), the speed limit (km/h), the seed, the **complete** validated env config (defaults
+    included, so a changed default changes the id) and, for a learned controller, its model file's
+    SHA-256 (so a retrained model is run again)."""
     import envs
     from envs.config import ENV_CONFIG
     from eval.runner import env_config
@@ -315,6 +326,9 @@ def run_id(controller: str, controller_kwargs: Mapping[str, Any], track_label: s
                "controller_kwargs": dict(sorted(controller_kwargs.items())), "track_label": track_label,
                "track": _track_descriptor(track), "speed_kph": float(speed_kph), "seed": int(seed),
                "env_config": config}
+    digest = _model_digest(controller, controller_kwargs)
+    if digest is not None:  # a retrained model is a new run, not a finished one
+        payload["model_sha256"] = digest
     text = json.dumps(io.json_safe(payload), sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 

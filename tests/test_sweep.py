@@ -360,3 +360,21 @@ def test_bench_sweep_quick_runs(tmp_path):
     assert all(r["runs"] == report["runs"] for r in report["rows"])
     assert "goal" in proc.stdout and "overhead" in proc.stdout
     assert report["projection"] and all(p["wall_s"] > 0 for p in report["projection"])
+
+
+def test_a_retrained_model_is_a_new_run(tmp_path):
+    import shutil
+
+    from agents.learned import model_paths
+    from eval.sweep import run_id
+
+    for k in (0, 1):
+        for src in model_paths("bc", k):
+            shutil.copy(src, tmp_path / f"m{k}{src.suffix}")
+    spec = ("double-lane-change", "double-lane-change", 20.0, 0, {})
+    first = run_id("bc", {"model_path": str(tmp_path / "m0.pt")}, *spec)
+    assert first == run_id("bc", {"model_path": str(tmp_path / "m0.pt")}, *spec)
+    shutil.copy(tmp_path / "m1.pt", tmp_path / "m0.pt")  # the same path, other weights
+    assert run_id("bc", {"model_path": str(tmp_path / "m0.pt")}, *spec) != first
+    assert run_id("bc", {"seed": 0}, *spec) != run_id("bc", {"seed": 1}, *spec)
+    assert run_id("clothoid", {}, *spec) == run_id("clothoid", {}, *spec)
