@@ -133,8 +133,8 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
-    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
-    assert ppo.agent_env_config(ppo.AGENTS["residual-ppo"]) == ppo.agent_env_config({}) == yaml_env  # as demos, bc
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo.agent_env_config(ppo.AGENTS["residual-ppo"]) == ppo_env
+    assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
     assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
     meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
     assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so

@@ -6,8 +6,7 @@
 One pass, top to bottom (:func:`train`):
 
 1. **The env**: ``n_envs`` training envs (:mod:`train.common`: random roads, the plant drawn per
-   episode; ``ppo`` and ``bc-ppo`` with :data:`TRAIN_ENV`'s changes: the policy acts at 20 Hz and
-   starts off the path) in a ``DummyVecEnv`` with SB3's ``VecMonitor``; for ``residual-ppo`` each is wrapped in
+   episode, with :data:`TRAIN_ENV`'s changes: the policy acts at 20 Hz and starts off the path) in a ``DummyVecEnv`` with SB3's ``VecMonitor``; for ``residual-ppo`` each is wrapped in
    :class:`ResidualEnv`, whose action is a correction to the clothoid expert's. Validation, and every
    evaluation, runs the env's default plant (policy at 100 Hz, on-path start).
 2. **The model**: SB3 ``PPO`` with the hyperparameters of ``train/hyperparams/ppo.yml`` (rl-zoo3
@@ -27,7 +26,7 @@ One pass, top to bottom (:func:`train`):
    checkpoint with the lowest validation RMS lateral error (among those that complete every road)
    is kept as the model. A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
-   at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 15 for ``residual-ppo``;
+   at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 20 for ``residual-ppo``;
    the issue's budget is 30 and 20).
 4. **Save** the kept policy weights-only with its sidecar: command, versions, the learning curve
    (validation metrics against env steps), wall and CPU time (:func:`train.common.save_model`).
@@ -49,7 +48,7 @@ import numpy as np
 
 from train import common
 
-#: How the training env of ``ppo`` and ``bc-ppo`` differs from the YAML's: the policy acts at 20 Hz (gamma 0.98
+#: How the training env of the PPO agents differs from the YAML's: the policy acts at 20 Hz (gamma 0.98
 #: then looks about 2.5 s ahead, not 0.5 s as at 100 Hz), and episodes start up to 1 m and 0.4 rad
 #: off the path, so the policy also learns to come back. Validation and evaluation keep the defaults.
 TRAIN_ENV: Dict[str, Any] = {
@@ -62,9 +61,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
-    "residual-ppo": {"timesteps": 400_000, "max_wall_s": 15 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
+    "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -2.5,
-                     "residual_scale": 0.1},  # the YAML's 100 Hz env: its models were not retrained in TRAIN_ENV's
+                     "residual_scale": 0.1, **TRAIN_ENV},
 }
 
 
