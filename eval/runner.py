@@ -35,8 +35,11 @@ _FROM_INFO = TRACE_COLUMNS[:11]
 
 #: The fields of a results row before the metrics: which run it is and how it ended.
 RUN_FIELDS: Tuple[str, ...] = ("controller", "model_seed", "track", "speed_kph", "seed", "completed", "outcome")
-#: The fields after the metrics: facts of the run's env, and the trace file.
-CONTEXT_FIELDS: Tuple[str, ...] = ("control_rate_hz", "path_length_m", "trace")
+#: The fields after the metrics: how often the controller left its main law (the clothoid
+#: controller's and the MPC's ``recovery_count`` and ``fallback_count``; empty for the others),
+#: facts of the run's env, and the trace file.
+CONTEXT_FIELDS: Tuple[str, ...] = ("recovery_cycles", "fallback_cycles", "control_rate_hz", "path_length_m",
+                                   "trace")
 
 
 def row_fields() -> List[str]:
@@ -126,6 +129,7 @@ def run_episode(controller: str, track: Any, speed_kph: float, seed: int = 0,
                                                   else dict(controller_kwargs).get("seed")), "track": str(label), "speed_kph": float(speed_kph), "seed": int(seed),
         "completed": completed, "outcome": outcome,
         **metrics.trace_metrics(trace),
+        "recovery_cycles": getattr(ctrl, "recovery_count", None), "fallback_cycles": getattr(ctrl, "fallback_count", None),
         "control_rate_hz": control_rate_hz, "path_length_m": float(path.length),
     }
     return EpisodeResult(row=row, trace=trace, reference=reference)

@@ -69,8 +69,8 @@ FIGURE_METRICS: Tuple[str, ...] = ("max_lateral_m", "rms_lateral_m", "max_yaw_ra
 MAX_FIGURES = 60
 #: Fields of a runs.csv row before the swept keys, and after the metrics.
 ROW_HEAD: Tuple[str, ...] = ("run_id", "status", "controller", "track", "speed_kph", "seed")
-ROW_TAIL: Tuple[str, ...] = ("completed", "outcome", *metrics.METRIC_NAMES, "control_rate_hz", "path_length_m",
-                             "run_s", "cpu_s", "error")
+ROW_TAIL: Tuple[str, ...] = ("completed", "outcome", *metrics.METRIC_NAMES, "recovery_cycles", "fallback_cycles",
+                             "control_rate_hz", "path_length_m", "run_s", "cpu_s", "error")
 
 
 # --------------------------------------------------------------------------------------------------

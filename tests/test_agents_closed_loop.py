@@ -49,6 +49,10 @@ def test_every_controller_recovers(name, scenario):
     row = result.row
     assert row["completed"], f"{name} did not complete {scenario}: {row['outcome']}"
     assert row["settle_distance_m"] <= RECOVERY_DISTANCE_M, (name, scenario, row["settle_distance_m"])
+    if name in ("clothoid", "mpc"):  # the results row says how often the recovery arc fired
+        assert row["recovery_cycles"] > 0 and row["fallback_cycles"] >= 0
+    else:
+        assert row["recovery_cycles"] is None and row["fallback_cycles"] is None
 
 
 @pytest.mark.parametrize("name, scenario, seed", [
