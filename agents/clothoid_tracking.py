@@ -352,8 +352,7 @@ class ClothoidTrackingController(Controller):
         kmax, dkmax, s0_min = limits
         n = s_cand.size
         cx, cy, cth, ck = self.path.interpolate(s_cand)
-        ones = np.ones(n)
-        g2 = fit_g2(xg * ones, yg * ones, thg * ones, kg * ones, cx, cy, cth, ck)
+        g2 = fit_g2(xg, yg, thg, kg, cx, cy, cth, ck)  # the shared start broadcasts against the n end points
         s0 = g2.segments[0]
         ok = np.asarray(g2.ok)
         with np.errstate(invalid="ignore"):

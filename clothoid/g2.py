@@ -56,7 +56,8 @@ above with dv/du = -(s0 + sM)/(s1 + sM) and dv/dsM = -(u + v)/(s1 + sM) (see ``_
 Evaluation.  Newton's iterations use fixed-node Gauss-Legendre quadrature of the moments
 (clothoid/_quad.py), each arc with the node count its start phase slope max(|b|, |a + b|)
 needs for an error below 5e-13 in M_0..M_2 (``GL_TABLE``, checked against the closed form in the
-tests).  A problem stops iterating on an evaluation with |F| <= NEWTON_TOL.
+tests); e^{i phase} at the nodes comes from :func:`clothoid.trig.cis_steps` (within an ulp of
+cos + i sin).  A problem stops iterating on an evaluation with |F| <= NEWTON_TOL.
 
 The check.  At the returned point F is taken from that last evaluation where its node counts
 are valid for the final arcs, and re-evaluated where they are not: with more nodes, or in
@@ -88,6 +89,7 @@ from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes
 from clothoid.curve import Clothoid
 from clothoid.fresnel import m0_each
 from clothoid.g1 import guess_a
+from clothoid.trig import STEPS_PER_RADIAN, cis_steps, cis_work
 
 __all__ = ["fit_g2", "G2Result"]
 
@@ -105,7 +107,8 @@ FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also r
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 # Evaluation strategy only (no effect on any result): finished runs stay in the arrays, stepping
-# unused, until they are a quarter of them or COMPACT_MIN runs.  The arcs are integrated about
+# unused, until there are COMPACT_MIN of them (in a small batch a step costs about the same
+# whatever its size, and dropping runs costs more than it saves).  The arcs are integrated about
 # CHUNK_NODES node evaluations a call: all in one pass where they fit (with that rule if all have
 # one node count; else each padded to the largest count, if that adds at most PAD_WASTE node
 # evaluations), else grouped by node count.
@@ -136,7 +139,7 @@ for _r, (_n, _) in enumerate(GL_TABLE):
 
 
 def _rule(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The n-node rule shaped for ``_gl_sums``: t (n, 1), t^2/2 (n, 1), weights (n, 3, 1, 1)."""
+    """The n-node rule shaped for ``_gl_phase`` and ``_gl_sum``: t (n, 1), t^2/2 (n, 1), weights (n, 3, 1, 1)."""
     (_, t, t2h), w = gl(n)
     return t[:, None], t2h[:, None], w[:, :, None, None]
 
@@ -148,11 +151,11 @@ class _Nodes:
     Where all arcs fit one call (CHUNK_NODES) and have one count, or padding costs little
     (PAD_WASTE), they are integrated in one pass (``padded``: that rule, or each arc padded to the
     largest count, its nodes, t^2/2 and weights from the padded tables); else they are sorted by
-    node count (``order``), so that each count's arcs form one slice (``groups``: [(n, lo, hi)] in
-    the sorted order).
+    node count (``order``, and back: ``inverse``), so that each count's arcs form one slice
+    (``groups``: [(n, lo, hi)] in the sorted order).
     """
 
-    __slots__ = ("count", "padded", "order", "groups", "bufs")
+    __slots__ = ("count", "padded", "order", "inverse", "groups", "bufs")
 
     def __init__(self, count: np.ndarray) -> None:
         self.count, self.bufs = count, None
@@ -170,12 +173,14 @@ class _Nodes:
             return
         rows = _ROW[flat].astype(np.int8)
         self.padded, self.order = None, np.argsort(rows, kind="stable")  # (a radix sort, 8-bit keys)
+        self.inverse = np.empty_like(self.order)  # sorted -> original order (a take is much faster
+        self.inverse[self.order] = np.arange(self.order.size)  # than the scatter res[:, order] = ...)
         ends = np.cumsum(np.bincount(rows, minlength=len(GL_TABLE))).tolist()
         self.groups = [(n, lo, hi) for (n, _), lo, hi in zip(GL_TABLE, [0] + ends[:-1], ends) if hi > lo]
 
     def pass_buffers(self, scratch: "_Scratch", nk: int) -> tuple:
-        """For the one pass: (its weights for nk moments, ``_gl_sums``' buffers, the result (nk, 3M)
-        complex), in ``scratch``, made once for these arcs."""
+        """For the one pass: (its weights for nk moments, its buffers: ``_gl_buffers``, the result
+        (nk, 3M) complex and its floats), in ``scratch``, made once for these arcs."""
         if self.bufs is None or self.bufs[0] is not scratch or self.bufs[1] != nk:
             t, _, w = self.padded
             n, size = t.shape[0], self.count.size
@@ -233,47 +238,78 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
     flat = coef.reshape(3, 3 * size)  # (c|b|a, arc-major arcs)
     if nodes.padded is not None:  # one pass
         t, t2h, _ = nodes.padded
-        w, bufs, res, out = nodes.pass_buffers(scratch, nk)
-        _gl_sums(flat, t, t2h, w, out, bufs)
-    else:  # by node count, in sorted order, a chunk of arcs a call
-        res = scratch.get("res", (nk, 3 * size), complex)
-        flat = np.take(flat, nodes.order, axis=1, out=scratch.get("flat", (3, 3 * size)), mode="clip")
-        res_sorted = scratch.get("sorted", (nk, 3 * size), complex)
-        out = res_sorted.view(float).reshape(nk, 3 * size, 2)
-        for n, lo, hi in nodes.groups:
-            t, t2h, w = _rule(n)
-            w = w[:, :nk]
-            chunk = CHUNK_NODES // n
-            for start in range(lo, hi, chunk):
-                part = slice(start, min(start + chunk, hi))
-                _gl_sums(flat[:, part], t, t2h, w, out[:, part], _gl_buffers(scratch, n, nk, part.stop - start))
-        res[:, nodes.order] = res_sorted
+        w, (phase, tmp, steps, cis, work, e, prod), res, out = nodes.pass_buffers(scratch, nk)
+        _gl_phase(np.multiply(flat, STEPS_PER_RADIAN, out=steps), t, t2h, phase, tmp)
+        cis_steps(phase, cis, work)
+        np.add.reduce(np.multiply(e, w, out=prod), axis=0, out=out)  # (as _gl_sum)
+        return res.reshape(nk, 3, size).transpose(1, 0, 2)
+    # by node count, in sorted order, a chunk of arcs at a time; the phases of several chunks
+    # (up to CHUNK_NODES node evaluations) go to cis_steps together
+    res = scratch.get("res", (nk, 3 * size), complex)
+    steps = np.take(flat, nodes.order, axis=1, out=scratch.get("flat", (3, 3 * size)), mode="clip")
+    steps *= STEPS_PER_RADIAN
+    res_sorted = scratch.get("sorted", (nk, 3 * size), complex)
+    out = res_sorted.view(float).reshape(nk, 3 * size, 2)
+    phase, tmp = scratch.get("phase", (CHUNK_NODES,)), scratch.get("tmp", (CHUNK_NODES,))
+    cis = scratch.get("cis", (CHUNK_NODES,), complex)
+    pending: list = []  # (offset, n, start, stop, w) of the chunks whose phases wait in ``phase``
+    used = 0
+
+    def flush() -> None:
+        cis_steps(phase[:used], cis[:used], cis_work(used, scratch.get))
+        for off, n, start, stop, w in pending:
+            k = stop - start
+            _gl_sum(cis[off:off + n * k].reshape(n, k), w, out[:, start:stop], scratch.get("prod", (n, nk, k, 2)))
+        pending.clear()
+
+    for n, lo, hi in nodes.groups:
+        t, t2h, w = _rule(n)
+        chunk = CHUNK_NODES // n
+        for start in range(lo, hi, chunk):
+            stop = min(start + chunk, hi)
+            m = n * (stop - start)
+            if used + m > CHUNK_NODES:
+                flush()
+                used = 0
+            _gl_phase(steps[:, start:stop], t, t2h, phase[used:used + m].reshape(n, stop - start),
+                      tmp[:m].reshape(n, stop - start))
+            pending.append((used, n, start, stop, w[:, :nk]))
+            used += m
+    flush()
+    np.take(res_sorted, nodes.inverse, axis=1, out=res, mode="clip")
     return res.reshape(nk, 3, size).transpose(1, 0, 2)
 
 
 def _gl_buffers(scratch: _Scratch, n: int, nk: int, size: int) -> tuple:
-    """``_gl_sums``' temporaries for n nodes, nk moments and size arcs, in ``scratch``."""
-    phase, tmp = scratch.get("phase", (n, size)), scratch.get("tmp", (n, size))
-    e = scratch.get("e", (n, size, 2))  # (node, arc, cos|sin)
-    return phase, tmp, e[..., 0], e[..., 1], e[:, None], scratch.get("prod", (n, nk, size, 2))
+    """The one pass's temporaries for n nodes, nk moments and size arcs, in ``scratch``: (phase,
+    tmp, steps, cis, ``cis_work``, cis as floats (n, 1, size, 2) for ``_gl_sum``, prod)."""
+    cis = scratch.get("cis", (n, size), complex)
+    return (scratch.get("phase", (n, size)), scratch.get("tmp", (n, size)), scratch.get("steps", (3, size)),
+            cis, cis_work(n * size, scratch.get), cis.view(float).reshape(n, 1, size, 2),
+            scratch.get("prod", (n, nk, size, 2)))
 
 
-def _gl_sums(coef: np.ndarray, t: np.ndarray, t2h: np.ndarray, w: np.ndarray, out: np.ndarray,
-             bufs: tuple) -> None:
-    """out[k, j] = sum_n w[n, k] e^{i (c + b t_n + a t_n^2/2)} for arcs coef = (c|b|a, K), in place.
+def _gl_phase(steps: np.ndarray, t: np.ndarray, t2h: np.ndarray, phase: np.ndarray, tmp: np.ndarray) -> None:
+    """phase[n, j] = c + b t_n + a t_n^2/2 of the arcs steps = (c|b|a, K), in the table steps of
+    :func:`clothoid.trig.cis_steps` (the coefficients already scaled by 1/h): (n, K), in place.
 
-    t, t2h: the nodes and their t^2/2, (n, K) or (n, 1); w: weights times t^k, (n, k, K, 2) or
-    (n, k, 1, 1); out: float (k, K, 2), the real and imaginary parts (a complex array's floats).
-    The sum over the nodes runs along the leading axis: sequentially, in the order of the nodes,
-    for every arc alike.  ``bufs``: ``_gl_buffers``.
+    t, t2h: the nodes and their t^2/2, (n, K) or (n, 1).  (e^{i phase} then comes from
+    ``cis_steps``, cheaper than ``np.cos`` and ``np.sin`` on a large batch.)
     """
-    c, b, a = coef
-    phase, tmp, cos, sin, e, prod = bufs
+    c, b, a = steps
     np.multiply(t, b, out=phase)  # (node, arc)
     phase += c
     phase += np.multiply(t2h, a, out=tmp)
-    np.cos(phase, out=cos)
-    np.sin(phase, out=sin)
+
+
+def _gl_sum(cis: np.ndarray, w: np.ndarray, out: np.ndarray, prod: np.ndarray) -> None:
+    """out[k, j] = sum_n w[n, k] cis[n, j], in place: cis complex (n, K) = e^{i phase}.
+
+    w: weights times t^k, (n, k, K, 2) or (n, k, 1, 1); out: float (k, K, 2), the real and
+    imaginary parts (a complex array's floats).  The sum over the nodes runs along the leading
+    axis: sequentially, in the order of the nodes, for every arc alike.
+    """
+    e = cis.view(float).reshape(*cis.shape, 2)[:, None]  # (node, 1, arc, cos|sin)
     np.add.reduce(np.multiply(e, w, out=prod), axis=0, out=out)
 
 
@@ -540,7 +576,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             nlive += j.size
             work = _Work(p, count, scratch)
         dead = live.size - nlive
-        if dead and (dead >= COMPACT_MIN or 4 * dead >= live.size):  # drop the finished runs
+        if dead >= COMPACT_MIN:  # drop the finished runs
             keep = np.flatnonzero(live)
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
             run, born, live = run[keep], born[keep], live[keep]

@@ -412,22 +412,25 @@ class ReferencePath:
                 return x, y, h + laps * (self._hl[-1] - self._hl[0]), k
             return self._interp_scalar(s)
         sa = np.asarray(s, dtype=float)
-        if not np.all(np.isfinite(sa)):
+        if not np.isfinite(sa).all():
             raise ValueError("interpolate: s contains NaN or inf")
         shape = sa.shape
         sv = sa.reshape(-1)
         laps = None
-        if self.loop and (np.any(sv < 0.0) or np.any(sv > self.length)):
+        before, after = sv < 0.0, sv > self.length
+        if self.loop and (before.any() or after.any()):
             laps = np.floor(sv / self.length)
-            sv = np.clip(sv - laps * self.length, 0.0, self.length)
+            sv = np.minimum(np.maximum(sv - laps * self.length, 0.0), self.length)
+            before, after = sv < 0.0, sv > self.length
         n = self._n
         if self._uniform:
-            i = np.clip(np.floor(sv / self._ds).astype(np.int64), 0, n - 2)
+            i = np.floor(sv / self._ds).astype(np.int64)
         else:
-            i = np.clip(np.searchsorted(self.s, sv, side="right") - 1, 0, n - 2)
+            i = np.searchsorted(self.s, sv, side="right") - 1
+        i = np.minimum(np.maximum(i, 0), n - 2)  # (np.clip, without its overhead)
         s0, s1 = self.s[i], self.s[i + 1]
         h = s1 - s0
-        u = np.clip((sv - s0) / h, 0.0, 1.0)
+        u = np.minimum(np.maximum((sv - s0) / h, 0.0), 1.0)
         th0, th1 = self.heading[i], self.heading[i + 1]
         u2, u3 = u * u, u * u * u
         h00, h10, h01, h11 = 2 * u3 - 3 * u2 + 1, u3 - 2 * u2 + u, -2 * u3 + 3 * u2, u3 - u2
@@ -438,14 +441,13 @@ class ReferencePath:
         if laps is not None:  # a closed lap, gone round: the heading goes on
             th = th + laps * (self.heading[-1] - self.heading[0])
         # tangent extensions (an open path)
-        before, after = sv < 0.0, sv > self.length
-        if np.any(before):
+        if before.any():
             d = sv[before]
             x[before] = self.x[0] + d * math.cos(self.heading[0])
             y[before] = self.y[0] + d * math.sin(self.heading[0])
             th[before] = self.heading[0]
             k[before] = 0.0
-        if np.any(after):
+        if after.any():
             d = sv[after] - self.length
             x[after] = self.x[-1] + d * math.cos(self.heading[-1])
             y[after] = self.y[-1] + d * math.sin(self.heading[-1])
