@@ -26,9 +26,8 @@ is within about one unit in the last place (tested against mpmath).
 ``rint`` and ``j mod N`` come from one addition: for |y| < 2^51, y + 1.5 * 2^52 rounds (to
 nearest even) to 1.5 * 2^52 + j exactly, whose significand bits are 2^51 + j, so
 ``view(int64) & (N - 1)`` is the table index (N is a power of two, so 2^51 is 0 mod N).  That needs |y| < :data:`Y_MAX`; an element beyond
-it (|phi| > about 6.9e12 rad) is computed by ``np.cos`` / ``np.sin`` of h y instead (NumPy may
-warn of an overflow in that check beyond |y| ~ 1e154).  NaN and +-inf give NaN.  Each element's
-result depends on its own y only, whatever the array around it.
+it (|phi| > about 6.9e12 rad) is computed by ``np.cos`` / ``np.sin`` of h y instead.  NaN and
++-inf give NaN.  Each element's result depends on its own y only, whatever the array around it.
 
 The table (``clothoid/_trig_table.py``) holds cos(2 pi j / N) for j = 0..N/4, made with mpmath
 by ``python -m clothoid._make_tables``; the full cos and sin tables follow by the exact
@@ -109,8 +108,9 @@ def cis_steps(y: np.ndarray, out: Optional[np.ndarray] = None, work: Optional[tu
     im *= r  # sin d = r (h + r^2 (h^5/120 r^2 - h^3/6))
     z *= res  # T_j z
     res += z  # T_j + T_j z
-    if not np.dot(flat, flat) < Y_MAX * Y_MAX:  # all |y| < Y_MAX (one call; NaN or inf also fail it)
-        far = np.abs(flat) >= Y_MAX  # (NaN compares False: it is NaN already)
+    # all |y| < Y_MAX?  (not np.dot: a threaded BLAS call stalls when the other cores are busy)
+    if not np.maximum.reduce(np.abs(flat, out=r), initial=0.0) < Y_MAX:  # (a NaN also fails it)
+        far = r >= Y_MAX  # (NaN compares False: it is NaN already)
         phi = flat[far] * STEP
         res[far] = np.cos(phi) + 1j * np.sin(phi)
     return out

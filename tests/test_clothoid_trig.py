@@ -57,7 +57,7 @@ def test_each_element_is_independent_of_the_others():
 
 def test_non_finite_and_huge_phases():
     big = np.array([Y_MAX * 1.5, -3.0e17, 1e300])
-    with np.errstate(invalid="ignore", over="ignore"):  # (NumPy's own warnings for inf and 1e300)
+    with np.errstate(invalid="ignore"):  # (NumPy's own warning for cos(inf))
         got = cis_steps(np.concatenate([[np.nan, np.inf, -np.inf, 3.0], big]))
     assert np.all(np.isnan(got[:3]))  # NaN and +-inf give NaN, not a number
     assert got[3] == cis_steps(np.array([3.0]))[0]  # the others are untouched
