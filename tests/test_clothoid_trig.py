@@ -2,6 +2,8 @@
 import mpmath as mp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from clothoid import _trig_table, trig
 from clothoid.trig import STEP, STEPS_PER_RADIAN, TABLE, TABLE_SIZE, Y_MAX, cis_steps, cis_work
@@ -35,6 +37,22 @@ def test_within_one_unit_in_the_last_place(scale):
         # one ulp of the result, or of 2^-53 near a zero of cos/sin (the series adds to a table entry of size <= 1)
         tol = np.maximum(np.spacing(np.abs(r)), 2.0**-54)
         assert np.all(np.abs(g - r) <= tol), part
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(min_value=-1e12, max_value=1e12, allow_nan=False), min_size=1, max_size=40))
+def test_agrees_with_numpy_cos_and_sin(phis):
+    """Any finite phases (radians, up to 1e12): within an ulp of the exact value, and beside NumPy's."""
+    y = np.array(phis) * STEPS_PER_RADIAN
+    got = cis_steps(y)
+    phi = y * STEP  # the float the library sees (itself within an ulp of h y)
+    exact = _exact(y)
+    for part, ref in (("real", exact.real), ("imag", exact.imag)):
+        assert np.all(np.abs(getattr(got, part) - ref) <= np.maximum(np.spacing(np.abs(ref)), 2.0**-54)), part
+    assert np.all(np.abs(got) <= 1.0 + 4e-16) and np.all(np.isfinite(got))
+    # NumPy's cos(fl(h y)): fl(h y) is within an ulp of h y, so its cos within that much more
+    near = 2.0 * np.spacing(np.abs(phi)) + 4e-16
+    assert np.all(np.abs(got - (np.cos(phi) + 1j * np.sin(phi))) <= near)
 
 
 def test_shape_out_and_work_buffers():
