@@ -89,7 +89,7 @@ from clothoid._quad import GL_TABLE, QUAD_ERR, SLOPE_BOUND, SLOPE_MAX, gl, nodes
 from clothoid.curve import Clothoid
 from clothoid.fresnel import m0_each
 from clothoid.g1 import guess_a
-from clothoid.trig import STEPS_PER_RADIAN, cis_steps, cis_work
+from clothoid.trig import STEPS_PER_RADIAN, Y_MAX, cis_steps, cis_work
 
 __all__ = ["fit_g2", "G2Result"]
 
@@ -240,7 +240,7 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
         t, t2h, _ = nodes.padded
         w, (phase, tmp, steps, cis, work, e, prod), res, out = nodes.pass_buffers(scratch, nk)
         _gl_phase(np.multiply(flat, STEPS_PER_RADIAN, out=steps), t, t2h, phase, tmp)
-        cis_steps(phase, cis, work)
+        cis_steps(phase, cis, work, _bounded(steps, scratch))
         np.add.reduce(np.multiply(e, w, out=prod), axis=0, out=out)  # (as _gl_sum)
         return res.reshape(nk, 3, size).transpose(1, 0, 2)
     # by node count, in sorted order, a chunk of arcs at a time; the phases of several chunks
@@ -248,6 +248,7 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
     res = scratch.get("res", (nk, 3 * size), complex)
     steps = np.take(flat, nodes.order, axis=1, out=scratch.get("flat", (3, 3 * size)), mode="clip")
     steps *= STEPS_PER_RADIAN
+    bounded = _bounded(steps, scratch)
     res_sorted = scratch.get("sorted", (nk, 3 * size), complex)
     out = res_sorted.view(float).reshape(nk, 3 * size, 2)
     phase, tmp = scratch.get("phase", (CHUNK_NODES,)), scratch.get("tmp", (CHUNK_NODES,))
@@ -256,7 +257,7 @@ def _quad_moments(coef: np.ndarray, nodes: _Nodes, nk: int = 3, scratch: _Scratc
     used = 0
 
     def flush() -> None:
-        cis_steps(phase[:used], cis[:used], cis_work(used, scratch.get))
+        cis_steps(phase[:used], cis[:used], cis_work(used, scratch.get), bounded)
         for off, n, start, stop, w in pending:
             k = stop - start
             _gl_sum(cis[off:off + n * k].reshape(n, k), w, out[:, start:stop], scratch.get("prod", (n, nk, k, 2)))
@@ -287,6 +288,13 @@ def _gl_buffers(scratch: _Scratch, n: int, nk: int, size: int) -> tuple:
     return (scratch.get("phase", (n, size)), scratch.get("tmp", (n, size)), scratch.get("steps", (3, size)),
             cis, cis_work(n * size, scratch.get), cis.view(float).reshape(n, 1, size, 2),
             scratch.get("prod", (n, nk, size, 2)))
+
+
+def _bounded(steps: np.ndarray, scratch: _Scratch) -> bool:
+    """Whether every phase of the arcs steps = (c|b|a, K) (table steps) is below ``Y_MAX``: on
+    t in [0, 1], |c + b t + a t^2/2| <= |c| + |b| + |a|/2 <= 2.5 max|coefficient| (False for a NaN
+    or inf), so ``cis_steps`` can skip its check of every node (a pass over 3K, not nK, numbers)."""
+    return bool(np.maximum.reduce(np.abs(steps, out=scratch.get("bound", steps.shape)), axis=None, initial=0.0) < Y_MAX / 4.0)
 
 
 def _gl_phase(steps: np.ndarray, t: np.ndarray, t2h: np.ndarray, phase: np.ndarray, tmp: np.ndarray) -> None:

@@ -83,11 +83,15 @@ def cis_work(n: int, buffer: Callable[[str, tuple, type], np.ndarray] = _allocat
     return j, j.view(np.int64), r, r2, work[3 * n:4 * n].view(np.int64), z, z.imag
 
 
-def cis_steps(y: np.ndarray, out: Optional[np.ndarray] = None, work: Optional[tuple] = None) -> np.ndarray:
+def cis_steps(y: np.ndarray, out: Optional[np.ndarray] = None, work: Optional[tuple] = None,
+              bounded: bool = False) -> np.ndarray:
     """e^{i h y} = cos(h y) + i sin(h y), h = :data:`STEP` rad, for a float64 array ``y`` (any shape).
 
     ``out``: a complex128 C-ordered array of y's shape (made when None).  ``work``: the
-    temporaries, :func:`cis_work` of y's size (made when None).  Returns ``out``.
+    temporaries, :func:`cis_work` of y's size (made when None).  ``bounded``: the caller has made
+    sure that no element is beyond :data:`Y_MAX` in magnitude or infinite (NaN may be), which
+    skips the check for them (``clothoid.g2`` bounds its phases by their coefficients).
+    Returns ``out``.
     """
     y = np.asarray(y, dtype=float)
     if out is None:
@@ -109,7 +113,7 @@ def cis_steps(y: np.ndarray, out: Optional[np.ndarray] = None, work: Optional[tu
     z *= res  # T_j z
     res += z  # T_j + T_j z
     # all |y| < Y_MAX?  (not np.dot: a threaded BLAS call stalls when the other cores are busy)
-    if not np.maximum.reduce(np.abs(flat, out=r), initial=0.0) < Y_MAX:  # (a NaN also fails it)
+    if not bounded and not np.maximum.reduce(np.abs(flat, out=r), initial=0.0) < Y_MAX:  # (a NaN also fails it)
         far = r >= Y_MAX  # (NaN compares False: it is NaN already)
         phi = flat[far] * STEP
         res[far] = np.cos(phi) + 1j * np.sin(phi)
