@@ -133,7 +133,10 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
-    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo.agent_env_config(ppo.AGENTS["residual-ppo"]) == ppo_env
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
+    residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, on roads of tighter arcs
+    assert residual_env == {**ppo_env, "random_max_radius_m": 20.0}
+    assert residual_env["random_min_radius_m"] == yaml_env["random_min_radius_m"]
     assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
     assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
     meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
@@ -143,7 +146,7 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
 def test_residual_ppo_starts_as_the_expert(tmp_path):
     side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
                      out=str(tmp_path / "r.pt"), critic_warmup=10_000, **QUIET)
-    assert side["residual_scale"] == pytest.approx(0.1)
+    assert side["residual_scale"] == pytest.approx(ppo.AGENTS["residual-ppo"]["residual_scale"])
     env = common.make_env({"track": "paper", "speed_limit_kph": 15})
     got, want = [], []
     rollout(env, make_controller("residual-ppo", model_path=str(tmp_path / "r.pt")), seed=0, max_steps=300,

@@ -64,7 +64,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -2.5,
-                     "residual_scale": 0.1, **TRAIN_ENV},
+                     "residual_scale": 0.05, **TRAIN_ENV,
+                     # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
+                     # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
+                     "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
 }
 
 
