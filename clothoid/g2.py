@@ -107,8 +107,9 @@ FALLBACK_AT = 8  #: after this many evaluations a problem still iterating also r
 D_MAX = math.pi  # outer-arc limits (the paper's Dmax, dmax): total turning,
 D_MIN = math.pi / 8  # and turning caused by the curvature mismatch with the G1 guess
 # Evaluation strategy only (no effect on any result): finished runs stay in the arrays, stepping
-# unused, until there are COMPACT_MIN of them (in a small batch a step costs about the same
-# whatever its size, and dropping runs costs more than it saves).  The arcs are integrated about
+# unused, until there are COMPACT_MIN of them and they are a quarter of the runs or more (in a
+# small batch a step costs about the same whatever its size, and dropping runs means rebuilding
+# the buffers and node groups, which costs more than a few dead runs do).  The arcs are integrated about
 # CHUNK_NODES node evaluations a call: all in one pass where they fit (with that rule if all have
 # one node count; else each padded to the largest count, if that adds at most PAD_WASTE node
 # evaluations), else grouped by node count.
@@ -482,8 +483,13 @@ def _step(p: _Problem, sm: np.ndarray, u: np.ndarray, aux: tuple, m: np.ndarray,
     """One safeguarded Newton step, J d = -F: sM at most halves, and u moves the joint heading by
     at most ~pi/4."""
     ds, du = _solve_2x2(_jacobian(p, sm, u, aux, m, smc), f)
-    du_max = (0.5 * math.pi) / aux[2]  # / (s0 + sM)
-    return np.maximum(sm + ds, 0.5 * sm), u + np.clip(du, -du_max, du_max)
+    du_max = np.divide(0.5 * math.pi, aux[2])  # / (s0 + sM)
+    ds += sm
+    np.maximum(ds, 0.5 * sm, out=ds)
+    np.maximum(du, -du_max, out=du)  # (np.clip's wrapper costs more than these two calls)
+    np.minimum(du, du_max, out=du)
+    du += u
+    return ds, du
 
 
 # --------------------------------------------------------------------------------------------
@@ -584,7 +590,7 @@ def _newton(p: _Problem, sm: np.ndarray, u: np.ndarray, count: np.ndarray, launc
             nlive += j.size
             work = _Work(p, count, scratch)
         dead = live.size - nlive
-        if dead >= COMPACT_MIN:  # drop the finished runs
+        if dead >= COMPACT_MIN and 4 * dead >= live.size:  # drop the finished runs
             keep = np.flatnonzero(live)
             p, sm, u, count = p.take(keep), sm[keep], u[keep], count[:, keep]
             run, born, live = run[keep], born[keep], live[keep]
