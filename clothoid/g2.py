@@ -759,9 +759,11 @@ def _initial_guess(th0: np.ndarray, th1: np.ndarray, k0: np.ndarray, k1: np.ndar
 
 
 def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
-           x1: np.ndarray, y1: np.ndarray, t1: np.ndarray, k1: np.ndarray) -> tuple:
+           x1: np.ndarray, y1: np.ndarray, t1: np.ndarray, k1: np.ndarray,
+           theta_max: tuple[float, float] | None = None) -> tuple:
     """The algorithm on 1-D arrays (each of length M, or 1 for a value shared by all problems):
-    normalize, start, Newton from both starts with the check, the world frame.
+    normalize, start, Newton from both starts with the check, the world frame.  ``theta_max``:
+    max |t0| and max |t1| where the caller has them.
 
     Returns (ok (M,), fields (19, M): the segments' (x0, y0, theta0, kappa0, dkappa, length) * 3
     and the total length, evaluations per problem (M,)).
@@ -770,9 +772,10 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     d = np.hypot(dx, dy)
     phi = np.arctan2(dy, dx)
     # a large heading is reduced first, so that t - phi loses nothing
-    if np.abs(t0).max() > 64.0:
+    t0_max, t1_max = (np.abs(t0).max(), np.abs(t1).max()) if theta_max is None else theta_max
+    if t0_max > 64.0:
         t0 = np.where(np.abs(t0) > 64.0, wrap_angle(t0), t0)
-    if np.abs(t1).max() > 64.0:
+    if t1_max > 64.0:
         t1 = np.where(np.abs(t1) > 64.0, wrap_angle(t1), t1)
     size = max(v.size for v in (x0, y0, t0, k0, x1, y1, t1, k1))
     th = np.empty((2, size))
@@ -818,11 +821,13 @@ def _solve(x0: np.ndarray, y0: np.ndarray, t0: np.ndarray, k0: np.ndarray,
     c2, kap2, dk2, l2 = fields[14:18]
     th_end = c2 + l2 * (kap2 + 0.5 * dk2 * l2)
     k_end = kap2 + dk2 * l2
-    ok = valid & conv & (np.abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale)
-    ok = ok & (np.abs(wrap_angle(th_end - t1)) <= 1e-9)
-    ok = ok & (np.abs(k_end - k1) * d <= 1e-9 * (1.0 + np.abs(k1) * d))
+    ok = valid & conv
+    ok &= np.abs(pos - (x1 + 1j * y1)) <= POS_TOL * d + 16 * 2.2e-16 * scale
+    ok &= np.abs(wrap_angle(th_end - t1)) <= 1e-9
+    ok &= np.abs(k_end - k1) * d <= 1e-9 * (1.0 + np.abs(k1) * d)
     total = s0 + sm + s1
-    ok = ok & (s0 > 0.0) & (sm > 0.0) & (s1 > 0.0) & (total <= 2.0 * MAX_LENGTH_RATIO)
+    ok &= np.minimum.reduce(lengths, axis=0) > 0.0  # every arc's length (a NaN fails it)
+    ok &= total <= 2.0 * MAX_LENGTH_RATIO
     np.multiply(lam, total, out=fields[18])
     return ok, fields, evals
 
@@ -905,14 +910,15 @@ def fit_g2(x0, y0, theta0, kappa0, x1, y1, theta1, kappa1) -> G2Result:
             or shapes that do not broadcast (the message names the argument).
     """
     arrs, shape = check_arrays(_NAMES, (x0, y0, theta0, kappa0, x1, y1, theta1, kappa1), broadcast=False)
-    if max(np.abs(arrs[2]).max(initial=0.0), np.abs(arrs[6]).max(initial=0.0)) > MAX_ANGLE:
+    theta_max = (np.abs(arrs[2]).max(initial=0.0), np.abs(arrs[6]).max(initial=0.0))
+    if max(theta_max) > MAX_ANGLE:
         check_angles(("theta0", "theta1"), (arrs[2], arrs[6]))
     if math.prod(shape) == 0:
         nan = np.full(shape, np.nan)
         seg = Clothoid._unchecked(*(nan.copy() for _ in range(6)))
         return G2Result((seg, seg, seg), np.zeros(shape, bool), nan, 0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ok, fields, evals = _solve(*flat_args(arrs, shape))  # fields: 3 x 6 segment fields, total length
+        ok, fields, evals = _solve(*flat_args(arrs, shape), theta_max)  # fields: 3 x 6 segment fields, total length
         ok &= np.isfinite(fields).all(axis=0)
     if not ok.all():
         fields[:, ~ok] = np.nan
