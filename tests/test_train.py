@@ -155,6 +155,23 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
     np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
 
 
+def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_alone(tmp_path):
+    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, critic_warmup=10_000, **QUIET)
+    side = ppo.train("residual-ppo", 0, out=str(tmp_path / "t.pt"), tight_turn_check=True, **kw)
+    plain = ppo.train("residual-ppo", 0, out=str(tmp_path / "p.pt"), **kw)
+    for row in side["curve"]:
+        assert 0.0 <= row["tight_completed"] <= 1.0 and row["tight_rms_lateral_m"] >= 0.0
+        assert row["tight_max_lateral_m"] >= row["tight_rms_lateral_m"]
+    assert side["settings"]["tight_turn_check"] is True and "tight_turn_check" not in plain["settings"]
+    assert not any(k.startswith("tight_") for row in plain["curve"] for k in row)
+    assert side["kept"] == plain["kept"]  # the check does not choose the model
+    # the same roads as the validation's, with the tight-turn plant
+    ctrl = make_controller("clothoid")
+    want = common.validate(ctrl, common.TIGHT_TURN_CONFIG, speeds_kph=(20.0,) * 4, max_steps=20)
+    assert common.validate_tight(ctrl, max_steps=20) == want
+    assert side["curve"][0]["tight_rms_lateral_m"] == want["rms_lateral_m"]  # the step-0 policy is the expert
+
+
 def test_training_refuses_bad_settings(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="unknown agent"):
         ppo.train("bc-dqn")

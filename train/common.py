@@ -8,6 +8,7 @@
   circuits) are never trained on.
 * **Validation** (:func:`validate`): deterministic episodes on :data:`VALIDATION_SEEDS` random
   roads (seeds no training env draws) at the default plant; the tracking metrics, not only the return.
+  :func:`validate_tight` drives the same seeds with near-limit turns at 20 km/h and 0.2 s.
 * **Saving** (:func:`save_model`): the policy's ``state_dict`` as a weights-only ``.pt`` and a JSON
   sidecar holding its SHA-256 (:mod:`agents.learned`), each written atomically; the sidecar is
   written last, so a reader can always tell whether the two match.
@@ -37,6 +38,11 @@ VALIDATION_SEEDS = (1_000_001, 1_000_002, 1_000_003, 1_000_004)
 VALIDATION_SPEEDS_KPH = (10.0, 15.0, 20.0, 15.0)
 #: Training env reset seeds: env i of a run with seed S is seeded S * 1000 + i (SB3 then adds 1 per reset).
 SEED_STRIDE = 1000
+#: The tight-turn check (:func:`validate_tight`): the validation seeds' roads with arcs of 5.8-8 m (the
+#: car's limit is 5.6 m), at 20 km/h and a 0.2 s delay, the corner of the training plant where a
+#: correction learned on gentler roads made `residual-ppo` leave `paper` (docs/learning.md).
+TIGHT_TURN_CONFIG = {"comm_delay_s": 0.2, "random_min_radius_m": 5.8, "random_max_radius_m": 8.0}
+TIGHT_TURN_SPEED_KPH = 20.0
 
 
 def _literal(node: ast.AST) -> Any:
@@ -117,6 +123,13 @@ def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequ
         done += int(episode.completed)
     return {"rms_lateral_m": math.sqrt(sq / max(n, 1)), "max_lateral_m": peak, "mean_step_reward": reward / max(n, 1),
             "completed": done / len(seeds), "steps": n}
+
+
+def validate_tight(controller, max_steps: Optional[int] = None) -> Dict[str, float]:
+    """:func:`validate` on the tight-turn roads (:data:`TIGHT_TURN_CONFIG`, the validation seeds, all at
+    :data:`TIGHT_TURN_SPEED_KPH`); the same metrics."""
+    return validate(controller, TIGHT_TURN_CONFIG, speeds_kph=(TIGHT_TURN_SPEED_KPH,) * len(VALIDATION_SEEDS),
+                    max_steps=max_steps)
 
 
 def versions() -> Dict[str, str]:

@@ -1,7 +1,7 @@
 """PPO in ``lane-following-v0``: from scratch, after cloning, or as a residual on the expert.
 
 ``python -m train {ppo,bc-ppo,residual-ppo} [--seed S] [--timesteps N] [--max-wall-s T] [--out FILE.pt]
-[--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress]``
+[--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]``
 
 One pass, top to bottom (:func:`train`):
 
@@ -25,7 +25,8 @@ One pass, top to bottom (:func:`train`):
    callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
    (:func:`train.common.validate`) and the tracking metrics are logged (``validation/*``); the
    checkpoint with the lowest validation RMS lateral error (among those that complete every road)
-   is kept as the model. A weights-only checkpoint (policy, optimizer, step count, curve) is written
+   is kept as the model (``--tight-turn-check`` also drives the tight-turn roads of
+   :func:`train.common.validate_tight` and logs them, ``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
    at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 20 for ``residual-ppo``;
    the issue's budget is 30 and 20).
@@ -205,6 +206,14 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                                   max_steps=settings.get("validation_max_steps"))
             row = {"timesteps": int(self.num_timesteps), "wall_s": time.perf_counter() - self.t0 + best["wall_before"],
                    **val}
+            if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
+                tight = common.validate_tight(CONTROLLERS[agent].from_policy(self.model.policy, meta),
+                                              max_steps=settings.get("validation_max_steps"))
+                for k in ("rms_lateral_m", "max_lateral_m", "completed"):
+                    row[f"tight_{k}"] = tight[k]
+                    self.logger.record(f"validation_tight/{k}", tight[k])
+                log(f"      {self.num_timesteps:>9d} steps  tight-turn check RMS lateral {tight['rms_lateral_m']:.4f} m, "
+                    f"max {tight['max_lateral_m']:.3f} m, completed {tight['completed']:.0%}")
             curve.append(row)
             for k in ("rms_lateral_m", "max_lateral_m", "mean_step_reward", "completed"):
                 self.logger.record(f"validation/{k}", val[k])
@@ -276,7 +285,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
           out: Optional[str] = None, tensorboard_log: Optional[str] = None, checkpoint_dir: Optional[str] = None,
           resume: Optional[str] = None, progress: bool = True, eval_freq: Optional[int] = None,
           critic_warmup: Optional[int] = None, validation_max_steps: Optional[int] = None, config: Optional[Mapping[str, Any]] = None,
-          command: Optional[str] = None, log=print) -> Dict[str, Any]:
+          command: Optional[str] = None, tight_turn_check: bool = False, log=print) -> Dict[str, Any]:
     """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
@@ -290,6 +299,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                        ("critic_warmup", critic_warmup), ("validation_max_steps", validation_max_steps)):
         if value is not None:
             settings[key] = value
+    if tight_turn_check:
+        settings["tight_turn_check"] = True
     if not 1 <= int(settings["timesteps"]) <= 100_000_000:
         raise ValueError(f"timesteps must be in [1, 1e8], got {settings['timesteps']!r}")
     if not 0 < float(settings["max_wall_s"]) <= 7 * 24 * 3600:
@@ -349,6 +360,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint-dir", default=None, metavar="DIR", help="weights-only checkpoints")
     parser.add_argument("--resume", default=None, metavar="CHECKPOINT.pt", help="continue the run of a checkpoint")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--tight-turn-check", action="store_true",
+                        help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
+                             "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
+                             "not used to keep the model")
     parser.set_defaults(func=main)
 
 
@@ -358,7 +373,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
-              command="python -m train " + shlex.join(sys.argv[1:]))
+              command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check)
     except ValueError as exc:
         args.parser.error(str(exc))
     return 0
