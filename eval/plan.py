@@ -131,14 +131,16 @@ def parse_value(text: str) -> Any:
             return text
 
 
-def parse_overrides(items: Optional[Sequence[str]]) -> Dict[str, Any]:
-    """``["key=value", ...]`` -> dict, values by :func:`parse_value`."""
+def parse_overrides(items: Optional[Sequence[str]], option: str = "--set") -> Dict[str, Any]:
+    """``["key=value", ...]`` -> dict, values by :func:`parse_value`; errors name ``option``."""
     out: Dict[str, Any] = {}
     for item in items or ():
         key, sep, text = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise ValueError(f"bad --set {item!r}: expected key=value")
+            raise ValueError(f"bad {option} {item!r}: expected key=value")
+        if key in out:
+            raise ValueError(f"{option} {key} given twice")
         out[key] = parse_value(text)
     return out
 

@@ -190,10 +190,43 @@ def test_training_refuses_bad_settings(tmp_path, monkeypatch):
 
 def test_train_cli_errors_exit_2(tmp_path, capsys):
     from train.__main__ import main
-    for argv in (["ppo", "--out", str(tmp_path / "m.zip")], ["bc", "--epochs", "0"], ["nope"]):
+    for argv, says in ((["ppo", "--out", str(tmp_path / "m.zip")], ".pt"), (["bc", "--epochs", "0"], "epochs"),
+                       (["nope"], "nope"), (["ppo", "--hyperparams", "gamma=2"], "gamma"),
+                       (["ppo", "--env-set", "no_such_key=1"], "no_such_key"),
+                       (["ppo", "--env-set", "policy_frequency"], "expected key=value"),
+                       (["ppo", "--hyperparams", "gamma=0.9", "--hyperparams", "gamma=0.8"], "twice"),
+                       (["residual-ppo", "--env-set", "randomize={\"comm_delay_s\": [0.2, 0.1]}"], "comm_delay_s")):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
+        assert says in capsys.readouterr().err
+
+
+def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
+    for bad, says in (({"gamma": 1.5}, "gamma must be a number in"), ({"n_epochs": 2.5}, "n_epochs must be an integer"),
+                      ({"learning_rate": float("nan")}, "learning_rate"), ({"clip_range": True}, "clip_range"),
+                      ({"n_env": 4}, "unknown hyperparameter 'n_env'"), ({"residual_scale": 0.1}, "residual-ppo's")):
+        with pytest.raises(ValueError, match=says):
+            ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], bad)
+    before = json.dumps(ppo.AGENTS, sort_keys=True, default=str)
+    got = ppo.apply_hyperparams("residual-ppo", ppo.AGENTS["residual-ppo"],
+                                {"gamma": 0.99, "n_epochs": 5.0, "residual_scale": 0.1, "log_std": -2})
+    assert got["ppo"] == {**ppo.AGENTS["residual-ppo"]["ppo"], "gamma": 0.99, "n_epochs": 5}
+    assert got["residual_scale"] == 0.1 and got["log_std"] == -2.0 and isinstance(got["ppo"]["n_epochs"], int)
+    assert json.dumps(ppo.AGENTS, sort_keys=True, default=str) == before  # the recipes are not changed
+    # a randomize override changes the ranges it names and keeps the others
+    env = ppo.agent_env_config(ppo.AGENTS["ppo"], {"randomize": {"initial_lateral_offset_m": [0.0, 0.0]}})
+    want = ppo.agent_env_config(ppo.AGENTS["ppo"])["randomize"]
+    assert env["randomize"] == {**want, "initial_lateral_offset_m": [0.0, 0.0]}
+    with pytest.raises(ValueError, match="unknown config key"):
+        ppo.train("ppo", timesteps=10, config={"no_such_key": 1}, progress=False, **QUIET)
+    side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "o.pt"), critic_warmup=10_000, config={"random_max_radius_m": 30.0},
+                     hyperparams={"residual_scale": 0.1, "gamma": 0.99}, **QUIET)
+    assert side["overrides"] == {"env": {"random_max_radius_m": 30.0}, "hyperparams": {"residual_scale": 0.1, "gamma": 0.99}}
+    assert side["train_env"]["random_max_radius_m"] == 30.0 and side["residual_scale"] == 0.1
+    assert side["settings"]["ppo"]["gamma"] == 0.99
+    assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.1
 
 
 # -- model files: weights only, hash-checked, shape-checked --------------------------------------------

@@ -1,7 +1,8 @@
 """PPO in ``lane-following-v0``: from scratch, after cloning, or as a residual on the expert.
 
 ``python -m train {ppo,bc-ppo,residual-ppo} [--seed S] [--timesteps N] [--max-wall-s T] [--out FILE.pt]
-[--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]``
+[--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]
+[--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
 
 One pass, top to bottom (:func:`train`):
 
@@ -72,6 +73,44 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 }
 
 
+#: What ``--hyperparams KEY=VALUE`` may change, with its bounds (lowest, highest, type): PPO's own
+#: arguments (on top of the YAML's and the agent's ``ppo`` changes) and the agent's ``log_std`` (the
+#: starting exploration noise, log of the std in action units) and ``residual_scale`` (``residual-ppo``'s
+#: bound on its correction, a fraction of full steering).
+HYPERPARAM_BOUNDS: Dict[str, tuple] = {
+    "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
+    "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
+    "max_grad_norm": (1e-3, 100.0, float), "target_kl": (1e-4, 10.0, float), "n_epochs": (1, 100, int),
+    "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
+    "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float),
+}
+AGENT_HYPERPARAMS = ("log_std", "residual_scale")
+
+
+def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
+    """``settings`` (an :data:`AGENTS` entry) with ``overrides`` applied; ``ValueError`` naming the key
+    for an unknown key, a wrong type or a value outside :data:`HYPERPARAM_BOUNDS`."""
+    out = {**settings, "ppo": {**settings.get("ppo", {})}}
+    for key, value in (overrides or {}).items():
+        if key not in HYPERPARAM_BOUNDS:
+            raise ValueError(f"unknown hyperparameter {key!r}; --hyperparams takes {', '.join(HYPERPARAM_BOUNDS)}")
+        if key == "residual_scale" and agent != "residual-ppo":
+            raise ValueError(f"residual_scale is residual-ppo's; {agent} has no correction to bound")
+        lo, hi, kind = HYPERPARAM_BOUNDS[key]
+        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if kind is int:
+            ok_type = ok_type and float(value).is_integer()
+        if not ok_type or not (lo <= value <= hi):  # NaN fails the range
+            raise ValueError(f"hyperparameter {key} must be {'an integer' if kind is int else 'a number'} "
+                             f"in [{lo:g}, {hi:g}], got {value!r}")
+        value = kind(value)
+        if key in AGENT_HYPERPARAMS:
+            out[key] = value
+        else:
+            out["ppo"][key] = value
+    return out
+
+
 def make_residual_env(env, residual_scale: float):
     """``env`` with a residual action: see :class:`ResidualEnv` (built here so gymnasium loads lazily)."""
     import gymnasium as gym
@@ -116,12 +155,16 @@ def make_residual_env(env, residual_scale: float):
 
 def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
     """The agent's training env: the YAML's, then the agent's ``env`` keys and extra ``randomize`` ranges
-    (:data:`AGENTS`), then ``config`` (validated)."""
+    (:data:`AGENTS`), then ``config`` (validated). A ``randomize`` in ``config`` changes the ranges it
+    names and keeps the others (a range ``[x, x]`` fixes a key at ``x``)."""
     base = common.train_env_config()
     agent = {**settings.get("env", {})}
     if settings.get("randomize"):
         agent["randomize"] = {**(base.get("randomize") or {}), **settings["randomize"]}
-    return common.train_env_config({**agent, **(config or {})})
+    extra = dict(config or {})
+    if isinstance(extra.get("randomize"), Mapping):
+        extra["randomize"] = {**(agent.get("randomize") or base.get("randomize") or {}), **extra["randomize"]}
+    return common.train_env_config({**agent, **extra})
 
 
 def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any],
@@ -285,8 +328,13 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
           out: Optional[str] = None, tensorboard_log: Optional[str] = None, checkpoint_dir: Optional[str] = None,
           resume: Optional[str] = None, progress: bool = True, eval_freq: Optional[int] = None,
           critic_warmup: Optional[int] = None, validation_max_steps: Optional[int] = None, config: Optional[Mapping[str, Any]] = None,
-          command: Optional[str] = None, tight_turn_check: bool = False, log=print) -> Dict[str, Any]:
-    """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written."""
+          command: Optional[str] = None, tight_turn_check: bool = False,
+          hyperparams: Optional[Mapping[str, Any]] = None, log=print) -> Dict[str, Any]:
+    """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written.
+
+    ``config`` changes the training env (:func:`agent_env_config`; validation keeps the default plant),
+    ``hyperparams`` PPO's and the agent's settings (:func:`apply_hyperparams`): both are recorded in the
+    sidecar (``overrides``, and resolved in ``train_env`` and ``settings``)."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
@@ -294,7 +342,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
 
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}; PPO agents: {', '.join(AGENTS)}")
-    settings = dict(AGENTS[agent])
+    settings = apply_hyperparams(agent, AGENTS[agent], hyperparams)
     for key, value in (("timesteps", timesteps), ("max_wall_s", max_wall_s), ("eval_freq", eval_freq),
                        ("critic_warmup", critic_warmup), ("validation_max_steps", validation_max_steps)):
         if value is not None:
@@ -307,6 +355,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         raise ValueError(f"max_wall_s must be in (0, 604800], got {settings['max_wall_s']!r}")
     if int(settings["eval_freq"]) < 1:
         raise ValueError(f"eval_freq must be >= 1, got {settings['eval_freq']!r}")
+    agent_env_config(settings, config)  # a bad env key fails here, before anything is built
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
@@ -337,6 +386,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     weights = Path(out) if out else model_paths(agent, seed)[0]
     times = clock.read()
     meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
+                overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {})},
                 train_env=agent_env_config(settings, config),
                 settings={k: v for k, v in settings.items()}, curve=curve,
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m")},
@@ -364,15 +414,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
                              "not used to keep the model")
+    parser.add_argument("--env-set", dest="env_overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="change a key of the training env's config (envs/config.py), e.g. "
+                             "random_max_radius_m=60 or randomize='{\"comm_delay_s\": [0.1, 0.1]}' (a randomize "
+                             "changes only the ranges it names); validation keeps the default plant")
+    parser.add_argument("--hyperparams", dest="hp_overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help=f"change a hyperparameter: {', '.join(HYPERPARAM_BOUNDS)}")
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    from eval.plan import parse_overrides
+
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
     try:
+        config = parse_overrides(args.env_overrides, "--env-set")
+        hyperparams = parse_overrides(args.hp_overrides, "--hyperparams")
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
+              config=config or None, hyperparams=hyperparams or None,
               command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check)
     except ValueError as exc:
         args.parser.error(str(exc))
