@@ -56,8 +56,6 @@ class Controller(ABC):
               speed_profile: Optional[SpeedProfile] = None) -> None:
         """Start an episode on ``path`` with vehicle ``params``; ``dt`` is the control period (s).
 
-        ``speed_profile`` is the env's planned speed along the path (``env.unwrapped.speed_profile``,
-        an :class:`envs.speed_profile.SpeedProfile`); a controller may use it and must work without.
         A ``path`` of ``None`` (or one with fewer than two points) makes every controller hold its
         previous command (the paper's Algorithm 1, first step).
 

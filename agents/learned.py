@@ -260,12 +260,37 @@ def residual_action(expert_action: float, policy_action: float, scale: float) ->
     return 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)
 
 
+#: The longest decision period a residual may hold its correction over (s).
+MAX_RESIDUAL_PERIOD_S = 1.0
+
+
+def hold_cycles(period_s: Optional[float], dt: float) -> int:
+    """Control cycles of ``dt`` seconds a residual correction decided every ``period_s`` is held for:
+    ``max(1, round(period_s / dt))`` (1, a new correction every cycle, when ``period_s`` is None).
+
+    Raises:
+        ValueError: ``period_s`` outside (0, :data:`MAX_RESIDUAL_PERIOD_S`] or not finite, or ``dt`` not positive.
+    """
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"the control period dt must be a positive number of seconds, got {dt!r}")
+    if period_s is None:
+        return 1
+    if not (isinstance(period_s, (int, float)) and math.isfinite(period_s) and 0 < period_s <= MAX_RESIDUAL_PERIOD_S):
+        raise ValueError(f"residual_period_s must be in (0, {MAX_RESIDUAL_PERIOD_S:g}] s, got {period_s!r}")
+    return max(1, int(round(period_s / dt)))
+
+
 class ResidualPPOController(LearnedController):
     """The clothoid expert plus a learned correction of at most ``residual_scale`` (action units).
 
     The policy reads the env observation and the expert's action (:func:`residual_observation`); its
     output, clipped to [-1, 1] and times ``residual_scale`` (from the sidecar), is added to the
     expert's action (:func:`residual_action`). A zero policy is exactly the expert.
+
+    The expert acts every control cycle. The policy decides its correction every
+    ``residual_period_s`` seconds (sidecar; :func:`hold_cycles` cycles of the env's ``1 /
+    policy_frequency``) and holds it in between, as in training (``train.ppo.make_residual_env``).
+    A model without ``residual_period_s`` decides every cycle.
     """
 
     name = "residual-ppo"
@@ -275,18 +300,25 @@ class ResidualPPOController(LearnedController):
         from agents.clothoid_tracking import ClothoidTrackingController
 
         self.residual_scale = float(meta["residual_scale"])
+        period = meta.get("residual_period_s")
+        self.residual_period_s = None if period is None else float(period)
+        hold_cycles(self.residual_period_s, 0.01)  # a bad sidecar value fails on load
         self.expert = ClothoidTrackingController(**meta.get("expert_params", {}))
+        self._hold, self._cycle, self._correction = 1, 0, 0.0
 
     def reset(self, path, params, dt: float = 0.01, *, speed_profile=None) -> None:
         super().reset(path, params, dt, speed_profile=speed_profile)
         self.expert.reset(path, params, dt, speed_profile=speed_profile)
+        self._hold, self._cycle, self._correction = hold_cycles(self.residual_period_s, dt), 0, 0.0
 
     def act(self, state: VehicleState, observation: Optional[np.ndarray] = None) -> float:
         if observation is None:
             raise ValueError("the 'residual-ppo' controller reads the env's observation; got None")
         expert = float(self.params.steering_wheel_to_action(self.expert.act(state, observation))[0])
-        a = residual_action(expert, self.policy_action(residual_observation(observation, expert)),
-                            self.residual_scale)
+        if self._cycle % self._hold == 0:
+            self._correction = self.policy_action(residual_observation(observation, expert))
+        self._cycle += 1
+        a = residual_action(expert, self._correction, self.residual_scale)
         command = self.params.action_to_steering_wheel([a])
         self.last_command = command
         return command

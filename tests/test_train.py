@@ -134,8 +134,9 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
     assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
-    residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, on roads of tighter arcs
-    assert residual_env == {**ppo_env, "random_max_radius_m": 20.0}
+    residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, at 100 Hz on roads of tighter arcs
+    assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0}
+    assert ppo.AGENTS["residual-ppo"]["residual_period_s"] == 0.05  # its correction is decided at 20 Hz
     assert residual_env["random_min_radius_m"] == yaml_env["random_min_radius_m"]
     assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
     assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
@@ -153,6 +154,62 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
             on_step=lambda s: got.append(s.action))
     rollout(env, make_controller("clothoid"), seed=0, max_steps=300, on_step=lambda s: want.append(s.action))
     np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
+
+
+def test_residual_hold_cycles():
+    assert learned.hold_cycles(None, 0.01) == 1 and learned.hold_cycles(0.05, 0.01) == 5
+    assert learned.hold_cycles(0.05, 0.05) == 1 and learned.hold_cycles(0.05, 0.1) == 1  # at least every cycle
+    assert learned.hold_cycles(0.05, 1 / 30) == 2  # the nearest whole number of cycles
+    for period, dt, says in ((0.0, 0.01, "residual_period_s"), (float("nan"), 0.01, "residual_period_s"),
+                             (2.0, 0.01, "residual_period_s"), (0.05, 0.0, "dt"), (0.05, float("inf"), "dt")):
+        with pytest.raises(ValueError, match=says):
+            learned.hold_cycles(period, dt)
+
+
+@pytest.mark.parametrize("period_s, cycles", [(0.05, 5), (None, 1)])
+def test_residual_training_env_and_controller_apply_the_same_held_correction(period_s, cycles):
+    """The training wrapper and the evaluation controller drive the env with identical commands: the
+    expert every 100 Hz cycle plus a correction decided every ``period_s`` and held in between."""
+    import gymnasium as gym
+    import torch
+
+    settings = {**ppo.AGENTS["residual-ppo"], "residual_period_s": period_s}
+    model = ppo.build_model("residual-ppo", 0, settings)
+    with torch.no_grad():  # a policy that corrects: the first policy of training would be the expert
+        torch.manual_seed(0)
+        model.policy.action_net.weight.normal_(0.0, 1.0)
+        model.policy.action_net.bias.fill_(0.3)
+    n = model.observation_space.shape[0]
+    meta = common.policy_meta("residual-ppo", model, (n - 1,), residual_scale=0.05, residual_period_s=period_s)
+    ctrl = learned.ResidualPPOController.from_policy(model.policy, meta)
+    config = {"track": "paper", "speed_limit_kph": 15}
+    want = []
+    rollout(common.make_env(config), ctrl, seed=0, max_steps=60, on_step=lambda s: want.append(float(s.action[0])))
+
+    class Record(gym.Wrapper):
+        def step(self, action):
+            got.append(float(np.asarray(action).reshape(-1)[0]))
+            return self.env.step(action)
+
+    got, decisions, rewards = [], [], []
+    env = ppo.make_residual_env(Record(common.make_env(config)), 0.05, period_s)
+    obs, _ = env.reset(seed=0)
+    while len(got) < 60:
+        decisions.append(len(got))
+        obs, reward, *_ = env.step(np.array([ctrl.policy_action(obs)], dtype=np.float32))
+        rewards.append(reward)
+    np.testing.assert_array_equal(np.array(got[:60]), np.array(want, dtype=np.float32))
+    assert decisions == list(range(0, 60, cycles))  # one decision per period
+    assert len(set(np.round(np.diff(want), 6))) > 2 and all(0.0 <= r <= 1.0 for r in rewards)
+
+
+def test_subproc_training_gives_the_same_model(tmp_path):
+    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, **QUIET)
+    ppo.train("ppo", 0, out=str(tmp_path / "d.pt"), **kw)
+    side = ppo.train("ppo", 0, out=str(tmp_path / "s.pt"), subproc=True, **kw)
+    assert side["settings"]["subproc"] is True and side["trained_timesteps"] > 1  # one rollout and update
+    a, b = load_model(tmp_path / "d.pt")[0], load_model(tmp_path / "s.pt")[0]
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
 
 def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_alone(tmp_path):
@@ -205,7 +262,8 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
 def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
     for bad, says in (({"gamma": 1.5}, "gamma must be a number in"), ({"n_epochs": 2.5}, "n_epochs must be an integer"),
                       ({"learning_rate": float("nan")}, "learning_rate"), ({"clip_range": True}, "clip_range"),
-                      ({"n_env": 4}, "unknown hyperparameter 'n_env'"), ({"residual_scale": 0.1}, "residual-ppo's")):
+                      ({"n_env": 4}, "unknown hyperparameter 'n_env'"), ({"residual_scale": 0.1}, "residual-ppo's"),
+                      ({"residual_period_s": 0.1}, "residual_period_s is residual-ppo's")):
         with pytest.raises(ValueError, match=says):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], bad)
     before = json.dumps(ppo.AGENTS, sort_keys=True, default=str)

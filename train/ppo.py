@@ -2,7 +2,7 @@
 
 ``python -m train {ppo,bc-ppo,residual-ppo} [--seed S] [--timesteps N] [--max-wall-s T] [--out FILE.pt]
 [--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]
-[--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
+[--subproc] [--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
 
 One pass, top to bottom (:func:`train`):
 
@@ -20,7 +20,9 @@ One pass, top to bottom (:func:`train`):
      while the critic learns the cloned policy's values (a random critic's advantages would
      otherwise push the clone off its line in the first updates).
    * ``residual-ppo``: the policy's output layer starts at zero, so the first policy *is* the
-     expert; its correction is bounded by ``residual_scale`` (action units). Critic warm-up as above.
+     expert; its correction is bounded by ``residual_scale`` (action units). The env and the expert
+     run at 100 Hz; the correction is decided every ``residual_period_s`` (0.05 s) and held in
+     between. Critic warm-up as above.
 
 3. **Learning** with SB3's own logger (TensorBoard with ``--tensorboard-log``), progress bar and
    callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
@@ -64,27 +66,35 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
-    "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 50_000,
+    "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -2.5,
                      "residual_scale": 0.05, **TRAIN_ENV,
+                     # the env, and the expert inside, at the evaluation's 100 Hz; the correction is decided
+                     # every 0.05 s (20 Hz, the other agents' rate) and held in between, so the residual learns
+                     # on top of the same expert it runs with (at 20 Hz the expert's 5-cycle moving average
+                     # spans 250 ms, not 50 ms: docs/learning.md)
+                     "residual_period_s": 0.05,
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
-                     "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
+                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0}},
 }
 
 
 #: What ``--hyperparams KEY=VALUE`` may change, with its bounds (lowest, highest, type): PPO's own
 #: arguments (on top of the YAML's and the agent's ``ppo`` changes) and the agent's ``log_std`` (the
-#: starting exploration noise, log of the std in action units) and ``residual_scale`` (``residual-ppo``'s
-#: bound on its correction, a fraction of full steering).
+#: starting exploration noise, log of the std in action units), ``residual_scale`` (``residual-ppo``'s
+#: bound on its correction, a fraction of full steering) and ``residual_period_s`` (how often
+#: ``residual-ppo`` decides its correction, s; :func:`agents.learned.hold_cycles`) and
+#: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``).
 HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
     "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
     "max_grad_norm": (1e-3, 100.0, float), "target_kl": (1e-4, 10.0, float), "n_epochs": (1, 100, int),
     "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
-    "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float),
+    "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float), "residual_period_s": (1e-3, 1.0, float),
+    "residual_penalty": (0.0, 1.0, float),
 }
-AGENT_HYPERPARAMS = ("log_std", "residual_scale")
+AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -94,8 +104,8 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
     for key, value in (overrides or {}).items():
         if key not in HYPERPARAM_BOUNDS:
             raise ValueError(f"unknown hyperparameter {key!r}; --hyperparams takes {', '.join(HYPERPARAM_BOUNDS)}")
-        if key == "residual_scale" and agent != "residual-ppo":
-            raise ValueError(f"residual_scale is residual-ppo's; {agent} has no correction to bound")
+        if key.startswith("residual_") and agent != "residual-ppo":
+            raise ValueError(f"{key} is residual-ppo's; {agent} has no correction")
         lo, hi, kind = HYPERPARAM_BOUNDS[key]
         ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
         if kind is int:
@@ -111,19 +121,26 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
     return out
 
 
-def make_residual_env(env, residual_scale: float):
+def make_residual_env(env, residual_scale: float, residual_period_s: Optional[float] = None,
+                      residual_penalty: float = 0.0):
     """``env`` with a residual action: see :class:`ResidualEnv` (built here so gymnasium loads lazily)."""
     import gymnasium as gym
     from gymnasium import spaces
 
     from agents import make_controller, reset_controller
-    from agents.learned import residual_action, residual_observation
+    from agents.learned import hold_cycles, residual_action, residual_observation
 
     class ResidualEnv(gym.Wrapper):
         """The clothoid expert drives; the action (in [-1, 1]) adds ``residual_scale`` times itself.
 
-        Observation: the env's with the expert's action appended (n + 1 entries). Action:
-        ``clip(expert + residual_scale * a, -1, 1)`` reaches the env (:func:`agents.learned.residual_action`).
+        Observation: the env's with the expert's action appended (n + 1 entries). Action: a correction
+        held for ``k = hold_cycles(residual_period_s, 1 / policy_frequency)`` env steps; at each of
+        them the expert acts on that step's observation and ``clip(expert + residual_scale * a, -1, 1)``
+        reaches the env (:func:`agents.learned.residual_action`), as in
+        :class:`agents.learned.ResidualPPOController`. Reward: the mean of the k env rewards minus
+        ``residual_penalty * clip(a, -1, 1)**2`` (a charge on the correction, so that it stays at zero
+        where it does not pay), or the off-road penalty on the step that leaves the road; the episode
+        ends at the env step that ends it.
         """
 
         def __init__(self, env):
@@ -132,9 +149,12 @@ def make_residual_env(env, residual_scale: float):
             self.observation_space = spaces.Box(-10.0, 10.0, (n + 1,), dtype=np.float32)
             self.expert = make_controller("clothoid")
             self.scale = float(residual_scale)
+            self.hold = hold_cycles(residual_period_s, 1.0 / env.unwrapped.config["policy_frequency"])
+            self.penalty = float(residual_penalty)
             self._expert_action = 0.0
 
         def _expert(self, obs, info) -> float:
+            """The expert's action on this env step (called once per step: the expert has a state)."""
             return float(self.expert.action(info["state"], obs)[0])
 
         def reset(self, *, seed=None, options=None):
@@ -144,10 +164,18 @@ def make_residual_env(env, residual_scale: float):
             return residual_observation(obs, self._expert_action), info
 
         def step(self, action):
-            a = residual_action(self._expert_action, float(np.asarray(action).reshape(-1)[0]), self.scale)
-            obs, reward, terminated, truncated, info = self.env.step(np.array([a], dtype=np.float32))
-            if not (terminated or truncated):
+            correction = float(np.asarray(action).reshape(-1)[0])
+            rewards = []
+            for _ in range(self.hold):
+                a = residual_action(self._expert_action, correction, self.scale)
+                obs, reward, terminated, truncated, info = self.env.step(np.array([a], dtype=np.float32))
+                rewards.append(reward)
+                if terminated or truncated:
+                    break
                 self._expert_action = self._expert(obs, info)
+            if not info["reward_terms"]["offroad"]:  # the off-road penalty is not diluted by the mean
+                c = min(1.0, max(-1.0, correction))
+                reward = float(np.mean(rewards)) - self.penalty * c * c
             return residual_observation(obs, self._expert_action), reward, terminated, truncated, info
 
     return ResidualEnv(env)
@@ -169,15 +197,20 @@ def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, 
 
 def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any],
                  config: Optional[Mapping[str, Any]] = None):
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     env_config = agent_env_config(settings, config)
 
     def thunk():
         env = common.make_env(env_config)
-        return make_residual_env(env, settings["residual_scale"]) if agent == "residual-ppo" else env
+        if agent == "residual-ppo":
+            return make_residual_env(env, settings["residual_scale"], settings.get("residual_period_s"),
+                                     settings.get("residual_penalty", 0.0))
+        return env
 
-    venv = DummyVecEnv([thunk] * n_envs)
+    # SubprocVecEnv steps each env in its own process: the same episodes as DummyVecEnv (each env is
+    # seeded alike and the policy samples in this process), faster where there are cores to spare
+    venv = SubprocVecEnv([thunk] * n_envs) if settings.get("subproc") else DummyVecEnv([thunk] * n_envs)
     venv.seed(seed * common.SEED_STRIDE)
     return VecMonitor(venv, info_keywords=("completed",))
 
@@ -329,7 +362,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
           resume: Optional[str] = None, progress: bool = True, eval_freq: Optional[int] = None,
           critic_warmup: Optional[int] = None, validation_max_steps: Optional[int] = None, config: Optional[Mapping[str, Any]] = None,
           command: Optional[str] = None, tight_turn_check: bool = False,
-          hyperparams: Optional[Mapping[str, Any]] = None, log=print) -> Dict[str, Any]:
+          hyperparams: Optional[Mapping[str, Any]] = None, subproc: bool = False, log=print) -> Dict[str, Any]:
     """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written.
 
     ``config`` changes the training env (:func:`agent_env_config`; validation keeps the default plant),
@@ -349,6 +382,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
             settings[key] = value
     if tight_turn_check:
         settings["tight_turn_check"] = True
+    if subproc:
+        settings["subproc"] = True
     if not 1 <= int(settings["timesteps"]) <= 100_000_000:
         raise ValueError(f"timesteps must be in [1, 1e8], got {settings['timesteps']!r}")
     if not 0 < float(settings["max_wall_s"]) <= 7 * 24 * 3600:
@@ -362,8 +397,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     model = build_model(agent, seed, settings, tensorboard_log, config)
     n_obs = model.observation_space.shape[0]
     env_shape = (n_obs - 1,) if agent == "residual-ppo" else (n_obs,)  # the residual's input adds the expert action
-    meta = common.policy_meta(agent, model, env_shape, seed=seed,
-                              **({"residual_scale": settings["residual_scale"]} if agent == "residual-ppo" else {}))
+    residual = {"residual_scale": settings.get("residual_scale"), "residual_period_s": settings.get("residual_period_s")}
+    meta = common.policy_meta(agent, model, env_shape, seed=seed, **(residual if agent == "residual-ppo" else {}))
     curve: List[Dict[str, Any]] = []
     best: Dict[str, Any] = {"wall_before": 0.0}
     if resume:
@@ -414,6 +449,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
                              "not used to keep the model")
+    parser.add_argument("--subproc", action="store_true",
+                        help="step the training envs in their own processes (SB3 SubprocVecEnv): the same "
+                             "episodes and result as without, more steps in a wall budget on several cores")
     parser.add_argument("--env-set", dest="env_overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="change a key of the training env's config (envs/config.py), e.g. "
                              "random_max_radius_m=60 or randomize='{\"comm_delay_s\": [0.1, 0.1]}' (a randomize "
@@ -434,7 +472,8 @@ def main(args: argparse.Namespace) -> int:
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
               config=config or None, hyperparams=hyperparams or None,
-              command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check)
+              command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check,
+              subproc=args.subproc)
     except ValueError as exc:
         args.parser.error(str(exc))
     return 0
