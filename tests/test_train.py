@@ -201,6 +201,13 @@ def test_residual_training_env_and_controller_apply_the_same_held_correction(per
     np.testing.assert_array_equal(np.array(got[:60]), np.array(want, dtype=np.float32))
     assert decisions == list(range(0, 60, cycles))  # one decision per period
     assert len(set(np.round(np.diff(want), 6))) > 2 and all(0.0 <= r <= 1.0 for r in rewards)
+    # residual_penalty charges the squared correction, and changes nothing else
+    charged = ppo.make_residual_env(common.make_env(config), 0.05, period_s, residual_penalty=0.5)
+    obs, _ = charged.reset(seed=0)
+    for reward in rewards[:5]:
+        p = ctrl.policy_action(obs)
+        obs, r, *_ = charged.step(np.array([p], dtype=np.float32))
+        assert r == pytest.approx(reward - 0.5 * p * p, abs=1e-7) and p != 0.0
 
 
 def test_subproc_training_gives_the_same_model(tmp_path):
