@@ -13,7 +13,8 @@ name             policy
 ``bc``           behaviour cloning of the clothoid expert: ``python -m train bc``
 ``bc-ppo``       ``bc``'s policy, then PPO fine-tuning: ``python -m train bc-ppo``
 ``residual-ppo`` the clothoid expert's action plus a PPO correction bounded by ``residual_scale``
-                 (fraction of full steering): ``python -m train residual-ppo``
+                 (fraction of full steering), decided every ``residual_period_s`` and held in
+                 between: ``python -m train residual-ppo``
 ===============  ==================================================================================
 
 **Model files hold weights and plain data only.** A model is a ``.pt`` file of tensors (the SB3

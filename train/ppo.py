@@ -8,8 +8,9 @@ One pass, top to bottom (:func:`train`):
 
 1. **The env**: ``n_envs`` training envs (:mod:`train.common`: random roads, the plant drawn per
    episode, with :data:`TRAIN_ENV`'s changes: the policy acts at 20 Hz and starts off the path) in
-   a ``DummyVecEnv`` with SB3's ``VecMonitor``; for ``residual-ppo`` each is wrapped in
-   :class:`ResidualEnv`, whose action is a correction to the clothoid expert's. Validation, and
+   a ``DummyVecEnv`` (``SubprocVecEnv`` with ``--subproc``) with SB3's ``VecMonitor``; for
+   ``residual-ppo`` the env runs at 100 Hz and each is wrapped in :class:`ResidualEnv`, whose
+   action is a correction to the clothoid expert's, held for ``residual_period_s``. Validation, and
    every evaluation, runs the env's default plant (policy at 100 Hz, on-path start).
 2. **The model**: SB3 ``PPO`` with the hyperparameters of ``train/hyperparams/ppo.yml`` (rl-zoo3
    format) and the agent's changes (:data:`AGENTS`):
