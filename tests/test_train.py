@@ -21,6 +21,8 @@ from train import bc, common, demos, ppo
 
 ROOT = Path(__file__).resolve().parents[1]
 QUIET = dict(log=lambda *a: None)
+#: a short rollout (8 envs x 16 steps) for smoke runs that need one PPO update, not many samples
+SHORT_ROLLOUT = {"n_steps": 16, "batch_size": 64}
 
 
 @pytest.fixture(scope="module")
@@ -108,10 +110,11 @@ def test_bc_saves_a_weights_only_model_that_loads(model_dir):
 def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, monkeypatch):
     monkeypatch.setattr(learned, "MODEL_DIR", model_dir)  # bc-ppo starts from the fixture's bc model
     out, ckpt = tmp_path / f"{agent}.pt", tmp_path / "ckpt"
-    kw = dict(eval_freq=2048, critic_warmup=2048, validation_max_steps=50, progress=False, **QUIET)
-    side = ppo.train(agent, 0, timesteps=4096, out=str(out), checkpoint_dir=str(ckpt),
+    kw = dict(eval_freq=512, critic_warmup=512, validation_max_steps=50, progress=False,
+              hyperparams={"n_steps": 64, "batch_size": 64}, **QUIET)
+    side = ppo.train(agent, 0, timesteps=1024, out=str(out), checkpoint_dir=str(ckpt),
                      tensorboard_log=str(tmp_path / "tb"), **kw)
-    assert side["agent"] == agent and side["trained_timesteps"] >= 4096
+    assert side["agent"] == agent and side["trained_timesteps"] >= 1024
     assert [r["timesteps"] for r in side["curve"]][0] == 0 and len(side["curve"]) >= 2
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
     ctrl = make_controller(agent, model_path=str(out))
@@ -119,9 +122,9 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
     a = rollout(env, ctrl, seed=0, max_steps=30).final_observation
     b = rollout(env, ctrl, seed=0, max_steps=30).final_observation
     np.testing.assert_array_equal(a, b)  # deterministic
-    resumed = ppo.train(agent, 0, timesteps=6144, out=str(tmp_path / "resumed.pt"),
+    resumed = ppo.train(agent, 0, timesteps=1536, out=str(tmp_path / "resumed.pt"),
                         resume=str(ckpt / f"{agent}_seed0_last.pt"), **kw)
-    assert resumed["trained_timesteps"] >= 6144
+    assert resumed["trained_timesteps"] >= 1536
     assert [r["timesteps"] for r in resumed["curve"]][:len(side["curve"]) - 1] == \
         [r["timesteps"] for r in side["curve"]][:-1]
 
@@ -146,7 +149,7 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
 
 def test_residual_ppo_starts_as_the_expert(tmp_path):
     side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
-                     out=str(tmp_path / "r.pt"), critic_warmup=10_000, **QUIET)
+                     out=str(tmp_path / "r.pt"), critic_warmup=10_000, hyperparams=SHORT_ROLLOUT, **QUIET)
     assert side["residual_scale"] == pytest.approx(ppo.AGENTS["residual-ppo"]["residual_scale"])
     env = common.make_env({"track": "paper", "speed_limit_kph": 15})
     got, want = [], []
@@ -211,7 +214,8 @@ def test_residual_training_env_and_controller_apply_the_same_held_correction(per
 
 
 def test_subproc_training_gives_the_same_model(tmp_path):
-    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, **QUIET)
+    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, hyperparams=SHORT_ROLLOUT,
+              **QUIET)
     ppo.train("ppo", 0, out=str(tmp_path / "d.pt"), **kw)
     side = ppo.train("ppo", 0, out=str(tmp_path / "s.pt"), subproc=True, **kw)
     assert side["settings"]["subproc"] is True and side["trained_timesteps"] > 1  # one rollout and update
@@ -220,7 +224,8 @@ def test_subproc_training_gives_the_same_model(tmp_path):
 
 
 def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_alone(tmp_path):
-    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, critic_warmup=10_000, **QUIET)
+    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, critic_warmup=10_000,
+              hyperparams=SHORT_ROLLOUT, **QUIET)
     side = ppo.train("residual-ppo", 0, out=str(tmp_path / "t.pt"), tight_turn_check=True, **kw)
     plain = ppo.train("residual-ppo", 0, out=str(tmp_path / "p.pt"), **kw)
     for row in side["curve"]:
@@ -287,8 +292,9 @@ def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
         ppo.train("ppo", timesteps=10, config={"no_such_key": 1}, progress=False, **QUIET)
     side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
                      out=str(tmp_path / "o.pt"), critic_warmup=10_000, config={"random_max_radius_m": 30.0},
-                     hyperparams={"residual_scale": 0.1, "gamma": 0.99}, **QUIET)
-    assert side["overrides"] == {"env": {"random_max_radius_m": 30.0}, "hyperparams": {"residual_scale": 0.1, "gamma": 0.99}}
+                     hyperparams={"residual_scale": 0.1, "gamma": 0.99, **SHORT_ROLLOUT}, **QUIET)
+    assert side["overrides"] == {"env": {"random_max_radius_m": 30.0},
+                                 "hyperparams": {"residual_scale": 0.1, "gamma": 0.99, **SHORT_ROLLOUT}}
     assert side["train_env"]["random_max_radius_m"] == 30.0 and side["residual_scale"] == 0.1
     assert side["settings"]["ppo"]["gamma"] == 0.99
     assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.1
