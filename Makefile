@@ -47,7 +47,8 @@ train: setup
 	$(PY) -m train demos --out results/minari
 	for s in $(SEEDS); do $(PY) -m train bc --seed $$s --demos results/minari --tensorboard-log results/tb || exit 1; done
 	for a in ppo bc-ppo residual-ppo; do for s in $(SEEDS); do \
-	  $(PY) -m train $$a --seed $$s --tensorboard-log results/tb --checkpoint-dir results/checkpoints || exit 1; done; done
+	  $(PY) -m train $$a --seed $$s --tensorboard-log results/tb --checkpoint-dir results/checkpoints \
+	    $$([ $$a = residual-ppo ] && echo --subproc) || exit 1; done; done
 	$(PY) -m train curves --out docs/figures
 
 clean:

@@ -157,6 +157,58 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
             on_step=lambda s: got.append(s.action))
     rollout(env, make_controller("clothoid"), seed=0, max_steps=300, on_step=lambda s: want.append(s.action))
     np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
+    # its step-0 validation is the expert's, road by road (the reference of the expert ratio)
+    assert side["settings"]["selection"] == "expert_ratio"
+    assert len(side["expert_roads"]) == len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS)
+    assert side["curve"][0]["roads"] == side["expert_roads"]
+
+
+def test_expert_ratio_is_the_worst_road_on_rms_or_max():
+    def road(rms, peak, done=True):
+        return {"rms_lateral_m": rms, "max_lateral_m": peak, "completed": done}
+    expert = [road(0.01, 0.05), road(0.002, 0.02)]
+    assert common.expert_ratio(expert, expert) == 1.0
+    assert common.expert_ratio([road(0.005, 0.04), road(0.0018, 0.019)], expert) == pytest.approx(0.95)
+    assert common.expert_ratio([road(0.005, 0.04), road(0.0024, 0.01)], expert) == pytest.approx(1.2)  # a gentle road lost
+    assert common.expert_ratio([road(0.005, 0.06), road(0.001, 0.01)], expert) == pytest.approx(1.2)  # a peak lost
+    assert common.expert_ratio([road(0.001, 0.001), road(0.001, 0.001, done=False)], expert) == float("inf")
+    with pytest.raises(ValueError, match="1 roads against the expert's 2"):
+        common.expert_ratio(expert[:1], expert)
+
+
+def test_validation_roads_driven_in_parallel_give_the_same_figures():
+    ctrl = make_controller("residual-ppo", model_path=str(model_paths("residual-ppo", 0)[0]))
+    serial = common.validate_roads(ctrl, max_steps=40, workers=1)
+    assert common.validate_roads(ctrl, max_steps=40, workers=2) == serial
+    assert [r["steps"] for r in serial] == [40] * (len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS))
+    assert common.validate(ctrl, max_steps=40, workers=2) == common.pool(serial[:len(common.VALIDATION_SEEDS)])
+
+
+def test_residual_keeps_the_checkpoint_that_beats_the_expert_on_every_road(tmp_path, monkeypatch):
+    """Not the lowest pooled RMS: a checkpoint far better on the tight roads but worse on one gentle
+    road is passed over for one a little better everywhere."""
+    n = len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS)
+
+    def roads(rms, gentle_rms=None, done=True):
+        out = []
+        for i in range(n):
+            r = gentle_rms if (gentle_rms is not None and i == n - 1) else rms
+            out.append({"rms_lateral_m": r, "max_lateral_m": 5 * r, "completed": done, "sq": r * r * 100,
+                        "steps": 100, "reward": 90.0})
+        return out
+
+    script = [roads(0.01), roads(0.01), roads(0.005, gentle_rms=0.012), roads(0.009)]  # expert, step 0, A, B
+    calls = []
+    monkeypatch.setattr(common, "validate_roads",
+                        lambda ctrl, max_steps=None, workers=1: calls.append(1) or (script[len(calls) - 1] if len(calls) <= 4
+                                                                         else roads(0.001, done=False)))
+    side = ppo.train("residual-ppo", 0, timesteps=384, eval_freq=128, progress=False, out=str(tmp_path / "r.pt"),
+                     critic_warmup=0, hyperparams=SHORT_ROLLOUT, **QUIET)
+    ratios = [row["expert_ratio"] for row in side["curve"]]
+    assert ratios[:3] == [1.0, pytest.approx(1.2), pytest.approx(0.9)] and ratios[3] == float("inf")
+    assert side["curve"][1]["rms_lateral_m"] < side["curve"][2]["rms_lateral_m"]  # the pooled RMS prefers A
+    assert side["kept"] == {"timesteps": side["curve"][2]["timesteps"], "rms_lateral_m": pytest.approx(0.009),
+                            "expert_ratio": pytest.approx(0.9)}
 
 
 def test_residual_hold_cycles():

@@ -43,6 +43,13 @@ SEED_STRIDE = 1000
 #: correction learned on gentler roads made `residual-ppo` leave `paper` (docs/learning.md).
 TIGHT_TURN_CONFIG = {"comm_delay_s": 0.2, "random_min_radius_m": 5.8, "random_max_radius_m": 8.0}
 TIGHT_TURN_SPEED_KPH = 20.0
+#: The gentle roads of the expert-relative choice (:func:`validate_roads`): arcs of 60-250 m, towards
+#: the long curves of the circuits (median radius 360-2100 m), where the expert's own error is a few
+#: millimetres and a correction learned on tight roads can add more than it removes (docs/learning.md).
+#: Their seeds follow the validation seeds; no training env draws them.
+GENTLE_CONFIG = {"random_min_radius_m": 60.0, "random_max_radius_m": 250.0}
+GENTLE_SEEDS = (1_000_005, 1_000_006, 1_000_007)
+GENTLE_SPEEDS_KPH = (10.0, 15.0, 20.0)
 
 
 def _literal(node: ast.AST) -> Any:
@@ -94,42 +101,116 @@ def check_shapes(model_shape: Sequence[int], env) -> None:
         raise ValueError(f"the model reads observations of shape {tuple(model_shape)}, the env gives {shape}")
 
 
+#: Processes that drive the validation roads at once (each road's figures do not depend on it).
+VALIDATION_WORKERS = max(1, min(os.cpu_count() or 1, 8))
+#: The roads of the validation now being driven by forked workers: (controller, config, seed, speed, max_steps).
+_JOBS: List[tuple] = []
+
+
+def _drive_road(controller, config: Optional[Mapping[str, Any]], seed: int, speed_kph: float,
+                max_steps: Optional[int]) -> Dict[str, Any]:
+    """One deterministic episode on the ``random`` road of ``seed``: its ``rms_lateral_m``,
+    ``max_lateral_m``, ``completed``, and the sums :func:`pool` needs."""
+    from agents import rollout
+
+    base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
+    env = make_env({**base, "track": "random", "speed_limit_kph": float(speed_kph)})
+    acc = [0.0, 0, 0.0]
+
+    def record(step) -> None:
+        e = float(step.info["lateral_error"])
+        acc[0] += e * e
+        acc[1] += 1
+        acc[2] = max(acc[2], abs(e))
+
+    episode = rollout(env, controller, seed=int(seed), on_step=record, max_steps=max_steps)
+    env.close()
+    return {"rms_lateral_m": math.sqrt(acc[0] / max(acc[1], 1)), "max_lateral_m": acc[2],
+            "completed": bool(episode.completed), "sq": acc[0], "steps": acc[1],
+            "reward": float(episode.total_reward)}
+
+
+def _run_job(i: int) -> Dict[str, Any]:
+    return _drive_road(*_JOBS[i])
+
+
+def _drive(controller, roads: Sequence[tuple], max_steps: Optional[int], workers: int = 1) -> List[Dict[str, Any]]:
+    """:func:`_drive_road` for each ``(config, seed, speed_kph)`` of ``roads``, in that order. With
+    ``workers`` > 1 (and ``fork``, Linux) the roads are driven by that many forked processes, the
+    slowest first; each road's episode, and so every figure, is the same as in one process."""
+    import multiprocessing as mp
+
+    jobs = [(controller, config, seed, speed, max_steps) for config, seed, speed in roads]
+    workers = min(int(workers), len(jobs))
+    if workers <= 1 or "fork" not in mp.get_all_start_methods():
+        return [_drive_road(*job) for job in jobs]
+    _JOBS[:] = jobs
+    try:
+        order = sorted(range(len(jobs)), key=lambda i: -1.0 / jobs[i][3])  # the slowest roads first
+        with mp.get_context("fork").Pool(workers) as workers_pool:
+            done = workers_pool.map(_run_job, order, chunksize=1)
+    finally:
+        _JOBS.clear()
+    out: List[Dict[str, Any]] = [{}] * len(jobs)
+    for i, result in zip(order, done):
+        out[i] = result
+    return out
+
+
+def pool(roads: Sequence[Mapping[str, Any]]) -> Dict[str, float]:
+    """:func:`validate`'s figures over the roads of :func:`_drive`: RMS over all their steps, the peak."""
+    n = sum(r["steps"] for r in roads)
+    return {"rms_lateral_m": math.sqrt(sum(r["sq"] for r in roads) / max(n, 1)),
+            "max_lateral_m": max((r["max_lateral_m"] for r in roads), default=0.0),
+            "mean_step_reward": sum(r["reward"] for r in roads) / max(n, 1),
+            "completed": sum(r["completed"] for r in roads) / max(len(roads), 1), "steps": n}
+
+
 def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequence[int] = VALIDATION_SEEDS,
-             speeds_kph: Sequence[float] = VALIDATION_SPEEDS_KPH, max_steps: Optional[int] = None) -> Dict[str, float]:
+             speeds_kph: Sequence[float] = VALIDATION_SPEEDS_KPH, max_steps: Optional[int] = None,
+             workers: int = 1) -> Dict[str, float]:
     """Tracking metrics of ``controller`` on the validation roads (deterministic).
 
     Returns ``rms_lateral_m`` (over all steps of all episodes), ``max_lateral_m``,
     ``mean_step_reward``, ``completed`` (fraction) and ``steps``. ``max_steps`` cuts each episode
-    (smoke tests; a cut episode does not count as completed).
+    (smoke tests; a cut episode does not count as completed). ``workers``: processes driving the
+    roads at once (:func:`_drive`; the figures do not depend on it).
     """
-    from agents import rollout
-
-    base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
-    sq, n, peak, reward, done = 0.0, 0, 0.0, 0.0, 0
-    for seed, speed in zip(seeds, speeds_kph):
-        env = make_env({**base, "track": "random", "speed_limit_kph": float(speed)})
-        acc = [0.0, 0, 0.0]
-
-        def record(step) -> None:
-            e = float(step.info["lateral_error"])
-            acc[0] += e * e
-            acc[1] += 1
-            acc[2] = max(acc[2], abs(e))
-
-        episode = rollout(env, controller, seed=int(seed), on_step=record, max_steps=max_steps)
-        env.close()
-        sq, n, peak = sq + acc[0], n + acc[1], max(peak, acc[2])
-        reward += episode.total_reward
-        done += int(episode.completed)
-    return {"rms_lateral_m": math.sqrt(sq / max(n, 1)), "max_lateral_m": peak, "mean_step_reward": reward / max(n, 1),
-            "completed": done / len(seeds), "steps": n}
+    return pool(_drive(controller, [(config, seed, speed) for seed, speed in zip(seeds, speeds_kph)], max_steps,
+                       workers))
 
 
-def validate_tight(controller, max_steps: Optional[int] = None) -> Dict[str, float]:
+def validate_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
+    """Per road, ``rms_lateral_m``, ``max_lateral_m`` and ``completed`` of ``controller`` on the
+    validation roads (the first ``len(VALIDATION_SEEDS)``, which :func:`pool` turns into
+    :func:`validate`'s figures), then the gentle roads (:data:`GENTLE_CONFIG`); the input of
+    :func:`expert_ratio`."""
+    roads = ([(None, seed, speed) for seed, speed in zip(VALIDATION_SEEDS, VALIDATION_SPEEDS_KPH)]
+             + [(GENTLE_CONFIG, seed, speed) for seed, speed in zip(GENTLE_SEEDS, GENTLE_SPEEDS_KPH)])
+    return _drive(controller, roads, max_steps, workers)
+
+
+def expert_ratio(roads: Sequence[Mapping[str, float]], expert: Sequence[Mapping[str, float]]) -> float:
+    """The worst road's ratio to the expert: ``max_i max(rms_i / rms_i^expert, max_i / max_i^expert)``
+    over :func:`validate_roads`' roads, ``inf`` if any road is not completed. Below 1 only when the
+    policy beats the expert on every road on both figures (the goal of docs/learning.md); the expert
+    itself scores exactly 1."""
+    if len(roads) != len(expert):
+        raise ValueError(f"{len(roads)} roads against the expert's {len(expert)}")
+    worst = 0.0
+    for r, e in zip(roads, expert):
+        if not r["completed"]:
+            return math.inf
+        for key in ("rms_lateral_m", "max_lateral_m"):
+            worst = max(worst, r[key] / e[key] if e[key] > 0 else (1.0 if r[key] == 0 else math.inf))
+    return worst
+
+
+def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1) -> Dict[str, float]:
     """:func:`validate` on the tight-turn roads (:data:`TIGHT_TURN_CONFIG`, the validation seeds, all at
     :data:`TIGHT_TURN_SPEED_KPH`); the same metrics."""
     return validate(controller, TIGHT_TURN_CONFIG, speeds_kph=(TIGHT_TURN_SPEED_KPH,) * len(VALIDATION_SEEDS),
-                    max_steps=max_steps)
+                    max_steps=max_steps, workers=workers)
 
 
 def versions() -> Dict[str, str]:

@@ -29,8 +29,12 @@ One pass, top to bottom (:func:`train`):
    callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
    (:func:`train.common.validate`) and the tracking metrics are logged (``validation/*``); the
    checkpoint with the lowest validation RMS lateral error (among those that complete every road)
-   is kept as the model (``--tight-turn-check`` also drives the tight-turn roads of
-   :func:`train.common.validate_tight` and logs them, ``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
+   is kept as the model. ``residual-ppo`` instead keeps the checkpoint with the lowest
+   :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
+   validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
+   that beats the expert on every road, and else the expert itself (its step 0, ratio 1).
+   ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
+   and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
    at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 20 for ``residual-ppo``;
    the issue's budget is 30 and 20).
@@ -75,6 +79,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # on top of the same expert it runs with (at 20 Hz the expert's 5-cycle moving average
                      # spans 250 ms, not 50 ms: docs/learning.md)
                      "residual_period_s": 0.05,
+                     # keep the checkpoint that beats the expert by the most on its worst validation road,
+                     # gentle roads included (train.common.expert_ratio), not the lowest pooled RMS: the
+                     # pooled RMS is the tight roads', and hid a correction that lost on the circuits
+                     "selection": "expert_ratio",
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
                      "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0}},
@@ -254,7 +262,12 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                log=print):
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from agents import make_controller
     from agents.learned import CONTROLLERS
+
+    by_ratio = settings.get("selection") == "expert_ratio"
+    max_steps = settings.get("validation_max_steps")
+    workers = common.VALIDATION_WORKERS  # the validation roads at once (the figures do not depend on it)
 
     class Training(BaseCallback):
         """Critic warm-up, periodic validation (keeps the best), weights-only checkpoints, the wall budget."""
@@ -275,17 +288,30 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 for q in self._actor_params():
                     q.requires_grad_(False)
                 self.frozen = True
+            if by_ratio and "expert_roads" not in best:  # the reference of common.expert_ratio, once per run
+                best["expert_roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")}
+                                        for r in common.validate_roads(make_controller("clothoid"), max_steps, workers)]
             if not curve:
                 self._validate()
 
         def _validate(self) -> None:
-            val = common.validate(CONTROLLERS[agent].from_policy(self.model.policy, meta),
-                                  max_steps=settings.get("validation_max_steps"))
+            controller = CONTROLLERS[agent].from_policy(self.model.policy, meta)
+            if by_ratio:
+                roads = common.validate_roads(controller, max_steps, workers)
+                val = common.pool(roads[:len(common.VALIDATION_SEEDS)])
+                ratio = common.expert_ratio(roads, best["expert_roads"])
+                score = ratio
+            else:
+                val = common.validate(controller, max_steps=max_steps, workers=workers)
+                score = val["rms_lateral_m"] if val["completed"] == 1.0 else np.inf
             row = {"timesteps": int(self.num_timesteps), "wall_s": time.perf_counter() - self.t0 + best["wall_before"],
                    **val}
+            if by_ratio:
+                row["expert_ratio"] = ratio
+                row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
+                self.logger.record("validation/expert_ratio", ratio)
             if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
-                tight = common.validate_tight(CONTROLLERS[agent].from_policy(self.model.policy, meta),
-                                              max_steps=settings.get("validation_max_steps"))
+                tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
                 for k in ("rms_lateral_m", "max_lateral_m", "completed"):
                     row[f"tight_{k}"] = tight[k]
                     self.logger.record(f"validation_tight/{k}", tight[k])
@@ -294,13 +320,14 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
             curve.append(row)
             for k in ("rms_lateral_m", "max_lateral_m", "mean_step_reward", "completed"):
                 self.logger.record(f"validation/{k}", val[k])
-            improved = val["completed"] == 1.0 and val["rms_lateral_m"] < best.get("rms_lateral_m", np.inf)
+            improved = score < best.get("score", np.inf)
             if improved:
-                best.update(rms_lateral_m=val["rms_lateral_m"], timesteps=int(self.num_timesteps))
+                best.update(score=score, rms_lateral_m=val["rms_lateral_m"], timesteps=int(self.num_timesteps))
                 best["state"] = {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()}
             log(f"      {self.num_timesteps:>9d} steps  validation RMS lateral {val['rms_lateral_m']:.4f} m, max "
                 f"{val['max_lateral_m']:.3f} m, completed {val['completed']:.0%}, reward/step "
-                f"{val['mean_step_reward']:.3f}{'  (best)' if improved else ''}")
+                f"{val['mean_step_reward']:.3f}{f', expert ratio {ratio:.3f}' if by_ratio else ''}"
+                f"{'  (best)' if improved else ''}")
             if checkpoint_dir is not None:
                 save_checkpoint(self.model, checkpoint_dir / f"{agent}_seed{seed}_last.pt", curve, best)
 
@@ -353,6 +380,8 @@ def load_checkpoint(model, path: Path):
         raise ValueError(f"cannot resume from {str(path)!r}: {type(exc).__name__}: {exc}") from None
     model.num_timesteps = int(payload["num_timesteps"])
     best = json.loads(payload["best_json"])
+    if "score" not in best and "rms_lateral_m" in best:  # a checkpoint written before the score was stored
+        best["score"] = best["rms_lateral_m"]
     if payload["best_state"]:
         best["state"] = payload["best_state"]
     return json.loads(payload["curve_json"]), best
@@ -425,7 +454,9 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                 overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {})},
                 train_env=agent_env_config(settings, config),
                 settings={k: v for k, v in settings.items()}, curve=curve,
-                kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m")},
+                kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
+                      **({"expert_ratio": best.get("score")} if "expert_roads" in best else {})},
+                **({"expert_roads": best["expert_roads"]} if "expert_roads" in best else {}),
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
                 times={"wall_s": times["wall_s"] + best["wall_before"], "cpu_s": times["cpu_s"]})
     sidecar = common.save_model(model.policy, weights, meta)
