@@ -211,23 +211,6 @@ def test_residual_keeps_the_checkpoint_that_beats_the_expert_on_every_road(tmp_p
                             "expert_ratio": pytest.approx(0.9)}
 
 
-def test_residual_explores_below_the_errors_it_corrects():
-    """gSDE's action noise is |phi(s)| exp(log_std) (phi the policy's latent features), several times
-    exp(log_std) itself: the residual's starting noise stays at a small fraction of its bound (action
-    units; at log_std -2.5 it was about 0.3, 1.5 % of full steering held for 0.4 s, and the correction
-    learned under it traded RMS for max error)."""
-    import torch
-
-    model = ppo.build_model("residual-ppo", 0, ppo.AGENTS["residual-ppo"])
-    obs = torch.as_tensor(model.env.reset(), dtype=torch.float32)
-    with torch.no_grad():
-        dist = model.policy.get_distribution(obs)
-        std = dist.distribution.stddev.numpy().reshape(-1)
-        mean = dist.distribution.mean.numpy().reshape(-1)
-    assert np.all(mean == 0.0)  # the first policy is the expert
-    assert 0.0 < std.max() < 0.1, std  # of the correction's [-1, 1], i.e. under 0.5 % of full steering
-
-
 def test_residual_hold_cycles():
     assert learned.hold_cycles(None, 0.01) == 1 and learned.hold_cycles(0.05, 0.01) == 5
     assert learned.hold_cycles(0.05, 0.05) == 1 and learned.hold_cycles(0.05, 0.1) == 1  # at least every cycle

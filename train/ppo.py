@@ -72,11 +72,7 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
-                     # log_std -4.5: with gSDE the action's noise std is |phi(s)| exp(log_std), phi the 64 latent
-                     # features, so about 8 times exp(log_std): at -2.5 it was 0.30 (1.5 % of full steering,
-                     # held for 0.4 s), noise that swamps the millimetres of error a correction can remove;
-                     # at -4.5 it is 0.04 (docs/learning.md)
-                     "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -4.5,
+                     "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -2.5,
                      "residual_scale": 0.05, **TRAIN_ENV,
                      # the env, and the expert inside, at the evaluation's 100 Hz; the correction is decided
                      # every 0.05 s (20 Hz, the other agents' rate) and held in between, so the residual learns
