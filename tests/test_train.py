@@ -138,13 +138,32 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
     assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
     residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, at 100 Hz on roads of tighter arcs
-    assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0}
+    assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0,
+                            "reward_lateral_scale_m": 0.001}  # and its reward's lateral term bends at 1 mm
     assert ppo.AGENTS["residual-ppo"]["residual_period_s"] == 0.05  # its correction is decided at 20 Hz
     assert residual_env["random_min_radius_m"] == yaml_env["random_min_radius_m"]
     assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
     assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
     meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
     assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so
+
+
+def test_residual_training_reward_pays_a_relative_cut_alike_at_millimetres_and_decimetres():
+    """Cutting the lateral error by 10 % earns the residual's training reward about as much at 2 mm (a
+    gentle road's error) as at 20 cm (a tight turn's at a long delay); with the env's default e0 of
+    3 cm the millimetres earn a few hundred times less, and the tight turns set what it learns."""
+    def gain(config, e):
+        terms = []
+        for offset in (e, 0.9 * e):
+            env = common.make_env({**config, "track": "straight", "randomize": None, "initial_lateral_offset_m": offset})
+            env.reset(seed=0)
+            terms.append(env.step(np.zeros(1, np.float32))[4]["reward_terms"]["lateral"])
+        return terms[0] - terms[1]
+
+    residual = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])
+    assert 0.5 < gain(residual, 0.002) / gain(residual, 0.2) < 2.0
+    default = ppo.agent_env_config(ppo.AGENTS["ppo"])
+    assert gain(default, 0.002) / gain(default, 0.2) < 0.01
 
 
 def test_residual_ppo_starts_as_the_expert(tmp_path):

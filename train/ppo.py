@@ -72,7 +72,11 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
-                     "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9}, "log_std": -2.5,
+                     "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
+                     # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
+                     # several times exp(log_std); at -2.5 it was 0.3 of the correction's bound, so the
+                     # training return measured mostly the exploration's own errors (docs/learning.md)
+                     "log_std": -3.5,
                      "residual_scale": 0.05, **TRAIN_ENV,
                      # the env, and the expert inside, at the evaluation's 100 Hz; the correction is decided
                      # every 0.05 s (20 Hz, the other agents' rate) and held in between, so the residual learns
@@ -85,7 +89,12 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      "selection": "expert_ratio",
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
-                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0}},
+                     # and its reward's lateral term log-shaped from e0 = 1 mm (the env's 3 cm): a correction
+                     # earns alike for cutting 2 mm to 1.8 mm on a gentle road and 20 cm to 18 cm in a tight
+                     # turn, as the expert ratio it is kept by counts them, instead of for the tight turns'
+                     # centimetres alone (docs/learning.md)
+                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0,
+                             "reward_lateral_scale_m": 0.001}},
 }
 
 
