@@ -74,8 +74,8 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
-                     # several times exp(log_std); at -2.5 it was 0.3 of the correction's bound, so the
-                     # training return measured mostly the exploration's own errors (docs/learning.md)
+                     # several times exp(log_std); at -2.5 the training return measured mostly the
+                     # exploration's own errors (docs/learning.md)
                      "log_std": -3.5,
                      "residual_scale": 0.05, **TRAIN_ENV,
                      # the env, and the expert inside, at the evaluation's 100 Hz; the correction is decided
