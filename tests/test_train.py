@@ -178,7 +178,7 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
     np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
     # its step-0 validation is the expert's, road by road (the reference of the expert ratio)
     assert side["settings"]["selection"] == "expert_ratio"
-    assert len(side["expert_roads"]) == len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS)
+    assert len(side["expert_roads"]) == common.EXPERT_RATIO_ROADS
     assert side["curve"][0]["roads"] == side["expert_roads"]
 
 
@@ -199,14 +199,14 @@ def test_validation_roads_driven_in_parallel_give_the_same_figures():
     ctrl = make_controller("residual-ppo", model_path=str(model_paths("residual-ppo", 0)[0]))
     serial = common.validate_roads(ctrl, max_steps=40, workers=1)
     assert common.validate_roads(ctrl, max_steps=40, workers=2) == serial
-    assert [r["steps"] for r in serial] == [40] * (len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS))
+    assert [r["steps"] for r in serial] == [40] * common.EXPERT_RATIO_ROADS
     assert common.validate(ctrl, max_steps=40, workers=2) == common.pool(serial[:len(common.VALIDATION_SEEDS)])
 
 
 def test_residual_keeps_the_checkpoint_that_beats_the_expert_on_every_road(tmp_path, monkeypatch):
     """Not the lowest pooled RMS: a checkpoint far better on the tight roads but worse on one gentle
     road is passed over for one a little better everywhere."""
-    n = len(common.VALIDATION_SEEDS) + len(common.GENTLE_SEEDS)
+    n = common.EXPERT_RATIO_ROADS
 
     def roads(rms, gentle_rms=None, done=True):
         out = []

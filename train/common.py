@@ -50,6 +50,15 @@ TIGHT_TURN_SPEED_KPH = 20.0
 GENTLE_CONFIG = {"random_min_radius_m": 60.0, "random_max_radius_m": 250.0}
 GENTLE_SEEDS = (1_000_005, 1_000_006, 1_000_007)
 GENTLE_SPEEDS_KPH = (10.0, 15.0, 20.0)
+#: The circuit-like road of the expert-relative choice: arcs of 150-600 m at 10 km/h, where the expert's
+#: RMS error is about half a millimetre, as on the circuits at 10 km/h. There a correction's own small
+#: steering adds as much error as it removes; the gentle roads above (expert RMS a few mm) did not show
+#: it (docs/learning.md). Seed 1,000,011 follows the gentle seeds: a 300 m road of 10,733 decisions.
+CIRCUIT_LIKE_CONFIG = {"random_min_radius_m": 150.0, "random_max_radius_m": 600.0}
+CIRCUIT_LIKE_SEEDS = (1_000_011,)
+CIRCUIT_LIKE_SPEEDS_KPH = (10.0,)
+#: How many roads :func:`validate_roads` drives.
+EXPERT_RATIO_ROADS = len(VALIDATION_SEEDS) + len(GENTLE_SEEDS) + len(CIRCUIT_LIKE_SEEDS)
 
 
 def _literal(node: ast.AST) -> Any:
@@ -183,10 +192,12 @@ def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequ
 def validate_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
     """Per road, ``rms_lateral_m``, ``max_lateral_m`` and ``completed`` of ``controller`` on the
     validation roads (the first ``len(VALIDATION_SEEDS)``, which :func:`pool` turns into
-    :func:`validate`'s figures), then the gentle roads (:data:`GENTLE_CONFIG`); the input of
+    :func:`validate`'s figures), then the gentle roads (:data:`GENTLE_CONFIG`) and the circuit-like
+    one (:data:`CIRCUIT_LIKE_CONFIG`), :data:`EXPERT_RATIO_ROADS` in all; the input of
     :func:`expert_ratio`."""
     roads = ([(None, seed, speed) for seed, speed in zip(VALIDATION_SEEDS, VALIDATION_SPEEDS_KPH)]
-             + [(GENTLE_CONFIG, seed, speed) for seed, speed in zip(GENTLE_SEEDS, GENTLE_SPEEDS_KPH)])
+             + [(GENTLE_CONFIG, seed, speed) for seed, speed in zip(GENTLE_SEEDS, GENTLE_SPEEDS_KPH)]
+             + [(CIRCUIT_LIKE_CONFIG, seed, speed) for seed, speed in zip(CIRCUIT_LIKE_SEEDS, CIRCUIT_LIKE_SPEEDS_KPH)])
     return _drive(controller, roads, max_steps, workers)
 
 
