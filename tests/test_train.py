@@ -195,6 +195,14 @@ def test_expert_ratio_is_the_worst_road_on_rms_or_max():
         common.expert_ratio(expert[:1], expert)
 
 
+def test_the_circuit_like_validation_road_is_where_the_expert_errs_below_a_millimetre():
+    """The road that catches a correction adding error near the expert's floor (train.common):
+    the expert completes it with an RMS lateral error under 1 mm, as on the circuits at 10 km/h."""
+    (config, seed, speed), = zip([common.CIRCUIT_LIKE_CONFIG], common.CIRCUIT_LIKE_SEEDS, common.CIRCUIT_LIKE_SPEEDS_KPH)
+    road = common._drive_road(make_controller("clothoid"), config, seed, speed, None)
+    assert road["completed"] and 1e-4 < road["rms_lateral_m"] < 1e-3
+
+
 def test_validation_roads_driven_in_parallel_give_the_same_figures():
     ctrl = make_controller("residual-ppo", model_path=str(model_paths("residual-ppo", 0)[0]))
     serial = common.validate_roads(ctrl, max_steps=40, workers=1)
