@@ -127,6 +127,15 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
     assert resumed["trained_timesteps"] >= 1536
     assert [r["timesteps"] for r in resumed["curve"]][:len(side["curve"]) - 1] == \
         [r["timesteps"] for r in side["curve"]][:-1]
+    if agent == "residual-ppo":  # a checkpoint whose expert ratio counts other roads is refused before training
+        import torch
+        payload = torch.load(ckpt / f"{agent}_seed0_last.pt", weights_only=True)
+        best = json.loads(payload["best_json"])
+        payload["best_json"] = json.dumps({**best, "expert_roads": best["expert_roads"][:-1]})
+        torch.save(payload, tmp_path / "old.pt")
+        with pytest.raises(ValueError, match=f"on {common.EXPERT_RATIO_ROADS - 1} validation roads.*"
+                                             f"on {common.EXPERT_RATIO_ROADS}"):
+            ppo.train(agent, 0, timesteps=2048, out=str(tmp_path / "old-resumed.pt"), resume=str(tmp_path / "old.pt"), **kw)
 
 
 def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():

@@ -442,6 +442,10 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     best: Dict[str, Any] = {"wall_before": 0.0}
     if resume:
         curve, best = load_checkpoint(model, Path(resume))
+        if "expert_roads" in best and len(best["expert_roads"]) != common.EXPERT_RATIO_ROADS:
+            raise ValueError(f"cannot resume from {resume!r}: its expert ratio was measured on "
+                             f"{len(best['expert_roads'])} validation roads, this version measures it on "
+                             f"{common.EXPERT_RATIO_ROADS} (train.common.validate_roads); start a new run")
         best["wall_before"] = curve[-1]["wall_s"] if curve else 0.0
         log(f"      resumed {resume} at {model.num_timesteps} steps")
     ckpt = Path(checkpoint_dir) if checkpoint_dir else None
