@@ -120,6 +120,23 @@ def load_model(weights: PathLike, sidecar: Optional[PathLike] = None) -> Tuple[D
     return {k: v.detach().double().numpy() for k, v in state.items()}, meta
 
 
+def check_mirror(mirror: Any, shape: Tuple[int, ...]) -> Optional[np.ndarray]:
+    """A sidecar's ``observation_mirror`` as an array of +-1 of the observation's ``shape`` (None: absent).
+
+    A model with one is odd under that map (``MLPActor``; ``train.ppo``'s ``residual_mirror``).
+
+    Raises:
+        ValueError: not a list of +1 / -1 entries, one per observation entry.
+    """
+    if mirror is None:
+        return None
+    arr = np.asarray(mirror, dtype=object)
+    if arr.ndim != 1 or arr.shape != tuple(shape) or not all(v in (1, -1) and not isinstance(v, bool) for v in arr):
+        raise ValueError(f"the sidecar's observation_mirror must be a list of {tuple(shape)[0] if shape else 0} "
+                         f"entries, each +1 or -1 (one per observation entry), got {mirror!r:.120}")
+    return arr.astype(np.float64)
+
+
 class MLPActor:
     """The deterministic action of an SB3 ``MlpPolicy`` (the Gaussian's mean), in NumPy.
 
@@ -127,7 +144,8 @@ class MLPActor:
     ``mlp_extractor.policy_net`` in order; input shape (obs_dim,), output shape (1,) unclipped.
     """
 
-    def __init__(self, state: Mapping[str, np.ndarray], activation: str = "tanh") -> None:
+    def __init__(self, state: Mapping[str, np.ndarray], activation: str = "tanh",
+                 mirror: Optional[np.ndarray] = None) -> None:
         if activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {ACTIVATIONS}, got {activation!r}")
         idx = sorted({int(k.split(".")[2]) for k in state if k.startswith("mlp_extractor.policy_net.")
@@ -140,11 +158,20 @@ class MLPActor:
             raise ValueError(f"the weights lack {exc.args[0]!r}: not an SB3 MlpPolicy state_dict") from None
         self.activation = np.tanh if activation == "tanh" else (lambda z: np.maximum(z, 0.0))
         self.input_dim = int((self.layers[0][0] if self.layers else self.head[0]).shape[1])
+        self.mirror = None if mirror is None else np.asarray(mirror, dtype=np.float64)
 
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
+    def latent(self, obs: np.ndarray) -> np.ndarray:
+        """The hidden layers' output for ``obs``, shape (last hidden width,)."""
         h = np.asarray(obs, dtype=np.float64)
         for w, b in self.layers:
             h = self.activation(w @ h + b)
+        return h
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        h = self.latent(obs)
+        if self.mirror is not None:  # odd under the mirror: latent(obs) - latent(mirror * obs)
+            h = h - self.latent(self.mirror * obs)
         w, b = self.head
         return w @ h + b
 
@@ -182,8 +209,9 @@ class LearnedController(Controller):
 
     def _init(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None:
         self.meta = dict(meta)
-        self.actor = MLPActor(state, meta.get("activation", "tanh"))
         self.observation_shape = tuple(int(n) for n in meta["observation_shape"])
+        self.actor = MLPActor(state, meta.get("activation", "tanh"),
+                              check_mirror(meta.get("observation_mirror"), self.observation_shape))
         #: the env observation this model reads (the residual's input adds the expert action)
         self.env_observation_shape = tuple(int(n) for n in meta.get("env_observation_shape", self.observation_shape))
         if self.actor.input_dim != self.observation_shape[0]:
@@ -339,6 +367,9 @@ def to_sb3(weights: PathLike, env=None, sidecar: Optional[PathLike] = None):
 
     state, meta = load_model(weights, sidecar)
     shape = tuple(meta["observation_shape"])
+    if meta.get("observation_mirror") is not None:
+        raise ValueError(f"{str(weights)!r} is a mirror-odd policy (observation_mirror in its sidecar); an SB3 "
+                         f"MlpPolicy would not compute it")
     if env is None:
         from stable_baselines3.common.env_util import make_vec_env  # a stand-in env with the right spaces
         import gymnasium as gym

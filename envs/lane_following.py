@@ -63,7 +63,8 @@ class LaneFollowingEnv(gym.Env):
     by default), one fixed layout for every ``comm_delay_s`` (up to 0.5 s) and every
     ``policy_frequency``, so one policy can be run at any delay. Errors and preview are taken from
     the measured pose, the same noisy pose as ``info["state"]``, so learned and classical
-    controllers see the same measurement. Entries (:meth:`observation_layout` names them):
+    controllers see the same measurement. Entries (:meth:`observation_layout` names them;
+    :meth:`observation_mirror` gives their signs under a left-right mirror of the road):
 
     ========  ==================================================================  ==============
     index     entry                                                               scale
@@ -265,6 +266,23 @@ class LaneFollowingEnv(gym.Env):
         for d in self._offsets:
             names += [f"preview_{d:g}m_{q}" for q in ("x", "y", "heading", "curvature")]
         return names
+
+    #: The observation entries that keep their sign when the road, the car and its steering are
+    #: mirrored left-right (all others change sign: steering, errors, curvatures, lateral offsets).
+    MIRROR_EVEN = ("speed", "comm_delay", "steer_time_constant", "steering_rate_limit")
+
+    def observation_mirror(self) -> np.ndarray:
+        """The observation's sign under a left-right mirror, shape (n,): +1 or -1 per entry.
+
+        Mirroring the road (y -> -y), the car's pose and every steering angle maps the observation
+        ``obs`` to ``observation_mirror() * obs``: speed, the plant's constants and the preview's
+        forward distance keep their sign; steering angles, errors, curvatures, yaw rate, lateral
+        velocity and the preview's lateral offset and heading change it. A policy that is odd under
+        this map steers alike on a road and its mirror image, and not at all where the two coincide
+        (a straight road, on the line, wheels straight).
+        """
+        return np.array([1.0 if (n in self.MIRROR_EVEN or n.endswith("m_x")) else -1.0
+                         for n in self.observation_layout()])
 
     # ------------------------------------------------------------------------------------------
     # gymnasium API

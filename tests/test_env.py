@@ -718,3 +718,30 @@ def test_closed_lap_runs_start_to_end(tmp_path):
             break
     assert info["completed"] and info["s"] >= env.unwrapped.path.length - 1e-9
     assert abs(info["lateral_error"]) < 0.2
+
+
+def test_observation_mirror_is_the_observation_of_the_mirrored_road():
+    """Mirroring the road, the start and every action left-right maps each observation by
+    ``observation_mirror()``: the map a mirror-odd policy (``train.ppo.mirror_policy``) relies on."""
+    from envs.path import ReferencePath
+    from envs.tracks import make_track
+
+    p = make_track("paper")
+    q = ReferencePath(p.s, p.x, -np.asarray(p.y), -np.asarray(p.heading), -np.asarray(p.curvature), name="mirrored")
+    base = {"speed_limit_kph": 15.0, "comm_delay_s": 0.15}
+    a = make({**base, "track": p, "initial_lateral_offset_m": 0.3, "initial_yaw_offset_rad": 0.05})
+    b = make({**base, "track": q, "initial_lateral_offset_m": -0.3, "initial_yaw_offset_rad": -0.05})
+    mirror = a.unwrapped.observation_mirror()
+    assert mirror.shape == a.observation_space.shape and set(mirror.tolist()) == {-1.0, 1.0}
+    names = a.unwrapped.observation_layout()
+    assert {n for n, m in zip(names, mirror) if m > 0} == {"speed", "comm_delay", "steer_time_constant",
+                                                            "steering_rate_limit"} | {n for n in names if n.endswith("m_x")}
+    oa, _ = a.reset(seed=0)
+    ob, _ = b.reset(seed=0)
+    np.testing.assert_allclose(ob, mirror * oa, atol=1e-5)
+    for t in range(400):  # through the first right turn, steering both ways
+        u = 0.5 * math.sin(t / 9.0) - 0.2
+        oa = a.step(np.array([u], np.float32))[0]
+        ob = b.step(np.array([-u], np.float32))[0]
+        np.testing.assert_allclose(ob, mirror * oa, atol=1e-4, err_msg=f"step {t}")
+    assert np.abs(oa[15:23]).max() > 0.05  # the errors and curvatures were not all zero

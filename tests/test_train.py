@@ -191,6 +191,51 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
     assert side["curve"][0]["roads"] == side["expert_roads"]
 
 
+def test_a_mirror_odd_residual_steers_a_mirrored_road_with_the_opposite_correction(tmp_path):
+    """``residual_mirror=1``: the correction is odd under the road's left-right mirror, in the SB3 policy
+    that trains it and in the NumPy actor that drives it, with the same numbers; it starts as the expert."""
+    import torch
+
+    hp = {**SHORT_ROLLOUT, "residual_mirror": 1}
+    side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "m.pt"), critic_warmup=10_000, hyperparams=hp, **QUIET)
+    mirror = np.array(side["observation_mirror"], dtype=float)
+    env = common.make_env({"track": "paper"})
+    np.testing.assert_array_equal(mirror, np.append(env.unwrapped.observation_mirror(), -1.0))  # + the expert action
+    got, want = [], []
+    rollout(env, make_controller("residual-ppo", model_path=str(tmp_path / "m.pt")), seed=0, max_steps=100,
+            on_step=lambda s: got.append(s.action))
+    rollout(env, make_controller("clothoid"), seed=0, max_steps=100, on_step=lambda s: want.append(s.action))
+    np.testing.assert_array_equal(np.concatenate(got), np.concatenate(want))
+
+    settings = ppo.apply_hyperparams("residual-ppo", ppo.AGENTS["residual-ppo"], hp)
+    model = ppo.build_model("residual-ppo", 0, settings)
+    assert not model.policy.action_net.bias.requires_grad
+    gen = torch.Generator().manual_seed(0)
+    with torch.no_grad():  # weights far from the zero start, so that oddness is not trivially true
+        for name, p in model.policy.named_parameters():
+            if name != "action_net.bias":
+                p.add_(0.3 * torch.randn(p.shape, generator=gen))
+    obs = np.random.default_rng(0).normal(size=(16, mirror.size)).astype(np.float32)
+    with torch.no_grad():
+        mean = model.policy.get_distribution(torch.as_tensor(obs)).distribution.mean.numpy()[:, 0]
+        mirrored = model.policy.get_distribution(torch.as_tensor(obs * mirror)).distribution.mean.numpy()[:, 0]
+    np.testing.assert_allclose(mirrored, -mean, atol=1e-6)
+    assert np.abs(mean).max() > 0.1
+    ctrl = learned.ResidualPPOController.from_policy(model.policy, side)
+    np.testing.assert_allclose([ctrl.actor(o)[0] for o in obs], mean, atol=1e-5)  # trains as it drives
+    plain = learned.MLPActor({k: v.numpy().astype(float) for k, v in model.policy.state_dict().items()})
+    assert np.abs([plain(o * mirror)[0] + plain(o)[0] for o in obs]).max() > 0.1  # the plain MLP is not odd
+    model.get_env().close()
+
+    with pytest.raises(ValueError, match="observation_mirror must be a list of 60 entries"):
+        learned.ResidualPPOController.from_policy(model.policy, {**side, "observation_mirror": [1, -1]})
+    with pytest.raises(ValueError, match="mirror-odd"):
+        to_sb3(tmp_path / "m.pt")
+    with pytest.raises(ValueError, match="residual_mirror must be an integer in"):
+        ppo.apply_hyperparams("residual-ppo", ppo.AGENTS["residual-ppo"], {"residual_mirror": 2})
+
+
 def test_expert_ratio_is_the_worst_road_on_rms_or_max():
     def road(rms, peak, done=True):
         return {"rms_lateral_m": rms, "max_lateral_m": peak, "completed": done}

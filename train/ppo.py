@@ -103,16 +103,17 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: starting exploration noise, log of the std in action units), ``residual_scale`` (``residual-ppo``'s
 #: bound on its correction, a fraction of full steering) and ``residual_period_s`` (how often
 #: ``residual-ppo`` decides its correction, s; :func:`agents.learned.hold_cycles`) and
-#: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``).
+#: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``) and
+#: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`).
 HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
     "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
     "max_grad_norm": (1e-3, 100.0, float), "target_kl": (1e-4, 10.0, float), "n_epochs": (1, 100, int),
     "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
     "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float), "residual_period_s": (1e-3, 1.0, float),
-    "residual_penalty": (0.0, 1.0, float),
+    "residual_penalty": (0.0, 1.0, float), "residual_mirror": (0, 1, int),
 }
-AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty")
+AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -233,6 +234,58 @@ def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any]
     return VecMonitor(venv, info_keywords=("completed",))
 
 
+def mirror_policy():
+    """SB3's ``MlpPolicy`` made odd under the observation's left-right mirror M (a ``±1`` per entry,
+    :meth:`envs.lane_following.LaneFollowingEnv.observation_mirror`), for ``residual_mirror``.
+
+    The actor's latent is ``h(obs) - h(M obs)`` (h: the usual hidden layers) and the output layer has
+    no bias (held at zero), so the mean action is odd, ``mu(M obs) = -mu(obs)``: the correction
+    steers alike on a road and on its mirror image, and is exactly zero where the two coincide (on a
+    straight, on the line, wheels straight). Without it, a learned correction carries an even part, a
+    steady offset where the expert is already on the line (docs/learning.md). The critic is the usual
+    one. The weights keep ``MlpPolicy``'s names and shapes; ``agents.learned.MLPActor`` computes the
+    same with the sidecar's ``observation_mirror``.
+    """
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import MlpExtractor
+
+    class MirrorOddExtractor(MlpExtractor):
+        def __init__(self, *args, mirror, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.register_buffer("mirror", torch.as_tensor(mirror, dtype=torch.float32), persistent=False)
+
+        def forward(self, features):
+            return self.forward_actor(features), self.forward_critic(features)
+
+        def forward_actor(self, features):
+            return self.policy_net(features) - self.policy_net(features * self.mirror)
+
+    class MirrorOddPolicy(ActorCriticPolicy):
+        def __init__(self, *args, mirror, **kwargs):
+            self._mirror = tuple(float(m) for m in mirror)
+            super().__init__(*args, **kwargs)
+            with torch.no_grad():
+                self.action_net.bias.zero_()
+            self.action_net.bias.requires_grad_(False)
+
+        def _build_mlp_extractor(self) -> None:
+            self.mlp_extractor = MirrorOddExtractor(self.features_dim, net_arch=self.net_arch,
+                                                    activation_fn=self.activation_fn, device=self.device,
+                                                    mirror=self._mirror)
+
+    return MirrorOddPolicy
+
+
+def residual_mirror(settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> List[float]:
+    """The residual policy's input mirror: the training env's observation mirror, then -1 for the
+    expert's action (:func:`agents.learned.residual_observation`)."""
+    env = common.make_env(agent_env_config(settings, config))
+    mirror = [float(m) for m in env.unwrapped.observation_mirror()] + [-1.0]
+    env.close()
+    return mirror
+
+
 def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_log: Optional[str] = None,
                 config: Optional[Mapping[str, Any]] = None):
     """The SB3 ``PPO`` of step 2 (and its env)."""
@@ -247,8 +300,11 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
                                  "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "use_sde", "sde_sample_freq")
               if k in hp}
     kwargs.update(settings.get("ppo", {}))
-    model = PPO(hp.get("policy", "MlpPolicy"), venv, policy_kwargs=dict(hp.get("policy_kwargs", {})), seed=seed,
-                device="cpu", verbose=0, tensorboard_log=tensorboard_log, **kwargs)
+    policy, policy_kwargs = hp.get("policy", "MlpPolicy"), dict(hp.get("policy_kwargs", {}))
+    if agent == "residual-ppo" and settings.get("residual_mirror"):
+        policy, policy_kwargs["mirror"] = mirror_policy(), residual_mirror(settings, config)
+    model = PPO(policy, venv, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0,
+                tensorboard_log=tensorboard_log, **kwargs)
     if agent == "bc-ppo":
         weights, _ = model_paths("bc", seed)
         if not weights.is_file():
@@ -437,6 +493,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     n_obs = model.observation_space.shape[0]
     env_shape = (n_obs - 1,) if agent == "residual-ppo" else (n_obs,)  # the residual's input adds the expert action
     residual = {"residual_scale": settings.get("residual_scale"), "residual_period_s": settings.get("residual_period_s")}
+    if agent == "residual-ppo" and settings.get("residual_mirror"):
+        residual["observation_mirror"] = [int(m) for m in model.policy.mlp_extractor.mirror.tolist()]
     meta = common.policy_meta(agent, model, env_shape, seed=seed, **(residual if agent == "residual-ppo" else {}))
     curve: List[Dict[str, Any]] = []
     best: Dict[str, Any] = {"wall_before": 0.0}
