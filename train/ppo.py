@@ -87,6 +87,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # gentle roads included (train.common.expert_ratio), not the lowest pooled RMS: the
                      # pooled RMS is the tight roads', and hid a correction that lost on the circuits
                      "selection": "expert_ratio",
+                     # the correction odd under the road's left-right mirror (mirror_policy): the plant and
+                     # the task are symmetric, and a plain MLP's even part was a steady offset that lost
+                     # where the expert's error is sub-millimetre (docs/learning.md)
+                     "residual_mirror": 1,
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
                      # and its reward's lateral term log-shaped from e0 = 1 mm (the env's 3 cm): a correction
