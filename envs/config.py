@@ -121,6 +121,8 @@ ENV_CONFIG = Schema([
                                                     "about 5.6 m", lo=0.0, hi=1e4, lo_open=True),
     Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' track (m)", lo=0.0, hi=1e4,
         lo_open=True),
+    Key("random_bends", True, "the 'random' track also draws S-bends (R 15-60 m) and lane changes; False: "
+                              "straights and arcs only, as a circuit is made", "bool"),
     Key("randomize", None, "domain randomization: {key: (lo, hi)} drawn uniformly at each reset, for keys "
                            f"in {RANDOMIZABLE_KEYS} (comm_delay_s rounded to whole simulation steps); None: off",
         "any", optional=True),

@@ -16,7 +16,8 @@
   - ``"random"``: a seeded procedural road (straights, arcs, S-bends, lane changes), about
     200-300 m, different for each ``seed`` (the env draws a new seed at each reset). Its arcs have
     radii drawn uniformly from [``min_radius_m``, ``max_radius_m``] (default 8-60 m; the env's
-    ``random_min_radius_m`` / ``random_max_radius_m``).
+    ``random_min_radius_m`` / ``random_max_radius_m``); with ``bends=False`` (the env's
+    ``random_bends``) only straights and arcs.
   - ``"Norisring"``, ``"BrandsHatch"``, ``"Zandvoort"``: real circuits, one closed lap each, shipped
     as package data in ``envs/data/tracks`` (TUMFTM racetrack database, LGPL-3.0; see its README).
 
@@ -156,17 +157,21 @@ RANDOM_MAX_RADIUS_M = 60.0
 
 
 def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
-                 min_radius_m: float = RANDOM_MIN_RADIUS_M, max_radius_m: float = RANDOM_MAX_RADIUS_M) -> ReferencePath:
+                 min_radius_m: float = RANDOM_MIN_RADIUS_M, max_radius_m: float = RANDOM_MAX_RADIUS_M,
+                 bends: bool = True) -> ReferencePath:
     """A procedural road from ``seed``: straights, arcs (R uniform in [min_radius_m, max_radius_m]), S-bends
-    (R 15-60 m) and lane changes. The defaults give the same road for a seed as before the radius arguments."""
+    (R 15-60 m) and lane changes. The defaults give the same road for a seed as before the radius arguments.
+    ``bends=False`` draws straights and arcs only (a circuit's make-up: no S-bends or lane changes)."""
     if not 0.0 < min_radius_m <= max_radius_m:
         raise ValueError(f"random track radii must satisfy 0 < min_radius_m <= max_radius_m, "
                          f"got {min_radius_m!r}, {max_radius_m!r}")
+    if not 0.0 < min_length_m <= 1e5:
+        raise ValueError(f"random track min_length_m must be in (0, 1e5] m, got {min_length_m!r}")
     rng = np.random.default_rng(seed)
     segs = [_arc(float(rng.uniform(20.0, 30.0)), 0.0)]
     total = segs[0][0][-1]
     while total < min_length_m:
-        kind = rng.choice(4, p=[0.25, 0.35, 0.2, 0.2])
+        kind = rng.choice(4, p=[0.25, 0.35, 0.2, 0.2]) if bends else rng.choice(2, p=[0.4, 0.6])
         sign = 1.0 if rng.random() < 0.5 else -1.0
         if kind == 0:
             new = [_arc(float(rng.uniform(8.0, 35.0)), 0.0)]
@@ -284,8 +289,8 @@ class TrackEntry:
     """A named track: how to build it, one line of doc, and whether the env redraws it each reset.
 
     ``build(seed, **options)`` returns the :class:`ReferencePath`; a ``redrawn`` track's builder is
-    called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m``
-    (from ``random_min_radius_m`` / ``random_max_radius_m``); the others are built once, ``seed=None``.
+    called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m`` / ``bends``
+    (from ``random_min_radius_m`` / ``random_max_radius_m`` / ``random_bends``); the others are built once, ``seed=None``.
     ``source``: the CSV file of a waypoint track (the circuits), which ``make_track(name,
     smoothing=...)`` smooths as asked; None for a track built exactly.
     """
@@ -337,7 +342,7 @@ register_track("paper", lambda seed=None: paper_track(),
                "a park road like the paper's Fig. 7, 264 m, two R = 5.95 m right-angle turns")
 register_track("double-lane-change", lambda seed=None: double_lane_change_track(),
                "ISO 3888-1 double lane change, 3.5 m offset")
-register_track("random", lambda seed=None, **radii: random_track(seed, **radii),
+register_track("random", lambda seed=None, **options: random_track(seed, **options),
                "a seeded procedural road, redrawn at each reset", redrawn=True)
 register_track("straight", lambda seed=None: straight_track(), "a 300 m straight (the recovery scenarios' road)")
 for _csv in sorted(CIRCUITS_DIR.glob("*.csv")):

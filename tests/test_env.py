@@ -513,6 +513,23 @@ def test_random_track_radius_keys():
         make({"random_min_radius_m": 10.0, "random_max_radius_m": 9.0})
 
 
+def test_random_track_without_bends_draws_straights_and_arcs_only():
+    """``random_bends=False``: no S-bend (R 15-60 m) or lane change, so every curvature sample is 0 or
+    one of the arcs' 1/R in [1/R_max, 1/R_min] (up to the path's joint smoothing); the default still
+    draws them."""
+    env = make({"track": "random", "random_min_radius_m": 100.0, "random_max_radius_m": 120.0, "random_bends": False})
+    bent = make({"track": "random", "random_min_radius_m": 100.0, "random_max_radius_m": 120.0})
+    kmax_bent = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        assert np.max(np.abs(env.unwrapped.path.curvature)) <= 1 / 100.0 + 1e-9
+        bent.reset(seed=seed)
+        kmax_bent.append(np.max(np.abs(bent.unwrapped.path.curvature)))
+    assert max(kmax_bent) > 1 / 60.0  # with bends, some road of six has an S-bend or a lane change
+    with pytest.raises(ValueError, match="random_bends"):
+        make({"random_bends": "no"})
+
+
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("config, key", [
     ({"speed_limit_kph": -5}, "speed_limit_kph"),

@@ -257,6 +257,21 @@ def test_the_circuit_like_validation_road_is_where_the_expert_errs_below_a_milli
     assert road["completed"] and 1e-4 < road["rms_lateral_m"] < 1e-3
 
 
+def test_the_straight_and_arc_validation_roads_have_no_bends_and_the_expert_errs_below_a_millimetre():
+    """The roads that catch a correction steering where the expert needs nothing (train.common): only
+    straights and arcs of at least 150 m radius, where the expert's RMS lateral error is under 1 mm."""
+    import gymnasium as gym
+    import envs
+
+    for seed, speed in zip(common.STRAIGHT_ARC_SEEDS[:1], common.STRAIGHT_ARC_SPEEDS_KPH):
+        env = gym.make(envs.ENV_ID, config={"track": "random", **common.STRAIGHT_ARC_CONFIG})
+        env.reset(seed=seed)
+        curvature = np.abs(env.unwrapped.path.curvature)
+        assert curvature.max() < 1.0 / 140.0  # no S-bend (R 15-60 m) or lane change
+        road = common._drive_road(make_controller("clothoid"), common.STRAIGHT_ARC_CONFIG, seed, speed, None)
+        assert road["completed"] and 1e-5 < road["rms_lateral_m"] < 1e-3
+
+
 def test_validation_roads_driven_in_parallel_give_the_same_figures():
     ctrl = make_controller("residual-ppo", model_path=str(model_paths("residual-ppo", 0)[0]))
     serial = common.validate_roads(ctrl, max_steps=40, workers=1)

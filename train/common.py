@@ -57,8 +57,16 @@ GENTLE_SPEEDS_KPH = (10.0, 15.0, 20.0)
 CIRCUIT_LIKE_CONFIG = {"random_min_radius_m": 150.0, "random_max_radius_m": 600.0}
 CIRCUIT_LIKE_SEEDS = (1_000_011,)
 CIRCUIT_LIKE_SPEEDS_KPH = (10.0,)
+#: The straight-and-arc roads of the expert-relative choice: straights and arcs of 150-600 m only, no
+#: S-bends or lane changes (``random_bends`` False), as the circuits are made, at 10, 15 and 20 km/h. There
+#: the expert's RMS error is a fraction of a millimetre at every speed, and a correction that steers where
+#: the expert needs nothing shows as a ratio above 1; the circuit-like road above has S-bends, whose
+#: error hid it (docs/learning.md). Their seeds follow the circuit-like one; no training env draws them.
+STRAIGHT_ARC_CONFIG = {"random_min_radius_m": 150.0, "random_max_radius_m": 600.0, "random_bends": False}
+STRAIGHT_ARC_SEEDS = (1_000_021, 1_000_022, 1_000_023)
+STRAIGHT_ARC_SPEEDS_KPH = (10.0, 15.0, 20.0)
 #: How many roads :func:`validate_roads` drives.
-EXPERT_RATIO_ROADS = len(VALIDATION_SEEDS) + len(GENTLE_SEEDS) + len(CIRCUIT_LIKE_SEEDS)
+EXPERT_RATIO_ROADS = len(VALIDATION_SEEDS) + len(GENTLE_SEEDS) + len(CIRCUIT_LIKE_SEEDS) + len(STRAIGHT_ARC_SEEDS)
 
 
 def _literal(node: ast.AST) -> Any:
@@ -192,12 +200,13 @@ def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequ
 def validate_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
     """Per road, ``rms_lateral_m``, ``max_lateral_m`` and ``completed`` of ``controller`` on the
     validation roads (the first ``len(VALIDATION_SEEDS)``, which :func:`pool` turns into
-    :func:`validate`'s figures), then the gentle roads (:data:`GENTLE_CONFIG`) and the circuit-like
-    one (:data:`CIRCUIT_LIKE_CONFIG`), :data:`EXPERT_RATIO_ROADS` in all; the input of
-    :func:`expert_ratio`."""
+    :func:`validate`'s figures), then the gentle roads (:data:`GENTLE_CONFIG`), the circuit-like
+    one (:data:`CIRCUIT_LIKE_CONFIG`) and the straight-and-arc ones (:data:`STRAIGHT_ARC_CONFIG`),
+    :data:`EXPERT_RATIO_ROADS` in all; the input of :func:`expert_ratio`."""
     roads = ([(None, seed, speed) for seed, speed in zip(VALIDATION_SEEDS, VALIDATION_SPEEDS_KPH)]
              + [(GENTLE_CONFIG, seed, speed) for seed, speed in zip(GENTLE_SEEDS, GENTLE_SPEEDS_KPH)]
-             + [(CIRCUIT_LIKE_CONFIG, seed, speed) for seed, speed in zip(CIRCUIT_LIKE_SEEDS, CIRCUIT_LIKE_SPEEDS_KPH)])
+             + [(CIRCUIT_LIKE_CONFIG, seed, speed) for seed, speed in zip(CIRCUIT_LIKE_SEEDS, CIRCUIT_LIKE_SPEEDS_KPH)]
+             + [(STRAIGHT_ARC_CONFIG, seed, speed) for seed, speed in zip(STRAIGHT_ARC_SEEDS, STRAIGHT_ARC_SPEEDS_KPH)])
     return _drive(controller, roads, max_steps, workers)
 
 
