@@ -145,7 +145,8 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
-    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
+    # bc-ppo: the same, with its reward's lateral term bending at 1 mm (the clone's error is about 1 cm)
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == {**ppo_env, "reward_lateral_scale_m": 0.001}
     residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, at 100 Hz on roads of tighter arcs
     assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0,
                             "reward_lateral_scale_m": 0.001}  # and its reward's lateral term bends at 1 mm

@@ -17,8 +17,9 @@ One pass, top to bottom (:func:`train`):
 
    * ``ppo``: a fresh policy, no demonstrations.
    * ``bc-ppo``: the weights of ``bc`` of the same seed (:mod:`train.bc`), the exploration noise set
-     small (``log_std``), a small learning rate; the actor is frozen for ``critic_warmup`` steps
-     while the critic learns the cloned policy's values (a random critic's advantages would
+     small (``log_std``: about 0.01 of full steering), a small learning rate, and the reward's
+     lateral term bending at 1 mm (as ``residual-ppo``'s); the actor is frozen for ``critic_warmup``
+     steps while the critic learns the cloned policy's values (a random critic's advantages would
      otherwise push the clone off its line in the first updates).
    * ``residual-ppo``: the policy's output layer starts at zero, so the first policy *is* the
      expert; its correction is bounded by ``residual_scale`` (action units). The env and the expert
@@ -36,7 +37,7 @@ One pass, top to bottom (:func:`train`):
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
    and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
-   at a wall-time budget (default 30 min for ``ppo``, 12 for ``bc-ppo``, 20 for ``residual-ppo``;
+   at a wall-time budget (default 30 min for ``ppo``, 20 for ``bc-ppo`` and ``residual-ppo``;
    the issue's budget is 30 and 20).
 4. **Save** the kept policy weights-only with its sidecar: command, versions, the learning curve
    (validation metrics against env steps), wall and CPU time (:func:`train.common.save_model`).
@@ -69,8 +70,15 @@ TRAIN_ENV: Dict[str, Any] = {
 #: Each agent's changes to the YAML's hyperparameters, and its training schedule.
 AGENTS: Dict[str, Dict[str, Any]] = {
     "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV},
-    "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 12 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
-               "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01}, "log_std": -3.0, **TRAIN_ENV},
+    "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
+               "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01},
+               # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
+               # clone's |phi| is about 3.9, so -3 explored with about 0.19 of full steering, and every
+               # fine-tuning lost the clone's centimetres; -6 explores with about 0.01 (docs/learning.md)
+               "log_std": -6.0, **TRAIN_ENV,
+               # its reward's lateral term log-shaped from e0 = 1 mm, as residual-ppo's: the clone's error is
+               # about 1 cm, where the env's 3 cm bend pays little for a cut (docs/learning.md)
+               "env": {**TRAIN_ENV["env"], "reward_lateral_scale_m": 0.001}},
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
