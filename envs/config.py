@@ -106,7 +106,7 @@ ENV_CONFIG = Schema([
         lo=0.0, hi=1.0),
     Key("reward_yaw_weight", 0.18, "w_yaw, weight of the yaw-error term", lo=0.0, hi=1.0),
     Key("reward_steering_rate_weight", 0.02, "w_rate, weight of the steering-rate term", lo=0.0, hi=1.0),
-    Key("reward_lateral_scale_m", 0.03, "e0, the lateral error where the lateral term's log shape bends (m)",
+    Key("reward_lateral_scale_m", 0.001, "e0, the lateral error where the lateral term's log shape bends (m)",
         lo=1e-4, hi=10.0),
     Key("reward_yaw_scale_rad", 0.05, "psi0, the yaw error where the yaw term's log shape bends (rad)", lo=1e-4,
         hi=1.0),

@@ -409,8 +409,8 @@ def test_reward_penalises_error_and_steering_rate():
     assert r0 == pytest.approx(1.0)
     r1 = env.step(np.array([0.5], np.float32))[1]  # a jump the servo cannot follow in one step
     assert r1 == pytest.approx(1.0 - 0.02)          # the full steering-rate weight, no more
-    # centimetres count: 1 cm costs about 0.01, 10 cm about 0.24
-    for e, cost in ((0.01, 0.01), (0.1, 0.24)):
+    # millimetres count (e0 = 1 mm): 1 mm costs about 0.036, 1 cm about 0.24, 10 cm about 0.48
+    for e, cost in ((0.001, 0.036), (0.01, 0.24), (0.1, 0.48)):
         env = make({"track": STRAIGHT, "initial_lateral_offset_m": e})
         env.reset(seed=0)
         _, r, _, _, info = env.step(np.zeros(1))
@@ -620,7 +620,8 @@ def test_reward_is_the_weighted_sum_of_named_terms():
         _, reward, _, _, info = env.step(np.array([a], np.float32))
         terms = info["reward_terms"]
         assert set(terms) == set(u.reward_weights) | {"offroad"}
-        z, zmax = info["lateral_error"] / 0.03, 2.0 / 0.03
+        e0 = u.config["reward_lateral_scale_m"]
+        z, zmax = info["lateral_error"] / e0, 2.0 / e0
         assert terms["lateral"] == pytest.approx(math.log1p(z * z) / math.log1p(zmax * zmax))
         assert reward == pytest.approx(sum(u.reward_weights[k] * terms[k] for k in u.reward_weights))
 

@@ -145,11 +145,9 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
-    # bc-ppo: the same, with its reward's lateral term bending at 1 mm (the clone's error is about 1 cm)
-    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == {**ppo_env, "reward_lateral_scale_m": 0.001}
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
     residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, at 100 Hz on roads of tighter arcs
-    assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0,
-                            "reward_lateral_scale_m": 0.001}  # and its reward's lateral term bends at 1 mm
+    assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0}
     assert ppo.AGENTS["residual-ppo"]["residual_period_s"] == 0.05  # its correction is decided at 20 Hz
     assert residual_env["random_min_radius_m"] == yaml_env["random_min_radius_m"]
     assert ppo.agent_env_config({}) == yaml_env  # what demos and bc use
@@ -158,10 +156,11 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so
 
 
-def test_residual_training_reward_pays_a_relative_cut_alike_at_millimetres_and_decimetres():
-    """Cutting the lateral error by 10 % earns the residual's training reward about as much at 2 mm (a
-    gentle road's error) as at 20 cm (a tight turn's at a long delay); with the env's default e0 of
-    3 cm the millimetres earn a few hundred times less, and the tight turns set what it learns."""
+def test_training_reward_pays_a_relative_cut_alike_at_millimetres_and_decimetres():
+    """Cutting the lateral error by 10 % earns every PPO agent's training reward (the env's, e0 = 1 mm)
+    about as much at 2 mm (a gentle road's error) as at 20 cm (a tight turn's at a long delay); with
+    the e0 of 3 cm of before the millimetres earned a few hundred times less, and the tight turns set
+    what the agents learned."""
     def gain(config, e):
         terms = []
         for offset in (e, 0.9 * e):
@@ -170,10 +169,11 @@ def test_residual_training_reward_pays_a_relative_cut_alike_at_millimetres_and_d
             terms.append(env.step(np.zeros(1, np.float32))[4]["reward_terms"]["lateral"])
         return terms[0] - terms[1]
 
-    residual = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])
-    assert 0.5 < gain(residual, 0.002) / gain(residual, 0.2) < 2.0
-    default = ppo.agent_env_config(ppo.AGENTS["ppo"])
-    assert gain(default, 0.002) / gain(default, 0.2) < 0.01
+    for agent in ppo.AGENTS:
+        config = ppo.agent_env_config(ppo.AGENTS[agent])
+        assert 0.5 < gain(config, 0.002) / gain(config, 0.2) < 2.0, agent
+    before = {**ppo.agent_env_config(ppo.AGENTS["ppo"]), "reward_lateral_scale_m": 0.03}
+    assert gain(before, 0.002) / gain(before, 0.2) < 0.01
 
 
 def test_residual_ppo_starts_as_the_expert(tmp_path):
@@ -613,3 +613,25 @@ def test_every_shipped_model_loads_acts_deterministically_and_completes_paper(ag
             on_step=lambda s: again.append(float(s.action[0])))
     assert again == actions[:200]  # deterministic
     assert ep.completed, (agent, seed)
+
+
+def test_rank_check_drives_the_shipped_model_of_a_curve_measured_under_another_reward(model_dir, tmp_path):
+    """The fixture's bc model records the reward its curve was measured under; a copy whose sidecar
+    names another reward (or none, as sidecars written before the field) is driven now instead."""
+    from train import curves
+
+    side = json.loads((model_dir / "bc" / "seed0.json").read_text())
+    assert side["validation_reward"] == common.validation_reward()
+    assert common.validation_reward()["reward_lateral_scale_m"] == 0.001
+    models = tmp_path / "models"
+    (models / "bc").mkdir(parents=True)
+    for seed, reward in ((0, side["validation_reward"]), (1, {**side["validation_reward"], "reward_lateral_scale_m": 0.03})):
+        (models / "bc" / f"seed{seed}.pt").write_bytes((model_dir / "bc" / "seed0.pt").read_bytes())
+        (models / "bc" / f"seed{seed}.json").write_text(json.dumps({**side, "validation_reward": reward,
+                                                                    "curve": [{**side["curve"][0], "completed": 1.0}]}))
+    result = curves.rank_check(curves.load_curves(models), models, classical=("clothoid", "pure-pursuit"),
+                               max_steps=300)
+    assert result["stale"] == ["bc/seed1"]
+    assert [p["who"] for p in result["points"]] == ["clothoid", "pure-pursuit", "bc/seed0@0",
+                                                    "bc/seed1 (shipped, driven now)"]
+    assert result["reward"] == common.validation_reward() and -1.0 <= result["spearman"] <= 1.0

@@ -183,6 +183,15 @@ def pool(roads: Sequence[Mapping[str, Any]]) -> Dict[str, float]:
             "completed": sum(r["completed"] for r in roads) / max(len(roads), 1), "steps": n}
 
 
+def validation_reward() -> Dict[str, Any]:
+    """The reward keys of the env's default config, which :func:`validate`'s ``mean_step_reward`` is
+    measured under. Sidecars record them (``validation_reward``), so a learning curve measured under
+    another reward is known as such (:func:`train.curves.rank_check`)."""
+    from envs.config import ENV_CONFIG
+
+    return {k: v for k, v in ENV_CONFIG.defaults().items() if k.startswith("reward_")}
+
+
 def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequence[int] = VALIDATION_SEEDS,
              speeds_kph: Sequence[float] = VALIDATION_SPEEDS_KPH, max_steps: Optional[int] = None,
              workers: int = 1) -> Dict[str, float]:

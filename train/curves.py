@@ -5,7 +5,9 @@ RMS lateral error against env steps, one line per seed (from the sidecars' ``cur
 ``OUT/learning_curves.png``, and checks that the reward ranks trackers as their RMS lateral error
 does: on the validation roads, the classical controllers and every checkpoint of every curve are
 ranked by mean step reward and by RMS lateral error; the Spearman correlation of the two rankings
-(reward against minus the error) is printed and written to ``OUT/rank_check.json``.
+(reward against minus the error) is printed and written to ``OUT/rank_check.json``. A curve whose
+rewards were measured under another reward than the env's present one is replaced by its shipped
+model, driven now (:func:`rank_check`).
 
 ``python -m train export-sb3 --agent A --seed S --out FILE.zip`` writes a shipped model as a
 stable-baselines3 ``.zip`` (for ``PPO.load`` + ``evaluate_policy`` or ``rl_zoo3.enjoy``).
@@ -15,7 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
@@ -64,29 +66,47 @@ def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path,
     return path
 
 
-def rank_check(curves: Dict[str, Dict[int, Dict[str, Any]]]) -> Dict[str, Any]:
-    """Spearman correlation of mean step reward and minus RMS lateral error, controllers and checkpoints."""
+def rank_check(curves: Dict[str, Dict[int, Dict[str, Any]]], models: Optional[Path] = None,
+               classical: Sequence[str] = CLASSICAL, max_steps: Optional[int] = None) -> Dict[str, Any]:
+    """Spearman correlation of mean step reward and minus RMS lateral error over the validation roads.
+
+    The points: each of ``classical`` (driven now), and every completed checkpoint of every curve
+    whose rewards were measured under the env's present reward (the sidecar's ``validation_reward``,
+    :func:`train.common.validation_reward`). A curve measured under another reward (or not known to
+    be) is left out, and its shipped model is driven now instead (``stale`` names them). ``models``:
+    the folder ``curves`` was read from (default: the package's). ``max_steps`` cuts each episode
+    (smoke tests).
+    """
     from scipy.stats import spearmanr
 
     from agents import make_controller
+    from agents.learned import model_paths
 
+    reward_now = common.validation_reward()
     points: List[Dict[str, Any]] = []
-    for name in CLASSICAL:
+    stale: List[str] = []
+    for name in classical:
         try:
             ctrl = make_controller(name)
         except ValueError:
             continue
-        points.append({"who": name, **common.validate(ctrl)})
+        points.append({"who": name, **common.validate(ctrl, max_steps=max_steps)})
     for agent, seeds in curves.items():
         for seed, side in seeds.items():
+            if side.get("validation_reward") != reward_now:
+                stale.append(f"{agent}/seed{seed}")
+                ctrl = make_controller(agent, model_path=model_paths(agent, seed, models)[0])
+                points.append({"who": f"{agent}/seed{seed} (shipped, driven now)",
+                               **common.validate(ctrl, max_steps=max_steps)})
+                continue
             for row in side.get("curve", []):
                 if row.get("completed") == 1.0:  # an episode cut short has a short return, not a worse one
                     points.append({"who": f"{agent}/seed{seed}@{row['timesteps']}", **row})
     reward = np.array([p["mean_step_reward"] for p in points])
     rms = np.array([p["rms_lateral_m"] for p in points])
     rho = float(spearmanr(reward, -rms).statistic) if len(points) > 2 else float("nan")
-    return {"spearman": rho, "n": len(points), "points": [{k: p[k] for k in ("who", "rms_lateral_m",
-                                                                              "mean_step_reward")} for p in points]}
+    return {"spearman": rho, "n": len(points), "reward": reward_now, "stale": stale,
+            "points": [{k: p[k] for k in ("who", "rms_lateral_m", "mean_step_reward")} for p in points]}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -106,7 +126,7 @@ def main(args: argparse.Namespace) -> int:
     from agents import make_controller
 
     if not args.no_rank:
-        result = rank_check(curves)
+        result = rank_check(curves, args.models)
         expert = next(p["rms_lateral_m"] for p in result["points"] if p["who"] == "clothoid")
     else:
         expert = common.validate(make_controller("clothoid"))["rms_lateral_m"]
@@ -116,6 +136,9 @@ def main(args: argparse.Namespace) -> int:
         atomic_write(out / "rank_check.json", lambda fh: fh.write(text))
         print(f"rank check: Spearman {result['spearman']:.3f} over {result['n']} controllers and checkpoints "
               f"(mean step reward against minus RMS lateral error)")
+        if result["stale"]:
+            print(f"  curves measured under another reward, their shipped models driven instead: "
+                  f"{', '.join(result['stale'])}")
     return 0
 
 

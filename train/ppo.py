@@ -75,10 +75,7 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
                # clone's |phi| is about 3.9, so -3 explored with about 0.19 of full steering, and every
                # fine-tuning lost the clone's centimetres; -6 explores with about 0.01 (docs/learning.md)
-               "log_std": -6.0, **TRAIN_ENV,
-               # its reward's lateral term log-shaped from e0 = 1 mm, as residual-ppo's: the clone's error is
-               # about 1 cm, where the env's 3 cm bend pays little for a cut (docs/learning.md)
-               "env": {**TRAIN_ENV["env"], "reward_lateral_scale_m": 0.001}},
+               "log_std": -6.0, **TRAIN_ENV},
     "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
@@ -101,12 +98,7 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      "residual_mirror": 1,
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
-                     # and its reward's lateral term log-shaped from e0 = 1 mm (the env's 3 cm): a correction
-                     # earns alike for cutting 2 mm to 1.8 mm on a gentle road and 20 cm to 18 cm in a tight
-                     # turn, as the expert ratio it is kept by counts them, instead of for the tight turns'
-                     # centimetres alone (docs/learning.md)
-                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0,
-                             "reward_lateral_scale_m": 0.001}},
+                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0}},
 }
 
 
@@ -509,9 +501,14 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         residual["observation_mirror"] = [int(m) for m in model.policy.mlp_extractor.mirror.tolist()]
     meta = common.policy_meta(agent, model, env_shape, seed=seed, **(residual if agent == "residual-ppo" else {}))
     curve: List[Dict[str, Any]] = []
-    best: Dict[str, Any] = {"wall_before": 0.0}
+    # the reward the curve's mean_step_reward is measured under (train.curves.rank_check compares it)
+    best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward()}
     if resume:
         curve, best = load_checkpoint(model, Path(resume))
+        if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
+            raise ValueError(f"cannot resume from {resume!r}: its curve's rewards were measured under "
+                             f"{best['validation_reward']}, this version's env rewards "
+                             f"{common.validation_reward()}; start a new run")
         if "expert_roads" in best and len(best["expert_roads"]) != common.EXPERT_RATIO_ROADS:
             raise ValueError(f"cannot resume from {resume!r}: its expert ratio was measured on "
                              f"{len(best['expert_roads'])} validation roads, this version measures it on "
@@ -536,7 +533,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
                 overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {})},
                 train_env=agent_env_config(settings, config),
-                settings={k: v for k, v in settings.items()}, curve=curve,
+                settings={k: v for k, v in settings.items()}, curve=curve, validation_reward=best.get("validation_reward"),
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
                       **({"expert_ratio": best.get("score")} if "expert_roads" in best else {})},
                 **({"expert_roads": best["expert_roads"]} if "expert_roads" in best else {}),
