@@ -100,10 +100,10 @@ class LaneFollowingEnv(gym.Env):
     (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``; weights :attr:`reward_weights`, which
     sum to at most 1, so r is in [0, 1] on the road), and r = -``reward_offroad_penalty`` on the
     step that leaves the road (term ``offroad``). The log shape keeps the reward sensitive to
-    centimetre errors (e0 = 3 cm: 1 cm costs 0.01, 10 cm 0.24) and bounded far off the line;
-    delta_command is the change of the steering-wheel command since the last policy step, so a
-    command changing as fast as the servo can follow costs the full w_rate. A random policy earns
-    about 0.2-0.5 per step, a good tracker above 0.95.
+    millimetre errors (``reward_lateral_scale_m``, e0 = 1 mm: a cut of a tenth earns about as much
+    at 2 mm as at 20 cm) and bounded far off the line; delta_command is the change of the
+    steering-wheel command since the last policy step, so a command changing as fast as the servo
+    can follow costs the full w_rate. What the controllers earn: docs/learning.md.
 
     **Randomization** (``randomize``, for training): at each reset, each listed key is drawn
     uniformly from its range with the env's seeded generator; ``info["plant"]`` gives the plant's
