@@ -17,10 +17,9 @@ One pass, top to bottom (:func:`train`):
 
    * ``ppo``: a fresh policy, no demonstrations.
    * ``bc-ppo``: the weights of ``bc`` of the same seed (:mod:`train.bc`), the exploration noise set
-     small (``log_std``: about 0.01 of full steering), a small learning rate, and the reward's
-     lateral term bending at 1 mm (as ``residual-ppo``'s); the actor is frozen for ``critic_warmup``
-     steps while the critic learns the cloned policy's values (a random critic's advantages would
-     otherwise push the clone off its line in the first updates).
+     small (``log_std``: about 0.01 of full steering), a small learning rate; the actor is frozen
+     for ``critic_warmup`` steps while the critic learns the cloned policy's values (a random
+     critic's advantages would otherwise push the clone off its line in the first updates).
    * ``residual-ppo``: the policy's output layer starts at zero, so the first policy *is* the
      expert; its correction is bounded by ``residual_scale`` (action units). The env and the expert
      run at 100 Hz; the correction is decided every ``residual_period_s`` (0.05 s) and held in
