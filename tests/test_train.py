@@ -145,7 +145,9 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo_env["randomize"]["initial_lateral_offset_m"] == (-1.0, 1.0)
     for key, rng in yaml_env["randomize"].items():  # the YAML's plant ranges are kept
         assert tuple(ppo_env["randomize"][key]) == tuple(rng)
-    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == ppo_env
+    # ppo draws arcs of 5.8-20 m, as residual-ppo does; bc-ppo keeps the YAML's roads, those of its clone
+    assert ppo_env["random_max_radius_m"] == 20.0 and yaml_env["random_max_radius_m"] == 60.0
+    assert ppo.agent_env_config(ppo.AGENTS["bc-ppo"]) == {**ppo_env, "random_max_radius_m": 60.0}
     residual_env = ppo.agent_env_config(ppo.AGENTS["residual-ppo"])  # the same, at 100 Hz on roads of tighter arcs
     assert residual_env == {**ppo_env, "policy_frequency": 100, "random_max_radius_m": 20.0}
     assert ppo.AGENTS["residual-ppo"]["residual_period_s"] == 0.05  # its correction is decided at 20 Hz
@@ -154,6 +156,7 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     assert ppo.agent_env_config(ppo.AGENTS["ppo"], {"policy_frequency": 50})["policy_frequency"] == 50
     meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
     assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so
+    assert meta["train_env"]["random_max_radius_m"] == 20.0
 
 
 def test_training_reward_pays_a_relative_cut_alike_at_millimetres_and_decimetres():

@@ -15,7 +15,7 @@ One pass, top to bottom (:func:`train`):
 2. **The model**: SB3 ``PPO`` with the hyperparameters of ``train/hyperparams/ppo.yml`` (rl-zoo3
    format) and the agent's changes (:data:`AGENTS`):
 
-   * ``ppo``: a fresh policy, no demonstrations.
+   * ``ppo``: a fresh policy, no demonstrations, on roads of arcs 5.8-20 m (near the car's limit).
    * ``bc-ppo``: the weights of ``bc`` of the same seed (:mod:`train.bc`), the exploration noise set
      small (``log_std``: about 0.01 of full steering), a small learning rate; the actor is frozen
      for ``critic_warmup`` steps while the critic learns the cloned policy's values (a random
@@ -68,7 +68,11 @@ TRAIN_ENV: Dict[str, Any] = {
 
 #: Each agent's changes to the YAML's hyperparameters, and its training schedule.
 AGENTS: Dict[str, Dict[str, Any]] = {
-    "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV},
+    "ppo": {"timesteps": 3_000_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV,
+            # its roads' arcs 5.8-20 m (not the YAML's 5.8-60 m), as residual-ppo's: more of the near-limit turns
+            # where it loses `paper` (with them, and the 2.2 M steps of its 30 minutes, its held-out RMS fell in
+            # every cell; `paper` is still lost: docs/learning.md)
+            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01},
                # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
