@@ -56,10 +56,11 @@ def _check_randomize(c: Dict[str, Any]) -> None:
 
 
 def _cross_checks(c: Dict[str, Any]) -> None:
-    w = c["reward_lateral_weight"] + c["reward_yaw_weight"] + c["reward_steering_rate_weight"]
+    w = (c["reward_lateral_weight"] + c["reward_lateral_peak_weight"] + c["reward_yaw_weight"]
+         + c["reward_steering_rate_weight"])
     if w > 1.0 + 1e-12:
-        raise ValueError(f"config: reward_lateral_weight + reward_yaw_weight + reward_steering_rate_weight = {w!r} "
-                         f"must not exceed 1 (the reward stays in [-1, 1])")
+        raise ValueError(f"config: reward_lateral_weight + reward_lateral_peak_weight + reward_yaw_weight + "
+                         f"reward_steering_rate_weight = {w!r} must not exceed 1 (the reward stays in [-1, 1])")
     if not c["random_min_radius_m"] <= c["random_max_radius_m"]:
         raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
                          f"random_max_radius_m ({c['random_max_radius_m']!r})")
@@ -104,6 +105,10 @@ ENV_CONFIG = Schema([
     Key("initial_yaw_offset_rad", 0.0, "start with this heading error (rad)", lo=-math.pi, hi=math.pi),
     Key("reward_lateral_weight", 0.8, "w_lat, weight of the lateral-error term (weights sum to at most 1)",
         lo=0.0, hi=1.0),
+    Key("reward_lateral_peak_weight", 0.0, "w_peak, weight of the quadratic lateral term min(1, (e / e_peak)^2), "
+                                           "which charges decimetre errors as RMS does (0: off)", lo=0.0, hi=1.0),
+    Key("reward_lateral_peak_scale_m", 0.3, "e_peak, the lateral error where the quadratic term reaches 1 (m)",
+        lo=1e-3, hi=10.0),
     Key("reward_yaw_weight", 0.18, "w_yaw, weight of the yaw-error term", lo=0.0, hi=1.0),
     Key("reward_steering_rate_weight", 0.02, "w_rate, weight of the steering-rate term", lo=0.0, hi=1.0),
     Key("reward_lateral_scale_m", 0.001, "e0, the lateral error where the lateral term's log shape bends (m)",

@@ -95,10 +95,12 @@ class LaneFollowingEnv(gym.Env):
 
         r = 1 - w_lat * l(e / e0, e_max / e0) - w_yaw * l(yaw_error / psi0, pi / psi0)
               - w_rate * min(1, (delta_command / (omega_max * dt_policy))^2)
+              - w_peak * min(1, (e / e_peak)^2)
         l(z, z_max) = min(1, log(1 + z^2) / log(1 + z_max^2))
 
-    (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``; weights :attr:`reward_weights`, which
-    sum to at most 1, so r is in [0, 1] on the road), and r = -``reward_offroad_penalty`` on the
+    (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``, ``lateral_peak``; weights
+    :attr:`reward_weights`, which sum to at most 1, so r is in [0, 1] on the road; w_peak is 0 by
+    default, a quadratic charge on decimetre errors for experiments: docs/learning.md), and r = -``reward_offroad_penalty`` on the
     step that leaves the road (term ``offroad``). The log shape keeps the reward sensitive to
     millimetre errors (``reward_lateral_scale_m``, e0 = 1 mm: a cut of a tenth earns about as much
     at 2 mm as at 20 cm) and bounded far off the line; delta_command is the change of the
@@ -208,7 +210,8 @@ class LaneFollowingEnv(gym.Env):
         #: weight of each named reward term (see :meth:`_rewards`)
         self.reward_weights: Dict[str, float] = {
             "alive": 1.0, "lateral": -c["reward_lateral_weight"], "yaw": -c["reward_yaw_weight"],
-            "steering_rate": -c["reward_steering_rate_weight"]}
+            "steering_rate": -c["reward_steering_rate_weight"], "lateral_peak": -c["reward_lateral_peak_weight"]}
+        self._peak_scale = float(c["reward_lateral_peak_scale_m"])
         e0, psi0 = float(c["reward_lateral_scale_m"]), float(c["reward_yaw_scale_rad"])
         self._reward_scales = (e0, math.log1p((self._emax / e0) ** 2), psi0, math.log1p((math.pi / psi0) ** 2))
         self._pos_noise = float(c["position_noise_std"])
@@ -387,7 +390,8 @@ class LaneFollowingEnv(gym.Env):
         """The reward's named terms, unweighted, from the true (noise-free) errors of this step.
 
         ``alive`` 1; ``lateral`` l(e / e0, e_max / e0); ``yaw`` l(yaw_error / psi0, pi / psi0);
-        ``steering_rate`` min(1, (command change / (omega_max dt_policy))^2), each in [0, 1];
+        ``steering_rate`` min(1, (command change / (omega_max dt_policy))^2); ``lateral_peak``
+        min(1, (e / e_peak)^2), each in [0, 1];
         ``offroad`` 1 on the step that leaves the road (see the class docstring).
         """
         proj = self._proj
@@ -395,8 +399,10 @@ class LaneFollowingEnv(gym.Env):
         en = proj.lateral_error / e0
         yn = proj.yaw_error / psi0
         rn = command_change / self._rate_ref
+        pn = proj.lateral_error / self._peak_scale
         return {"alive": 1.0, "lateral": min(1.0, math.log1p(en * en) / le), "yaw": min(1.0, math.log1p(yn * yn) / ly),
-                "steering_rate": min(1.0, rn * rn), "offroad": 1.0 if self._off_road else 0.0}
+                "steering_rate": min(1.0, rn * rn), "lateral_peak": min(1.0, pn * pn),
+                "offroad": 1.0 if self._off_road else 0.0}
 
     def _reward(self, terms: Dict[str, float]) -> float:
         """The weighted sum of the terms (:attr:`reward_weights`); -``reward_offroad_penalty`` off the road."""

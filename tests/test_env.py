@@ -615,7 +615,8 @@ def test_reward_is_the_weighted_sum_of_named_terms():
     env = make({"track": "double-lane-change", "initial_lateral_offset_m": 0.5})
     env.reset(seed=0)
     u = env.unwrapped
-    assert set(u.reward_weights) == {"alive", "lateral", "yaw", "steering_rate"}
+    assert set(u.reward_weights) == {"alive", "lateral", "yaw", "steering_rate", "lateral_peak"}
+    assert u.reward_weights["lateral_peak"] == 0.0  # off by default
     for a in (0.0, 0.3, -0.2):
         _, reward, _, _, info = env.step(np.array([a], np.float32))
         terms = info["reward_terms"]
@@ -624,6 +625,27 @@ def test_reward_is_the_weighted_sum_of_named_terms():
         z, zmax = info["lateral_error"] / e0, 2.0 / e0
         assert terms["lateral"] == pytest.approx(math.log1p(z * z) / math.log1p(zmax * zmax))
         assert reward == pytest.approx(sum(u.reward_weights[k] * terms[k] for k in u.reward_weights))
+
+
+def test_the_quadratic_lateral_term_charges_decimetres_as_their_square():
+    """``reward_lateral_peak_weight``: min(1, (e / e_peak)^2), weighted; 0 by default, when the reward is
+    the log-shaped one alone, to the last bit."""
+    def step(config, offset):
+        env = make({"track": "straight", "initial_lateral_offset_m": offset, **config})
+        env.reset(seed=0)
+        _, reward, _, _, info = env.step(np.zeros(1, np.float32))
+        return reward, info["reward_terms"]
+
+    for offset in (0.003, 0.15, 0.3, 0.6):
+        r, terms = step({}, offset)
+        assert terms["lateral_peak"] == pytest.approx(min(1.0, (offset / 0.3) ** 2), rel=0.05)
+        assert r == 1.0 - 0.8 * terms["lateral"] - 0.18 * terms["yaw"] - 0.02 * terms["steering_rate"]
+        r2, _ = step({"reward_lateral_weight": 0.6, "reward_lateral_peak_weight": 0.2}, offset)
+        assert r2 == pytest.approx(r + 0.2 * terms["lateral"] - 0.2 * terms["lateral_peak"])
+    with pytest.raises(ValueError, match="reward_lateral_peak_weight"):
+        make({"reward_lateral_peak_weight": 0.2})  # 0.8 + 0.2 + 0.18 + 0.02 > 1
+    with pytest.raises(ValueError, match="reward_lateral_peak_scale_m"):
+        make({"reward_lateral_peak_scale_m": 0.0})
 
 
 def test_the_preview_goes_round_a_closed_lap(tmp_path):
