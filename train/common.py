@@ -67,6 +67,14 @@ STRAIGHT_ARC_SEEDS = (1_000_021, 1_000_022, 1_000_023)
 STRAIGHT_ARC_SPEEDS_KPH = (10.0, 15.0, 20.0)
 #: How many roads :func:`validate_roads` drives.
 EXPERT_RATIO_ROADS = len(VALIDATION_SEEDS) + len(GENTLE_SEEDS) + len(CIRCUIT_LIKE_SEEDS) + len(STRAIGHT_ARC_SEEDS)
+#: The near-limit turns of ``ppo``'s choice (:func:`validate_turns`): the validation seeds' roads
+#: redrawn with arcs of 5.8-8 m, at the default plant, each at 15 and at 20 km/h, where the car brakes
+#: into turns near its limit. There a policy that turns in late is carried outside, as on `paper`
+#: (docs/learning.md), while its pooled RMS on the validation roads, millimetres, does not show it.
+TURN_CONFIG = {"random_min_radius_m": 5.8, "random_max_radius_m": 8.0}
+TURN_SPEEDS_KPH = (15.0, 20.0)
+#: How many roads :func:`turn_ratio` takes ratios on (the validation roads, then the near-limit turns).
+TURN_RATIO_ROADS = len(VALIDATION_SEEDS) * (1 + len(TURN_SPEEDS_KPH))
 
 
 def _literal(node: ast.AST) -> Any:
@@ -233,6 +241,37 @@ def expert_ratio(roads: Sequence[Mapping[str, float]], expert: Sequence[Mapping[
         for key in ("rms_lateral_m", "max_lateral_m"):
             worst = max(worst, r[key] / e[key] if e[key] > 0 else (1.0 if r[key] == 0 else math.inf))
     return worst
+
+
+def validate_turns(controller, max_steps: Optional[int] = None, workers: int = 1,
+                   check: bool = True) -> List[Dict[str, Any]]:
+    """Per road, as :func:`validate_roads`: the validation roads (the first ``len(VALIDATION_SEEDS)``),
+    the near-limit turns (:data:`TURN_CONFIG`, each validation seed at each of :data:`TURN_SPEEDS_KPH`;
+    :data:`TURN_RATIO_ROADS` roads so far), then, with ``check``, the tight-turn check's roads at a
+    0.2 s delay (:func:`validate_tight`'s). The input of :func:`turn_ratio`."""
+    roads = ([(None, seed, speed) for seed, speed in zip(VALIDATION_SEEDS, VALIDATION_SPEEDS_KPH)]
+             + [(TURN_CONFIG, seed, speed) for speed in TURN_SPEEDS_KPH for seed in VALIDATION_SEEDS]
+             + ([(TIGHT_TURN_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in VALIDATION_SEEDS] if check else []))
+    return _drive(controller, roads, max_steps, workers)
+
+
+def turn_ratio(roads: Sequence[Mapping[str, float]], expert: Sequence[Mapping[str, float]]) -> float:
+    """The geometric mean, over the first ``len(expert)`` roads of :func:`validate_turns`, of each road's
+    worse ratio to the expert, ``max(rms_i / rms_i^expert, max_i / max_i^expert)``; ``inf`` if any of
+    ``roads`` (the 0.2 s check's included, which take no ratio) is not completed. Unlike
+    :func:`expert_ratio`'s worst road, the mean moves with every road: a policy far below the expert on
+    the validation roads is ranked by how it takes the near-limit turns (docs/learning.md)."""
+    if len(roads) < len(expert) or not expert:
+        raise ValueError(f"{len(roads)} roads against the expert's {len(expert)}")
+    if not all(r["completed"] for r in roads):
+        return math.inf
+    logs = []
+    for r, e in zip(roads, expert):
+        worst = 0.0
+        for key in ("rms_lateral_m", "max_lateral_m"):
+            worst = max(worst, r[key] / e[key] if e[key] > 0 else (1.0 if r[key] == 0 else math.inf))
+        logs.append(math.log(worst) if worst > 0 else -math.inf)
+    return math.exp(sum(logs) / len(logs))
 
 
 def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1) -> Dict[str, float]:

@@ -72,7 +72,14 @@ AGENTS: Dict[str, Dict[str, Any]] = {
             # its roads' arcs 5.8-20 m (not the YAML's 5.8-60 m), as residual-ppo's: more of the near-limit turns
             # where it loses `paper` (with them, and the 2.2 M steps of its 30 minutes, its held-out RMS fell in
             # every cell; `paper` is still lost: docs/learning.md)
-            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
+            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0,
+                    # part of the lateral charge quadratic (min(1, (e / 0.3 m)^2)), so that decimetres in a turn cost
+                    # as RMS counts them, where the log's cost flattens (docs/learning.md)
+                    "reward_lateral_weight": 0.6, "reward_lateral_peak_weight": 0.2},
+            # keep the checkpoint that takes the near-limit turns best against the expert (train.common.turn_ratio,
+            # the 0.2 s check's roads completed), not the lowest pooled RMS: that is millimetres on gentle roads,
+            # and between checkpoints of one run the turns' error moved by 2x while the RMS did not
+            "selection": "turn_ratio"},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01},
                # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
@@ -329,6 +336,26 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
     return model
 
 
+#: How a run chooses the checkpoint it keeps, by ``AGENTS[agent]["selection"]`` (default ``"rms"``: the
+#: lowest pooled RMS lateral error on the validation roads, among checkpoints that complete them all):
+#: the :mod:`train.common` functions that drive the roads at each validation and score them (lowest
+#: kept), and how many roads the expert's figures are needed on.
+SELECTIONS: Dict[str, tuple] = {
+    "expert_ratio": ("validate_roads", "expert_ratio", common.EXPERT_RATIO_ROADS),
+    "turn_ratio": ("validate_turns", "turn_ratio", common.TURN_RATIO_ROADS),
+}
+
+
+def expert_roads(selection: str, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
+    """The clothoid expert's per-road figures that ``selection``'s score divides by."""
+    from agents import make_controller
+
+    expert = make_controller("clothoid")
+    if selection == "turn_ratio":  # the 0.2 s check's roads take no ratio, only completion
+        return common.validate_turns(expert, max_steps, workers, check=False)
+    return getattr(common, SELECTIONS[selection][0])(expert, max_steps, workers)
+
+
 def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, checkpoint_dir: Optional[Path],
                meta: Dict[str, Any], curve: List[Dict[str, Any]], best: Dict[str, Any], max_wall_s: float,
                log=print):
@@ -337,7 +364,8 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
     from agents import make_controller
     from agents.learned import CONTROLLERS
 
-    by_ratio = settings.get("selection") == "expert_ratio"
+    selection = settings.get("selection", "rms")
+    by_ratio = selection in SELECTIONS
     max_steps = settings.get("validation_max_steps")
     workers = common.VALIDATION_WORKERS  # the validation roads at once (the figures do not depend on it)
 
@@ -360,18 +388,19 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 for q in self._actor_params():
                     q.requires_grad_(False)
                 self.frozen = True
-            if by_ratio and "expert_roads" not in best:  # the reference of common.expert_ratio, once per run
+            if by_ratio and "expert_roads" not in best:  # the expert's figures the ratio is taken to, once per run
                 best["expert_roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")}
-                                        for r in common.validate_roads(make_controller("clothoid"), max_steps, workers)]
+                                        for r in expert_roads(selection, max_steps, workers)]
             if not curve:
                 self._validate()
 
         def _validate(self) -> None:
             controller = CONTROLLERS[agent].from_policy(self.model.policy, meta)
             if by_ratio:
-                roads = common.validate_roads(controller, max_steps, workers)
+                drive, score_of, _ = SELECTIONS[selection]
+                roads = getattr(common, drive)(controller, max_steps, workers)
                 val = common.pool(roads[:len(common.VALIDATION_SEEDS)])
-                ratio = common.expert_ratio(roads, best["expert_roads"])
+                ratio = getattr(common, score_of)(roads, best["expert_roads"])
                 score = ratio
             else:
                 val = common.validate(controller, max_steps=max_steps, workers=workers)
@@ -379,9 +408,9 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
             row = {"timesteps": int(self.num_timesteps), "wall_s": time.perf_counter() - self.t0 + best["wall_before"],
                    **val}
             if by_ratio:
-                row["expert_ratio"] = ratio
+                row[selection] = ratio
                 row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
-                self.logger.record("validation/expert_ratio", ratio)
+                self.logger.record(f"validation/{selection}", ratio)
             if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
                 tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
                 for k in ("rms_lateral_m", "max_lateral_m", "completed"):
@@ -398,7 +427,7 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 best["state"] = {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()}
             log(f"      {self.num_timesteps:>9d} steps  validation RMS lateral {val['rms_lateral_m']:.4f} m, max "
                 f"{val['max_lateral_m']:.3f} m, completed {val['completed']:.0%}, reward/step "
-                f"{val['mean_step_reward']:.3f}{f', expert ratio {ratio:.3f}' if by_ratio else ''}"
+                f"{val['mean_step_reward']:.3f}{f', {selection} {ratio:.3f}' if by_ratio else ''}"
                 f"{'  (best)' if improved else ''}")
             if checkpoint_dir is not None:
                 save_checkpoint(self.model, checkpoint_dir / f"{agent}_seed{seed}_last.pt", curve, best)
@@ -512,10 +541,12 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
             raise ValueError(f"cannot resume from {resume!r}: its curve's rewards were measured under "
                              f"{best['validation_reward']}, this version's env rewards "
                              f"{common.validation_reward()}; start a new run")
-        if "expert_roads" in best and len(best["expert_roads"]) != common.EXPERT_RATIO_ROADS:
-            raise ValueError(f"cannot resume from {resume!r}: its expert ratio was measured on "
-                             f"{len(best['expert_roads'])} validation roads, this version measures it on "
-                             f"{common.EXPERT_RATIO_ROADS} (train.common.validate_roads); start a new run")
+        selection = settings.get("selection", "rms")
+        want = SELECTIONS[selection][2] if selection in SELECTIONS else None
+        if "expert_roads" in best and len(best["expert_roads"]) != want:
+            raise ValueError(f"cannot resume from {resume!r}: its ratio to the expert was measured on "
+                             f"{len(best['expert_roads'])} validation roads, this run's {selection!r} takes it on "
+                             f"{want} (train.common); start a new run")
         best["wall_before"] = curve[-1]["wall_s"] if curve else 0.0
         log(f"      resumed {resume} at {model.num_timesteps} steps")
     ckpt = Path(checkpoint_dir) if checkpoint_dir else None
@@ -538,7 +569,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                 train_env=agent_env_config(settings, config),
                 settings={k: v for k, v in settings.items()}, curve=curve, validation_reward=best.get("validation_reward"),
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
-                      **({"expert_ratio": best.get("score")} if "expert_roads" in best else {})},
+                      **({settings["selection"]: best.get("score")} if "expert_roads" in best else {})},
                 **({"expert_roads": best["expert_roads"]} if "expert_roads" in best else {}),
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
                 times={"wall_s": times["wall_s"] + best["wall_before"], "cpu_s": times["cpu_s"]})
