@@ -253,6 +253,77 @@ def test_expert_ratio_is_the_worst_road_on_rms_or_max():
         common.expert_ratio(expert[:1], expert)
 
 
+def test_turn_ratio_is_the_geometric_mean_of_each_roads_worse_ratio():
+    def road(rms, peak, done=True):
+        return {"rms_lateral_m": rms, "max_lateral_m": peak, "completed": done}
+    expert = [road(0.01, 0.05), road(0.02, 0.1)]
+    assert common.turn_ratio(expert, expert) == pytest.approx(1.0)
+    # road 1: the worse of 0.5 and 2.0; road 2: of 0.5 and 0.5 -> sqrt(2 * 0.5)
+    assert common.turn_ratio([road(0.005, 0.1), road(0.01, 0.05)], expert) == pytest.approx(1.0)
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05)], expert) == pytest.approx(0.5)
+    # roads past the expert's (the 0.2 s check) take no ratio but must be completed
+    check = road(1.0, 3.0)
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), check], expert) == pytest.approx(0.5)
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), road(0, 0, done=False)], expert) == float("inf")
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05, done=False)], expert) == float("inf")
+    assert common.turn_ratio([road(0, 0), road(0.01, 0.05)], [road(0, 0), expert[1]]) == pytest.approx(0.5 ** 0.5)
+    with pytest.raises(ValueError, match="1 roads against the expert's 2"):
+        common.turn_ratio(expert[:1], expert)
+
+
+def test_the_turn_roads_are_the_validation_roads_then_tighter_ones_then_the_delay_check():
+    ctrl = make_controller("stanley")
+    with_check = common.validate_turns(ctrl, max_steps=30, workers=2)
+    assert len(with_check) == common.TURN_RATIO_ROADS + len(common.VALIDATION_SEEDS)
+    assert common.validate_turns(ctrl, max_steps=30, check=False) == with_check[:common.TURN_RATIO_ROADS]
+    n = len(common.VALIDATION_SEEDS)
+    assert common.pool(with_check[:n]) == common.validate(ctrl, max_steps=30)
+    turns = common.validate(ctrl, common.TURN_CONFIG, speeds_kph=(common.TURN_SPEEDS_KPH[-1],) * n, max_steps=30)
+    assert common.pool(with_check[2 * n:3 * n]) == turns
+    assert common.pool(with_check[3 * n:]) == common.validate_tight(ctrl, max_steps=30)
+
+
+def test_selection_by_turn_ratio_keeps_the_checkpoint_that_takes_the_turns_best(tmp_path, monkeypatch):
+    """``--selection turn_ratio``: not the lowest pooled RMS on the validation roads, and never a checkpoint
+    that leaves a road of the 0.2 s check. Resuming its run by another rule is refused."""
+    n, k = len(common.VALIDATION_SEEDS), common.TURN_RATIO_ROADS
+
+    def roads(val_rms, turn_rms, check_done=True, check=True):
+        out = [{"rms_lateral_m": val_rms if i < n else turn_rms, "max_lateral_m": 5 * (val_rms if i < n else turn_rms),
+                "completed": True, "sq": 100 * val_rms ** 2, "steps": 100, "reward": 90.0} for i in range(k)]
+        return out + ([{**out[-1], "completed": check_done}] * n if check else [])
+
+    # the expert (no check roads), step 0, A (the lowest RMS, worse in the turns), B, C (best turns, leaves a check road)
+    script = [roads(0.01, 0.02, check=False), roads(0.5, 0.5, check_done=False), roads(0.001, 0.04),
+              roads(0.002, 0.02), roads(0.002, 0.01, check_done=False)]
+    calls = []
+
+    def validate_turns(ctrl, max_steps=None, workers=1, check=True):
+        calls.append(check)
+        assert check == (len(calls) > 1)  # the expert's reference drives no check roads
+        return script[len(calls) - 1] if len(calls) <= len(script) else roads(0.5, 0.5, check_done=False)
+
+    monkeypatch.setattr(common, "validate_turns", validate_turns)
+    side = ppo.train("ppo", 0, timesteps=512, eval_freq=128, progress=False, out=str(tmp_path / "p.pt"),
+                     hyperparams=SHORT_ROLLOUT, selection="turn_ratio", checkpoint_dir=str(tmp_path / "ck"), **QUIET)
+    assert side["settings"]["selection"] == "turn_ratio"
+    ratios = [row["turn_ratio"] for row in side["curve"]]
+    a = (0.1 ** n * 2 ** (k - n)) ** (1 / k)
+    b = (0.2 ** n * 1.0 ** (k - n)) ** (1 / k)
+    assert ratios[:4] == [float("inf"), pytest.approx(a), pytest.approx(b), float("inf")]
+    assert side["curve"][1]["rms_lateral_m"] < side["curve"][2]["rms_lateral_m"]  # the pooled RMS prefers A
+    assert side["kept"] == {"timesteps": side["curve"][2]["timesteps"], "rms_lateral_m": pytest.approx(0.002),
+                            "turn_ratio": pytest.approx(b)}
+    assert len(side["expert_roads"]) == k and len(side["curve"][2]["roads"]) == k + n
+    ckpt = str(tmp_path / "ck" / "ppo_seed0_last.pt")
+    for other in (None, "rms", "expert_ratio"):
+        with pytest.raises(ValueError, match="kept checkpoints by 'turn_ratio'"):
+            ppo.train("ppo", 0, timesteps=640, eval_freq=128, progress=False, out=str(tmp_path / "q.pt"),
+                      hyperparams=SHORT_ROLLOUT, selection=other, resume=ckpt, **QUIET)
+    with pytest.raises(ValueError, match="unknown selection 'best'; one of rms, expert_ratio, turn_ratio"):
+        ppo.train("ppo", 0, timesteps=1, selection="best", **QUIET)
+
+
 def test_the_circuit_like_validation_road_is_where_the_expert_errs_below_a_millimetre():
     """The road that catches a correction adding error near the expert's floor (train.common):
     the expert completes it with an RMS lateral error under 1 mm, as on the circuits at 10 km/h."""
@@ -416,7 +487,8 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
                        (["ppo", "--env-set", "no_such_key=1"], "no_such_key"),
                        (["ppo", "--env-set", "policy_frequency"], "expected key=value"),
                        (["ppo", "--hyperparams", "gamma=0.9", "--hyperparams", "gamma=0.8"], "twice"),
-                       (["residual-ppo", "--env-set", "randomize={\"comm_delay_s\": [0.2, 0.1]}"], "comm_delay_s")):
+                       (["residual-ppo", "--env-set", "randomize={\"comm_delay_s\": [0.2, 0.1]}"], "comm_delay_s"),
+                       (["ppo", "--selection", "best"], "turn_ratio")):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2

@@ -2,7 +2,7 @@
 
 ``python -m train {ppo,bc-ppo,residual-ppo} [--seed S] [--timesteps N] [--max-wall-s T] [--out FILE.pt]
 [--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]
-[--subproc] [--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
+[--selection {rms,expert_ratio,turn_ratio}] [--subproc] [--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
 
 One pass, top to bottom (:func:`train`):
 
@@ -33,6 +33,8 @@ One pass, top to bottom (:func:`train`):
    :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
    validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
    that beats the expert on every road, and else the expert itself (its step 0, ratio 1).
+   ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``turn_ratio``
+   (:func:`train.common.turn_ratio`: the near-limit turns against the expert; an ablation for ``ppo``).
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
    and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
@@ -72,14 +74,7 @@ AGENTS: Dict[str, Dict[str, Any]] = {
             # its roads' arcs 5.8-20 m (not the YAML's 5.8-60 m), as residual-ppo's: more of the near-limit turns
             # where it loses `paper` (with them, and the 2.2 M steps of its 30 minutes, its held-out RMS fell in
             # every cell; `paper` is still lost: docs/learning.md)
-            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0,
-                    # part of the lateral charge quadratic (min(1, (e / 0.3 m)^2)), so that decimetres in a turn cost
-                    # as RMS counts them, where the log's cost flattens (docs/learning.md)
-                    "reward_lateral_weight": 0.6, "reward_lateral_peak_weight": 0.2},
-            # keep the checkpoint that takes the near-limit turns best against the expert (train.common.turn_ratio,
-            # the 0.2 s check's roads completed), not the lowest pooled RMS: that is millimetres on gentle roads,
-            # and between checkpoints of one run the turns' error moved by 2x while the RMS did not
-            "selection": "turn_ratio"},
+            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01},
                # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
@@ -346,6 +341,10 @@ SELECTIONS: Dict[str, tuple] = {
 }
 
 
+#: Every rule a run may keep its checkpoint by (``--selection``).
+SELECTION_NAMES = ("rms", *SELECTIONS)
+
+
 def expert_roads(selection: str, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
     """The clothoid expert's per-road figures that ``selection``'s score divides by."""
     from agents import make_controller
@@ -493,12 +492,14 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
           resume: Optional[str] = None, progress: bool = True, eval_freq: Optional[int] = None,
           critic_warmup: Optional[int] = None, validation_max_steps: Optional[int] = None, config: Optional[Mapping[str, Any]] = None,
           command: Optional[str] = None, tight_turn_check: bool = False,
-          hyperparams: Optional[Mapping[str, Any]] = None, subproc: bool = False, log=print) -> Dict[str, Any]:
+          hyperparams: Optional[Mapping[str, Any]] = None, subproc: bool = False, selection: Optional[str] = None,
+          log=print) -> Dict[str, Any]:
     """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written.
 
     ``config`` changes the training env (:func:`agent_env_config`; validation keeps the default plant),
     ``hyperparams`` PPO's and the agent's settings (:func:`apply_hyperparams`): both are recorded in the
-    sidecar (``overrides``, and resolved in ``train_env`` and ``settings``)."""
+    sidecar (``overrides``, and resolved in ``train_env`` and ``settings``). ``selection`` (one of
+    :data:`SELECTION_NAMES`) replaces the agent's rule for the checkpoint it keeps."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
@@ -513,6 +514,10 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
             settings[key] = value
     if tight_turn_check:
         settings["tight_turn_check"] = True
+    if selection is not None:
+        if selection not in SELECTION_NAMES:
+            raise ValueError(f"unknown selection {selection!r}; one of {', '.join(SELECTION_NAMES)}")
+        settings["selection"] = selection
     if subproc:
         settings["subproc"] = True
     if not 1 <= int(settings["timesteps"]) <= 100_000_000:
@@ -534,14 +539,19 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     meta = common.policy_meta(agent, model, env_shape, seed=seed, **(residual if agent == "residual-ppo" else {}))
     curve: List[Dict[str, Any]] = []
     # the reward the curve's mean_step_reward is measured under (train.curves.rank_check compares it)
-    best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward()}
+    selection = settings.get("selection", "rms")
+    best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection}
     if resume:
         curve, best = load_checkpoint(model, Path(resume))
         if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
             raise ValueError(f"cannot resume from {resume!r}: its curve's rewards were measured under "
                              f"{best['validation_reward']}, this version's env rewards "
                              f"{common.validation_reward()}; start a new run")
-        selection = settings.get("selection", "rms")
+        # a checkpoint written before the rule was stored: residual-ppo's runs were the ones with an expert reference
+        theirs = best.get("selection", "expert_ratio" if "expert_roads" in best else "rms")
+        if theirs != selection:
+            raise ValueError(f"cannot resume from {resume!r}: its run kept checkpoints by {theirs!r}, this one "
+                             f"by {selection!r} (--selection); start a new run")
         want = SELECTIONS[selection][2] if selection in SELECTIONS else None
         if "expert_roads" in best and len(best["expert_roads"]) != want:
             raise ValueError(f"cannot resume from {resume!r}: its ratio to the expert was measured on "
@@ -595,6 +605,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
                              "not used to keep the model")
+    parser.add_argument("--selection", default=None, choices=SELECTION_NAMES,
+                        help="how the checkpoint to keep is chosen (default: the agent's; train.ppo.SELECTIONS): rms, "
+                             "the lowest validation RMS; expert_ratio, the worst ratio to the expert over the "
+                             "validation, gentle, circuit-like and straight-and-arc roads (residual-ppo's); "
+                             "turn_ratio, the geometric-mean ratio to the expert over the validation roads and "
+                             "near-limit turns, the 0.2 s tight-turn roads completed")
     parser.add_argument("--subproc", action="store_true",
                         help="step the training envs in their own processes (SB3 SubprocVecEnv): the same "
                              "episodes and result as without, more steps in a wall budget on several cores")
@@ -619,7 +635,7 @@ def main(args: argparse.Namespace) -> int:
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
               config=config or None, hyperparams=hyperparams or None,
               command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check,
-              subproc=args.subproc)
+              subproc=args.subproc, selection=args.selection)
     except ValueError as exc:
         args.parser.error(str(exc))
     return 0
