@@ -127,15 +127,23 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
     assert resumed["trained_timesteps"] >= 1536
     assert [r["timesteps"] for r in resumed["curve"]][:len(side["curve"]) - 1] == \
         [r["timesteps"] for r in side["curve"]][:-1]
+    import torch
     if agent == "residual-ppo":  # a checkpoint whose expert ratio counts other roads is refused before training
-        import torch
         payload = torch.load(ckpt / f"{agent}_seed0_last.pt", weights_only=True)
         best = json.loads(payload["best_json"])
         payload["best_json"] = json.dumps({**best, "expert_roads": best["expert_roads"][:-1]})
         torch.save(payload, tmp_path / "old.pt")
-        with pytest.raises(ValueError, match=f"on {common.EXPERT_RATIO_ROADS - 1} validation roads.*"
+        with pytest.raises(ValueError, match=f"on {common.EXPERT_RATIO_ROADS - 1} roads.*"
                                              f"on {common.EXPERT_RATIO_ROADS}"):
             ppo.train(agent, 0, timesteps=2048, out=str(tmp_path / "old-resumed.pt"), resume=str(tmp_path / "old.pt"), **kw)
+    # a checkpoint written before the rule was stored is read as its agent's rule, and resumes
+    payload = torch.load(ckpt / f"{agent}_seed0_last.pt", weights_only=True)
+    best = json.loads(payload["best_json"])
+    assert best.pop("selection") == ("expert_ratio" if agent == "residual-ppo" else "rms")
+    payload["best_json"] = json.dumps(best)
+    torch.save(payload, tmp_path / "unstored.pt")
+    again = ppo.train(agent, 0, timesteps=1536, out=str(tmp_path / "again.pt"), resume=str(tmp_path / "unstored.pt"), **kw)
+    assert [r["rms_lateral_m"] for r in again["curve"]] == [r["rms_lateral_m"] for r in resumed["curve"]]
 
 
 def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
@@ -263,12 +271,21 @@ def test_turn_ratio_is_the_geometric_mean_of_each_roads_worse_ratio():
     assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05)], expert) == pytest.approx(0.5)
     # roads past the expert's (the 0.2 s check) take no ratio but must be completed
     check = road(1.0, 3.0)
-    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), check], expert) == pytest.approx(0.5)
-    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), road(0, 0, done=False)], expert) == float("inf")
+    checks = [check] * len(common.VALIDATION_SEEDS)
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), *checks], expert) == pytest.approx(0.5)
+    assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05), *checks[1:], road(0, 0, done=False)],
+                             expert) == float("inf")
     assert common.turn_ratio([road(0.005, 0.02), road(0.01, 0.05, done=False)], expert) == float("inf")
     assert common.turn_ratio([road(0, 0), road(0.01, 0.05)], [road(0, 0), expert[1]]) == pytest.approx(0.5 ** 0.5)
+    # a loss where the expert has no error, or a NaN figure, is never kept (even beside a perfect road)
+    assert common.turn_ratio([road(0.001, 0.001), road(0, 0)], [road(0, 0), expert[1]]) == float("inf")
+    assert common.turn_ratio([road(float("nan"), 0.01), road(0.01, 0.05)], expert) == float("inf")
     with pytest.raises(ValueError, match="1 roads against the expert's 2"):
         common.turn_ratio(expert[:1], expert)
+    with pytest.raises(ValueError, match="3 roads against the expert's 2: expected 2 or.* 6"):
+        common.turn_ratio(expert + [check], expert)
+    with pytest.raises(ValueError, match="on no road"):
+        common.turn_ratio(expert, [])
 
 
 def test_the_turn_roads_are_the_validation_roads_then_tighter_ones_then_the_delay_check():
@@ -278,8 +295,9 @@ def test_the_turn_roads_are_the_validation_roads_then_tighter_ones_then_the_dela
     assert common.validate_turns(ctrl, max_steps=30, check=False) == with_check[:common.TURN_RATIO_ROADS]
     n = len(common.VALIDATION_SEEDS)
     assert common.pool(with_check[:n]) == common.validate(ctrl, max_steps=30)
-    turns = common.validate(ctrl, common.TURN_CONFIG, speeds_kph=(common.TURN_SPEEDS_KPH[-1],) * n, max_steps=30)
-    assert common.pool(with_check[2 * n:3 * n]) == turns
+    for i, speed in enumerate(common.TURN_SPEEDS_KPH):
+        turns = common.validate(ctrl, common.TURN_CONFIG, speeds_kph=(speed,) * n, max_steps=30)
+        assert common.pool(with_check[(1 + i) * n:(2 + i) * n]) == turns
     assert common.pool(with_check[3 * n:]) == common.validate_tight(ctrl, max_steps=30)
 
 
@@ -316,7 +334,7 @@ def test_selection_by_turn_ratio_keeps_the_checkpoint_that_takes_the_turns_best(
                             "turn_ratio": pytest.approx(b)}
     assert len(side["expert_roads"]) == k and len(side["curve"][2]["roads"]) == k + n
     ckpt = str(tmp_path / "ck" / "ppo_seed0_last.pt")
-    for other in (None, "rms", "expert_ratio"):
+    for other in (None, "expert_ratio"):  # None: ppo's own rule, rms
         with pytest.raises(ValueError, match="kept checkpoints by 'turn_ratio'"):
             ppo.train("ppo", 0, timesteps=640, eval_freq=128, progress=False, out=str(tmp_path / "q.pt"),
                       hyperparams=SHORT_ROLLOUT, selection=other, resume=ckpt, **QUIET)

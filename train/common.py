@@ -261,15 +261,21 @@ def turn_ratio(roads: Sequence[Mapping[str, float]], expert: Sequence[Mapping[st
     ``roads`` (the 0.2 s check's included, which take no ratio) is not completed. Unlike
     :func:`expert_ratio`'s worst road, the mean moves with every road: a policy far below the expert on
     the validation roads is ranked by how it takes the near-limit turns (docs/learning.md)."""
-    if len(roads) < len(expert) or not expert:
-        raise ValueError(f"{len(roads)} roads against the expert's {len(expert)}")
+    if not expert:
+        raise ValueError("the expert's figures are on no road: the turn ratio needs at least one")
+    if len(roads) not in (len(expert), len(expert) + len(VALIDATION_SEEDS)):
+        raise ValueError(f"{len(roads)} roads against the expert's {len(expert)}: expected {len(expert)} or, "
+                         f"with the 0.2 s check's, {len(expert) + len(VALIDATION_SEEDS)}")
     if not all(r["completed"] for r in roads):
         return math.inf
     logs = []
     for r, e in zip(roads, expert):
         worst = 0.0
         for key in ("rms_lateral_m", "max_lateral_m"):
-            worst = max(worst, r[key] / e[key] if e[key] > 0 else (1.0 if r[key] == 0 else math.inf))
+            ratio = r[key] / e[key] if e[key] > 0 else (1.0 if r[key] == 0 else math.inf)
+            if math.isnan(ratio) or ratio == math.inf:  # a NaN figure, or a loss where the expert has none
+                return math.inf
+            worst = max(worst, ratio)
         logs.append(math.log(worst) if worst > 0 else -math.inf)
     return math.exp(sum(logs) / len(logs))
 

@@ -331,10 +331,12 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
     return model
 
 
-#: How a run chooses the checkpoint it keeps, by ``AGENTS[agent]["selection"]`` (default ``"rms"``: the
-#: lowest pooled RMS lateral error on the validation roads, among checkpoints that complete them all):
-#: the :mod:`train.common` functions that drive the roads at each validation and score them (lowest
-#: kept), and how many roads the expert's figures are needed on.
+#: How a run chooses the checkpoint it keeps, by ``AGENTS[agent]["selection"]`` or ``--selection``
+#: (``train(selection=...)``; default ``"rms"``: the lowest pooled RMS lateral error on the validation
+#: roads, among checkpoints that complete them all): the :mod:`train.common` functions that drive the
+#: roads at each validation and score them (lowest kept), and how many roads the expert's figures are
+#: needed on (:func:`expert_roads`: for ``turn_ratio`` the roads but the 0.2 s check's, which only
+#: need completing).
 SELECTIONS: Dict[str, tuple] = {
     "expert_ratio": ("validate_roads", "expert_ratio", common.EXPERT_RATIO_ROADS),
     "turn_ratio": ("validate_turns", "turn_ratio", common.TURN_RATIO_ROADS),
@@ -365,6 +367,7 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
 
     selection = settings.get("selection", "rms")
     by_ratio = selection in SELECTIONS
+    label = selection.replace("_", " ")  # "expert ratio 0.981" in the log
     max_steps = settings.get("validation_max_steps")
     workers = common.VALIDATION_WORKERS  # the validation roads at once (the figures do not depend on it)
 
@@ -426,7 +429,7 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 best["state"] = {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()}
             log(f"      {self.num_timesteps:>9d} steps  validation RMS lateral {val['rms_lateral_m']:.4f} m, max "
                 f"{val['max_lateral_m']:.3f} m, completed {val['completed']:.0%}, reward/step "
-                f"{val['mean_step_reward']:.3f}{f', {selection} {ratio:.3f}' if by_ratio else ''}"
+                f"{val['mean_step_reward']:.3f}{f', {label} {ratio:.3f}' if by_ratio else ''}"
                 f"{'  (best)' if improved else ''}")
             if checkpoint_dir is not None:
                 save_checkpoint(self.model, checkpoint_dir / f"{agent}_seed{seed}_last.pt", curve, best)
@@ -552,11 +555,10 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         if theirs != selection:
             raise ValueError(f"cannot resume from {resume!r}: its run kept checkpoints by {theirs!r}, this one "
                              f"by {selection!r} (--selection); start a new run")
-        want = SELECTIONS[selection][2] if selection in SELECTIONS else None
-        if "expert_roads" in best and len(best["expert_roads"]) != want:
+        if selection in SELECTIONS and len(best.get("expert_roads", ())) != SELECTIONS[selection][2]:
             raise ValueError(f"cannot resume from {resume!r}: its ratio to the expert was measured on "
-                             f"{len(best['expert_roads'])} validation roads, this run's {selection!r} takes it on "
-                             f"{want} (train.common); start a new run")
+                             f"{len(best.get('expert_roads', ()))} roads, this run's {selection!r} takes it on "
+                             f"{SELECTIONS[selection][2]} (train.common); start a new run")
         best["wall_before"] = curve[-1]["wall_s"] if curve else 0.0
         log(f"      resumed {resume} at {model.num_timesteps} steps")
     ckpt = Path(checkpoint_dir) if checkpoint_dir else None
@@ -579,7 +581,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                 train_env=agent_env_config(settings, config),
                 settings={k: v for k, v in settings.items()}, curve=curve, validation_reward=best.get("validation_reward"),
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
-                      **({settings["selection"]: best.get("score")} if "expert_roads" in best else {})},
+                      **({selection: best.get("score")} if "expert_roads" in best else {})},
                 **({"expert_roads": best["expert_roads"]} if "expert_roads" in best else {}),
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
                 times={"wall_s": times["wall_s"] + best["wall_before"], "cpu_s": times["cpu_s"]})
