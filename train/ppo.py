@@ -74,7 +74,11 @@ AGENTS: Dict[str, Dict[str, Any]] = {
             # its roads' arcs 5.8-20 m (not the YAML's 5.8-60 m), as residual-ppo's: more of the near-limit turns
             # where it loses `paper` (with them, and the 2.2 M steps of its 30 minutes, its held-out RMS fell in
             # every cell; `paper` is still lost: docs/learning.md)
-            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0}},
+            "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0},
+            # keep the checkpoint that loses least to the expert in near-limit turns (train.common.turn_ratio),
+            # not the lowest pooled RMS: within a run the validation RMS did not rank checkpoints as `paper`'s
+            # error does, the turn ratio did (docs/learning.md)
+            "selection": "turn_ratio"},
     "bc-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 50_000, "critic_warmup": 100_000,
                "ppo": {"learning_rate": 3e-5, "clip_range": 0.1, "target_kl": 0.01},
                # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std), and the
