@@ -136,12 +136,21 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
         with pytest.raises(ValueError, match=f"on {common.EXPERT_RATIO_ROADS - 1} roads.*"
                                              f"on {common.EXPERT_RATIO_ROADS}"):
             ppo.train(agent, 0, timesteps=2048, out=str(tmp_path / "old-resumed.pt"), resume=str(tmp_path / "old.pt"), **kw)
-    # a checkpoint written before the rule was stored is read as its agent's rule, and resumes
+    # each agent's rule: ppo keeps by the near-limit turns, residual-ppo by its worst road, bc-ppo by the RMS
+    rule = {"ppo": "turn_ratio", "bc-ppo": "rms", "residual-ppo": "expert_ratio"}[agent]
+    assert side["settings"]["selection"] == rule and (rule in side["kept"]) == (rule != "rms")
     payload = torch.load(ckpt / f"{agent}_seed0_last.pt", weights_only=True)
     best = json.loads(payload["best_json"])
-    assert best.pop("selection") == ("expert_ratio" if agent == "residual-ppo" else "rms")
+    assert best.pop("selection") == rule
+    if agent == "ppo":  # ppo's runs before the rule was stored were kept by the RMS, with no expert reference
+        del best["expert_roads"]
     payload["best_json"] = json.dumps(best)
     torch.save(payload, tmp_path / "unstored.pt")
+    if agent == "ppo":  # so such a checkpoint is refused: its kept model was chosen by another rule
+        with pytest.raises(ValueError, match="kept checkpoints by 'rms', this one by 'turn_ratio'"):
+            ppo.train(agent, 0, timesteps=1536, out=str(tmp_path / "again.pt"), resume=str(tmp_path / "unstored.pt"), **kw)
+        return
+    # a checkpoint written before the rule was stored is read as its agent's rule, and resumes
     again = ppo.train(agent, 0, timesteps=1536, out=str(tmp_path / "again.pt"), resume=str(tmp_path / "unstored.pt"), **kw)
     assert [r["rms_lateral_m"] for r in again["curve"]] == [r["rms_lateral_m"] for r in resumed["curve"]]
 
@@ -165,6 +174,7 @@ def test_each_agent_trains_in_its_own_env_and_the_sidecar_records_it():
     meta = json.loads(learned.model_paths("ppo", 0)[1].read_text())
     assert meta["train_env"]["policy_frequency"] == 20  # the shipped ppo models were trained so
     assert meta["train_env"]["random_max_radius_m"] == 20.0
+    assert meta["settings"]["selection"] == "turn_ratio" and meta["kept"]["turn_ratio"] > 0  # and kept so
 
 
 def test_training_reward_pays_a_relative_cut_alike_at_millimetres_and_decimetres():
