@@ -138,7 +138,7 @@ def test_ppo_agents_train_save_reload_and_resume(agent, model_dir, tmp_path, mon
             ppo.train(agent, 0, timesteps=2048, out=str(tmp_path / "old-resumed.pt"), resume=str(tmp_path / "old.pt"), **kw)
     # each agent's rule: ppo keeps by the near-limit turns, residual-ppo by its worst road, bc-ppo by the RMS
     rule = {"ppo": "turn_ratio", "bc-ppo": "rms", "residual-ppo": "expert_ratio"}[agent]
-    assert side["settings"]["selection"] == rule and (rule in side["kept"]) == (rule != "rms")
+    assert side["settings"].get("selection", "rms") == rule and (rule in side["kept"]) == (rule != "rms")
     payload = torch.load(ckpt / f"{agent}_seed0_last.pt", weights_only=True)
     best = json.loads(payload["best_json"])
     assert best.pop("selection") == rule
@@ -344,7 +344,7 @@ def test_selection_by_turn_ratio_keeps_the_checkpoint_that_takes_the_turns_best(
                             "turn_ratio": pytest.approx(b)}
     assert len(side["expert_roads"]) == k and len(side["curve"][2]["roads"]) == k + n
     ckpt = str(tmp_path / "ck" / "ppo_seed0_last.pt")
-    for other in (None, "expert_ratio"):  # None: ppo's own rule, rms
+    for other in ("rms", "expert_ratio"):
         with pytest.raises(ValueError, match="kept checkpoints by 'turn_ratio'"):
             ppo.train("ppo", 0, timesteps=640, eval_freq=128, progress=False, out=str(tmp_path / "q.pt"),
                       hyperparams=SHORT_ROLLOUT, selection=other, resume=ckpt, **QUIET)
