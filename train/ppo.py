@@ -27,14 +27,15 @@ One pass, top to bottom (:func:`train`):
 
 3. **Learning** with SB3's own logger (TensorBoard with ``--tensorboard-log``), progress bar and
    callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
-   (:func:`train.common.validate`) and the tracking metrics are logged (``validation/*``); the
-   checkpoint with the lowest validation RMS lateral error (among those that complete every road)
-   is kept as the model. ``residual-ppo`` instead keeps the checkpoint with the lowest
+   (:func:`train.common.validate`) and the tracking metrics are logged (``validation/*``); for
+   ``bc-ppo`` the checkpoint with the lowest validation RMS lateral error (among those that complete
+   every road) is kept as the model. ``ppo`` keeps the checkpoint with the lowest
+   :func:`train.common.turn_ratio` (the near-limit turns against the expert, ``validation/turn_ratio``).
+   ``residual-ppo`` keeps the checkpoint with the lowest
    :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
    validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
    that beats the expert on every road, and else the expert itself (its step 0, ratio 1).
-   ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``turn_ratio``
-   (:func:`train.common.turn_ratio`: the near-limit turns against the expert; an ablation for ``ppo``).
+   ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``rms`` for ``ppo``.
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
    and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
    at each validation; ``--resume`` continues the same run from it. ``--max-wall-s`` stops the run
