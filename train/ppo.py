@@ -73,11 +73,12 @@ TRAIN_ENV: Dict[str, Any] = {
 AGENTS: Dict[str, Dict[str, Any]] = {
     # 1.5 M steps (the YAML's), not as many as 30 minutes buy: three runs at once on this machine's 2 cores
     # reach it inside the budget, so on a machine as fast the run, not the machine's speed, decides the
-    # kept checkpoint (with 3 M a faster machine reached 1.7 M steps and kept another checkpoint)
+    # kept checkpoint (with 3 M, two runs on this same machine stopped at 1.5 M and 1.7 M steps, and seed 1
+    # kept different checkpoints)
     "ppo": {"timesteps": 1_500_000, "max_wall_s": 30 * 60, "eval_freq": 100_000, "critic_warmup": 0, **TRAIN_ENV,
             # its roads' arcs 5.8-20 m (not the YAML's 5.8-60 m), as residual-ppo's: more of the near-limit turns
-            # where it loses `paper` (with them, and the 2.2 M steps of its 30 minutes, its held-out RMS fell in
-            # every cell; `paper` is still lost: docs/learning.md)
+            # where it loses `paper` (with them, and the 2.2 M steps its 30 minutes bought in the fifteenth
+            # session, its held-out RMS fell in every cell; `paper` is still lost: docs/learning.md)
             "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0},
             # keep the checkpoint that loses least to the expert in near-limit turns (train.common.turn_ratio),
             # not the lowest pooled RMS: within a run the validation RMS did not rank checkpoints as `paper`'s
