@@ -55,7 +55,7 @@ import shlex
 import sys
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -80,6 +80,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
             # where it loses `paper` (with them, and the 2.2 M steps its 30 minutes bought in the fifteenth
             # session, its held-out RMS fell in every cell; `paper` is still lost: docs/learning.md)
             "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0},
+            # half of the 8 envs on arcs of 5.8-12 m: `paper`'s turns are near the car's limit, and with every env on
+            # 5.8-12 m `paper`'s error fell to 0.56-0.64 of the 5.8-20 m models' while the circuits' rose (ablation C,
+            # docs/learning.md); the mix keeps both kinds of road in every update
+            "env_mix": ({"random_max_radius_m": 12.0}, {"random_max_radius_m": 20.0}),
             # keep the checkpoint that loses least to the expert in near-limit turns (train.common.turn_ratio),
             # not the lowest pooled RMS: within a run the validation RMS did not rank checkpoints as `paper`'s
             # error does, the turn ratio did (docs/learning.md)
@@ -218,36 +222,66 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
     return ResidualEnv(env)
 
 
-def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None,
+                     env_index: Optional[int] = None) -> Dict[str, Any]:
     """The agent's training env: the YAML's, then the agent's ``env`` keys and extra ``randomize`` ranges
-    (:data:`AGENTS`), then ``config`` (validated). A ``randomize`` in ``config`` changes the ranges it
+    (:data:`AGENTS`), then, for training env ``env_index``, its entry of the agent's ``env_mix``
+    (:func:`check_env_mix`; none for ``env_index=None``, the config the envs share), then ``config``
+    (validated), which so sets a key in every env. A ``randomize`` in ``config`` changes the ranges it
     names and keeps the others (a range ``[x, x]`` fixes a key at ``x``)."""
     base = common.train_env_config()
     agent = {**settings.get("env", {})}
     if settings.get("randomize"):
         agent["randomize"] = {**(base.get("randomize") or {}), **settings["randomize"]}
+    mix = settings.get("env_mix") or ()
+    part = dict(mix[env_index % len(mix)]) if mix and env_index is not None else {}
     extra = dict(config or {})
     if isinstance(extra.get("randomize"), Mapping):
         extra["randomize"] = {**(agent.get("randomize") or base.get("randomize") or {}), **extra["randomize"]}
-    return common.train_env_config({**agent, **extra})
+    return common.train_env_config({**agent, **part, **extra})
+
+
+def check_env_mix(mix: Any, n_envs: int) -> List[Dict[str, Any]]:
+    """An ``env_mix`` (``--env-mix``): a list of env-config changes, entry ``i % len(mix)`` applied to
+    training env ``i`` (so each entry gets ``n_envs / len(mix)`` of the envs and of the samples); ``[]``
+    for none. ``ValueError`` naming what is wrong: not a list, more entries than envs or a count that
+    does not divide them, an entry that is not a mapping, or a ``randomize`` in one (the ranges are
+    shared: give them with ``--env-set``). Each entry's keys and values are validated by
+    :func:`agent_env_config`."""
+    if not isinstance(mix, (list, tuple)):
+        raise ValueError(f"env_mix must be a list of env-config changes, e.g. "
+                         f"'[{{\"random_max_radius_m\": 12}}, {{\"random_max_radius_m\": 20}}]', got {mix!r}")
+    if len(mix) > n_envs or (mix and n_envs % len(mix)):
+        raise ValueError(f"env_mix has {len(mix)} entries; the {n_envs} training envs take a count that divides "
+                         f"{n_envs} (each entry the same share of them)")
+    out = []
+    for k, entry in enumerate(mix):
+        if not isinstance(entry, Mapping) or not all(isinstance(key, str) for key in entry):
+            raise ValueError(f"env_mix entry {k} must map env-config keys to values, got {entry!r}")
+        if "randomize" in entry:
+            raise ValueError(f"env_mix entry {k} sets randomize: the plant's ranges are shared by every "
+                             f"training env (give them with --env-set)")
+        out.append(dict(entry))
+    return out
 
 
 def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any],
                  config: Optional[Mapping[str, Any]] = None):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    env_config = agent_env_config(settings, config)
+    def thunk(env_config):
+        def make():
+            env = common.make_env(env_config)
+            if agent == "residual-ppo":
+                return make_residual_env(env, settings["residual_scale"], settings.get("residual_period_s"),
+                                         settings.get("residual_penalty", 0.0))
+            return env
+        return make
 
-    def thunk():
-        env = common.make_env(env_config)
-        if agent == "residual-ppo":
-            return make_residual_env(env, settings["residual_scale"], settings.get("residual_period_s"),
-                                     settings.get("residual_penalty", 0.0))
-        return env
-
+    thunks = [thunk(agent_env_config(settings, config, i)) for i in range(n_envs)]
     # SubprocVecEnv steps each env in its own process: the same episodes as DummyVecEnv (each env is
     # seeded alike and the policy samples in this process), faster where there are cores to spare
-    venv = SubprocVecEnv([thunk] * n_envs) if settings.get("subproc") else DummyVecEnv([thunk] * n_envs)
+    venv = SubprocVecEnv(thunks) if settings.get("subproc") else DummyVecEnv(thunks)
     venv.seed(seed * common.SEED_STRIDE)
     return VecMonitor(venv, info_keywords=("completed",))
 
@@ -505,13 +539,14 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
           critic_warmup: Optional[int] = None, validation_max_steps: Optional[int] = None, config: Optional[Mapping[str, Any]] = None,
           command: Optional[str] = None, tight_turn_check: bool = False,
           hyperparams: Optional[Mapping[str, Any]] = None, subproc: bool = False, selection: Optional[str] = None,
-          log=print) -> Dict[str, Any]:
+          env_mix: Optional[Sequence[Mapping[str, Any]]] = None, log=print) -> Dict[str, Any]:
     """Steps 1-4 for ``agent`` (``ppo``, ``bc-ppo`` or ``residual-ppo``); returns the sidecar written.
 
     ``config`` changes the training env (:func:`agent_env_config`; validation keeps the default plant),
     ``hyperparams`` PPO's and the agent's settings (:func:`apply_hyperparams`): both are recorded in the
     sidecar (``overrides``, and resolved in ``train_env`` and ``settings``). ``selection`` (one of
-    :data:`SELECTION_NAMES`) replaces the agent's rule for the checkpoint it keeps."""
+    :data:`SELECTION_NAMES`) replaces the agent's rule for the checkpoint it keeps. ``env_mix`` (a
+    list, :func:`check_env_mix`; ``[]`` for none) replaces the agent's mix of training envs."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
@@ -532,6 +567,11 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         settings["selection"] = selection
     if subproc:
         settings["subproc"] = True
+    n_envs = int(common.load_hyperparams()["n_envs"])
+    if env_mix is not None:
+        settings["env_mix"] = check_env_mix(env_mix, n_envs)
+    elif settings.get("env_mix"):
+        settings["env_mix"] = check_env_mix(settings["env_mix"], n_envs)
     if not 1 <= int(settings["timesteps"]) <= 100_000_000:
         raise ValueError(f"timesteps must be in [1, 1e8], got {settings['timesteps']!r}")
     if not 0 < float(settings["max_wall_s"]) <= 7 * 24 * 3600:
@@ -539,6 +579,11 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     if int(settings["eval_freq"]) < 1:
         raise ValueError(f"eval_freq must be >= 1, got {settings['eval_freq']!r}")
     agent_env_config(settings, config)  # a bad env key fails here, before anything is built
+    for i, entry in enumerate(settings.get("env_mix") or ()):
+        try:
+            agent_env_config(settings, config, i)
+        except ValueError as exc:
+            raise ValueError(f"env_mix entry {i} {entry!r}: {exc}") from None
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
@@ -585,9 +630,13 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         model.policy.load_state_dict(best["state"])
     weights = Path(out) if out else model_paths(agent, seed)[0]
     times = clock.read()
+    mix = settings.get("env_mix") or []  # each training env's keys of the mix, as they were resolved
     meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
-                overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {})},
+                overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {}),
+                           **({"env_mix": [dict(e) for e in env_mix]} if env_mix is not None else {})},
                 train_env=agent_env_config(settings, config),
+                **({"train_env_mix": [{k: agent_env_config(settings, config, i)[k] for k in mix[i % len(mix)]}
+                                      for i in range(n_envs)]} if mix else {}),
                 settings={k: v for k, v in settings.items()}, curve=curve, validation_reward=best.get("validation_reward"),
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
                       **({selection: best.get("score")} if "expert_roads" in best else {})},
@@ -629,24 +678,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="change a key of the training env's config (envs/config.py), e.g. "
                              "random_max_radius_m=60 or randomize='{\"comm_delay_s\": [0.1, 0.1]}' (a randomize "
                              "changes only the ranges it names); validation keeps the default plant")
+    parser.add_argument("--env-mix", default=None, metavar="JSON",
+                        help="a list of env-config changes, entry i %% len applied to training env i, e.g. "
+                             "'[{\"random_max_radius_m\": 12}, {\"random_max_radius_m\": 20}]' (ppo's default); "
+                             "'[]' for none; --env-set applies on top, to every env")
     parser.add_argument("--hyperparams", dest="hp_overrides", action="append", default=[], metavar="KEY=VALUE",
                         help=f"change a hyperparameter: {', '.join(HYPERPARAM_BOUNDS)}")
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from eval.plan import parse_overrides
+    from eval.plan import parse_overrides, parse_value
 
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
     try:
         config = parse_overrides(args.env_overrides, "--env-set")
         hyperparams = parse_overrides(args.hp_overrides, "--hyperparams")
+        env_mix = None if args.env_mix is None else parse_value(args.env_mix)
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
               config=config or None, hyperparams=hyperparams or None,
               command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check,
-              subproc=args.subproc, selection=args.selection)
+              subproc=args.subproc, selection=args.selection, env_mix=env_mix)
     except ValueError as exc:
         args.parser.error(str(exc))
     return 0
