@@ -516,7 +516,9 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
                        (["ppo", "--env-set", "policy_frequency"], "expected key=value"),
                        (["ppo", "--hyperparams", "gamma=0.9", "--hyperparams", "gamma=0.8"], "twice"),
                        (["residual-ppo", "--env-set", "randomize={\"comm_delay_s\": [0.2, 0.1]}"], "comm_delay_s"),
-                       (["ppo", "--selection", "best"], "turn_ratio")):
+                       (["ppo", "--selection", "best"], "turn_ratio"),
+                       (["ppo", "--env-mix", "{radius: 12}"], "env_mix must be a list"),
+                       (["ppo", "--env-mix", '[{"random_max_radius_m": 0}, {}]'], "env_mix entry 0")):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
@@ -550,6 +552,34 @@ def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
     assert side["train_env"]["random_max_radius_m"] == 30.0 and side["residual_scale"] == 0.1
     assert side["settings"]["ppo"]["gamma"] == 0.99
     assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.1
+
+
+def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(tmp_path):
+    settings = {**ppo.AGENTS["ppo"], "env_mix": [{"random_max_radius_m": 12.0}, {"random_max_radius_m": 30.0}]}
+    venv = ppo.make_vec_env("ppo", 0, 4, settings)
+    got = [env.unwrapped.config["random_max_radius_m"] for env in venv.venv.envs]
+    venv.close()
+    assert got == [12.0, 30.0, 12.0, 30.0]  # env i takes entry i % 2, over the shared config
+    assert ppo.agent_env_config(settings)["random_max_radius_m"] == 20.0
+    # --env-set applies on top of the mix, to every env
+    assert {ppo.agent_env_config(settings, {"random_max_radius_m": 40.0}, i)["random_max_radius_m"]
+            for i in range(4)} == {40.0}
+    for bad, says in ((3, "must be a list"), ([{}] * 3, "3 entries; the 8 training envs take a count that divides 8"),
+                      ([{}] * 16, "16 entries"), ([1, {}], "entry 0 must map env-config keys"),
+                      ([{"randomize": {"comm_delay_s": [0.1, 0.1]}}], "entry 0 sets randomize"),
+                      ([{}, {"no_such_key": 1}], r"env_mix entry 1 \{'no_such_key': 1\}: unknown config key"),
+                      ([{"random_max_radius_m": float("nan")}], "random_max_radius_m")):
+        with pytest.raises(ValueError, match=says):
+            ppo.train("ppo", timesteps=10, env_mix=bad, progress=False, **QUIET)
+    side = ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "o.pt"), env_mix=[{"random_max_radius_m": 9.0}, {}],
+                     hyperparams=SHORT_ROLLOUT, **QUIET)
+    assert side["settings"]["env_mix"] == [{"random_max_radius_m": 9.0}, {}]
+    assert side["overrides"]["env_mix"] == [{"random_max_radius_m": 9.0}, {}]
+    assert side["train_env_mix"] == [{"random_max_radius_m": 9.0}, {}] * 4
+    none = ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "n.pt"), env_mix=[], hyperparams=SHORT_ROLLOUT, **QUIET)
+    assert none["settings"]["env_mix"] == [] and "train_env_mix" not in none
 
 
 # -- model files: weights only, hash-checked, shape-checked --------------------------------------------

@@ -2,7 +2,8 @@
 
 ``python -m train {ppo,bc-ppo,residual-ppo} [--seed S] [--timesteps N] [--max-wall-s T] [--out FILE.pt]
 [--tensorboard-log DIR] [--checkpoint-dir DIR] [--resume CHECKPOINT.pt] [--no-progress] [--tight-turn-check]
-[--selection {rms,expert_ratio,turn_ratio}] [--subproc] [--env-set KEY=VALUE ...] [--hyperparams KEY=VALUE ...]``
+[--selection {rms,expert_ratio,turn_ratio}] [--subproc] [--env-set KEY=VALUE ...] [--env-mix JSON]
+[--hyperparams KEY=VALUE ...]``
 
 One pass, top to bottom (:func:`train`):
 
@@ -10,8 +11,10 @@ One pass, top to bottom (:func:`train`):
    episode, with :data:`TRAIN_ENV`'s changes: the policy acts at 20 Hz and starts off the path) in
    a ``DummyVecEnv`` (``SubprocVecEnv`` with ``--subproc``) with SB3's ``VecMonitor``; for
    ``residual-ppo`` the env runs at 100 Hz and each is wrapped in :class:`ResidualEnv`, whose
-   action is a correction to the clothoid expert's, held for ``residual_period_s``. Validation, and
-   every evaluation, runs the env's default plant (policy at 100 Hz, on-path start).
+   action is a correction to the clothoid expert's, held for ``residual_period_s``. An ``env_mix``
+   (``--env-mix``, :func:`check_env_mix`; no agent has one by default) gives the envs different
+   configs, entry ``i % len`` to env ``i``. Validation, and every evaluation, runs the env's default
+   plant (policy at 100 Hz, on-path start).
 2. **The model**: SB3 ``PPO`` with the hyperparameters of ``train/hyperparams/ppo.yml`` (rl-zoo3
    format) and the agent's changes (:data:`AGENTS`):
 
@@ -80,10 +83,6 @@ AGENTS: Dict[str, Dict[str, Any]] = {
             # where it loses `paper` (with them, and the 2.2 M steps its 30 minutes bought in the fifteenth
             # session, its held-out RMS fell in every cell; `paper` is still lost: docs/learning.md)
             "env": {**TRAIN_ENV["env"], "random_max_radius_m": 20.0},
-            # half of the 8 envs on arcs of 5.8-12 m: `paper`'s turns are near the car's limit, and with every env on
-            # 5.8-12 m `paper`'s error fell to 0.56-0.64 of the 5.8-20 m models' while the circuits' rose (ablation C,
-            # docs/learning.md); the mix keeps both kinds of road in every update
-            "env_mix": ({"random_max_radius_m": 12.0}, {"random_max_radius_m": 20.0}),
             # keep the checkpoint that loses least to the expert in near-limit turns (train.common.turn_ratio),
             # not the lowest pooled RMS: within a run the validation RMS did not rank checkpoints as `paper`'s
             # error does, the turn ratio did (docs/learning.md)
@@ -680,8 +679,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "changes only the ranges it names); validation keeps the default plant")
     parser.add_argument("--env-mix", default=None, metavar="JSON",
                         help="a list of env-config changes, entry i %% len applied to training env i, e.g. "
-                             "'[{\"random_max_radius_m\": 12}, {\"random_max_radius_m\": 20}]' (ppo's default); "
-                             "'[]' for none; --env-set applies on top, to every env")
+                             "'[{\"random_max_radius_m\": 12}, {\"random_max_radius_m\": 20}]' (half the envs on arcs of "
+                             "5.8-12 m, half on 5.8-20 m); '[]' or none: every env alike; --env-set applies on top, to every env")
     parser.add_argument("--hyperparams", dest="hp_overrides", action="append", default=[], metavar="KEY=VALUE",
                         help=f"change a hyperparameter: {', '.join(HYPERPARAM_BOUNDS)}")
     parser.set_defaults(func=main)
