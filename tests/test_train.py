@@ -517,8 +517,11 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
                        (["ppo", "--hyperparams", "gamma=0.9", "--hyperparams", "gamma=0.8"], "twice"),
                        (["residual-ppo", "--env-set", "randomize={\"comm_delay_s\": [0.2, 0.1]}"], "comm_delay_s"),
                        (["ppo", "--selection", "best"], "turn_ratio"),
-                       (["ppo", "--env-mix", "{radius: 12}"], "env_mix must be a list"),
-                       (["ppo", "--env-mix", '[{"random_max_radius_m": 0}, {}]'], "env_mix entry 0")):
+                       (["ppo", "--env-mix", "{radius: 12}"], "is not JSON"), (["ppo", "--env-mix", "{}"], "env_mix must be a list"),
+                       (["ppo", "--env-mix", '[{"random_max_radius_m": 0}, {}]'], "env_mix entry 0"),
+                       (["ppo", "--env-mix", "null"], "env_mix must be a list"),
+                       (["ppo", "--env-mix", "[{}", ], "is not JSON"),
+                       (["ppo", "--env-mix", "[]", "--env-mix", "[]"], "--env-mix given twice")):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
@@ -561,14 +564,21 @@ def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(
     venv.close()
     assert got == [12.0, 30.0, 12.0, 30.0]  # env i takes entry i % 2, over the shared config
     assert ppo.agent_env_config(settings)["random_max_radius_m"] == 20.0
-    # --env-set applies on top of the mix, to every env
+    # --env-set applies on top of the mix, to every env; train refuses a key that both set
     assert {ppo.agent_env_config(settings, {"random_max_radius_m": 40.0}, i)["random_max_radius_m"]
             for i in range(4)} == {40.0}
+    with pytest.raises(ValueError, match="--env-set random_max_radius_m: env_mix sets it too"):
+        ppo.train("ppo", timesteps=10, env_mix=settings["env_mix"], config={"random_max_radius_m": 40.0},
+                  progress=False, **QUIET)
+    with pytest.raises(ValueError, match="residual-ppo's expert and correction period run at one rate"):
+        ppo.train("residual-ppo", timesteps=10, env_mix=[{"policy_frequency": 20}, {}], progress=False, **QUIET)
     for bad, says in ((3, "must be a list"), ([{}] * 3, "3 entries; the 8 training envs take a count that divides 8"),
                       ([{}] * 16, "16 entries"), ([1, {}], "entry 0 must map env-config keys"),
                       ([{"randomize": {"comm_delay_s": [0.1, 0.1]}}], "entry 0 sets randomize"),
                       ([{}, {"no_such_key": 1}], r"env_mix entry 1 \{'no_such_key': 1\}: unknown config key"),
-                      ([{"random_max_radius_m": float("nan")}], "random_max_radius_m")):
+                      ([{"random_max_radius_m": float("nan")}], "random_max_radius_m"),
+                      ([{}, {"track": "no-such-track"}], r"env_mix entry 1 .*no-such-track"),
+                      ([{}, {"preview_offsets_m": [1.0, 2.0]}], "entry 1 .* every training env must have the same spaces")):
         with pytest.raises(ValueError, match=says):
             ppo.train("ppo", timesteps=10, env_mix=bad, progress=False, **QUIET)
     side = ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
@@ -580,6 +590,12 @@ def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(
     none = ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
                      out=str(tmp_path / "n.pt"), env_mix=[], hyperparams=SHORT_ROLLOUT, **QUIET)
     assert none["settings"]["env_mix"] == [] and "train_env_mix" not in none
+    # resume refuses a checkpoint of another mix
+    ckpt = tmp_path / "ck"
+    ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, out=str(tmp_path / "c.pt"),
+              checkpoint_dir=str(ckpt), env_mix=[{"random_max_radius_m": 9.0}, {}], hyperparams=SHORT_ROLLOUT, **QUIET)
+    with pytest.raises(ValueError, match=r"its run's env_mix was \[\{'random_max_radius_m': 9.0\}, \{\}\], this one's \[\]"):
+        ppo.train("ppo", 0, timesteps=2, resume=str(next(ckpt.glob("*.pt"))), progress=False, env_mix=[], **QUIET)
 
 
 # -- model files: weights only, hash-checked, shape-checked --------------------------------------------

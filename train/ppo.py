@@ -226,7 +226,8 @@ def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, 
     """The agent's training env: the YAML's, then the agent's ``env`` keys and extra ``randomize`` ranges
     (:data:`AGENTS`), then, for training env ``env_index``, its entry of the agent's ``env_mix``
     (:func:`check_env_mix`; none for ``env_index=None``, the config the envs share), then ``config``
-    (validated), which so sets a key in every env. A ``randomize`` in ``config`` changes the ranges it
+    (validated), which so sets a key in every env (:func:`check_mix_envs` refuses one that the mix also
+    sets). A ``randomize`` in ``config`` changes the ranges it
     names and keeps the others (a range ``[x, x]`` fixes a key at ``x``)."""
     base = common.train_env_config()
     agent = {**settings.get("env", {})}
@@ -262,6 +263,42 @@ def check_env_mix(mix: Any, n_envs: int) -> List[Dict[str, Any]]:
                              f"training env (give them with --env-set)")
         out.append(dict(entry))
     return out
+
+
+def check_mix_envs(agent: str, settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> None:
+    """Build one env per entry of ``settings["env_mix"]``; ``ValueError`` naming the entry if its config
+    is bad (a key, a value, a track that does not load), if its observation or action space differs
+    from the shared config's, if ``config`` (``--env-set``) sets a key that an entry sets too (one of
+    them would be ignored), or, for ``residual-ppo``, if an entry changes the policy or simulation
+    rate (the expert and its correction period run at one rate in training and evaluation)."""
+    mix = settings.get("env_mix") or ()
+    if not mix:
+        return
+    keys = {key for entry in mix for key in entry}
+    clash = sorted(keys & set(config or {}))
+    if clash:
+        raise ValueError(f"--env-set {', '.join(clash)}: env_mix sets it too; give it in the mix's entries")
+    rates = sorted(keys & {"policy_frequency", "simulation_frequency"})
+    if agent == "residual-ppo" and rates:
+        raise ValueError(f"env_mix sets {', '.join(rates)}: residual-ppo's expert and correction period run at "
+                         f"one rate in every env (--env-set)")
+
+    def spaces(env_config):
+        env = common.make_env(env_config)
+        try:
+            return env.observation_space.shape, env.action_space.shape
+        finally:
+            env.close()
+
+    shared = spaces(agent_env_config(settings, config))
+    for i, entry in enumerate(mix):
+        try:
+            got = spaces(agent_env_config(settings, config, i))
+        except (ValueError, TypeError, KeyError, OSError) as exc:
+            raise ValueError(f"env_mix entry {i} {entry!r}: {exc}") from None
+        if got != shared:
+            raise ValueError(f"env_mix entry {i} {entry!r}: observation and action shapes {got}, the other envs' "
+                             f"{shared}; every training env must have the same spaces")
 
 
 def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any],
@@ -578,11 +615,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     if int(settings["eval_freq"]) < 1:
         raise ValueError(f"eval_freq must be >= 1, got {settings['eval_freq']!r}")
     agent_env_config(settings, config)  # a bad env key fails here, before anything is built
-    for i, entry in enumerate(settings.get("env_mix") or ()):
-        try:
-            agent_env_config(settings, config, i)
-        except ValueError as exc:
-            raise ValueError(f"env_mix entry {i} {entry!r}: {exc}") from None
+    check_mix_envs(agent, settings, config)
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
@@ -596,7 +629,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     curve: List[Dict[str, Any]] = []
     # the reward the curve's mean_step_reward is measured under (train.curves.rank_check compares it)
     selection = settings.get("selection", "rms")
-    best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection}
+    best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection,
+                            "env_mix": list(settings.get("env_mix") or [])}
     if resume:
         curve, best = load_checkpoint(model, Path(resume))
         if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
@@ -608,6 +642,9 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         if theirs != selection:
             raise ValueError(f"cannot resume from {resume!r}: its run kept checkpoints by {theirs!r}, this one "
                              f"by {selection!r} (--selection); start a new run")
+        if best.get("env_mix", []) != list(settings.get("env_mix") or []):  # none before the mix was stored
+            raise ValueError(f"cannot resume from {resume!r}: its run's env_mix was {best.get('env_mix', [])}, this "
+                             f"one's {list(settings.get('env_mix') or [])} (--env-mix); start a new run")
         if selection in SELECTIONS and len(best.get("expert_roads", ())) != SELECTIONS[selection][2]:
             raise ValueError(f"cannot resume from {resume!r}: its ratio to the expert was measured on "
                              f"{len(best.get('expert_roads', ()))} roads, this run's {selection!r} takes it on "
@@ -629,7 +666,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         model.policy.load_state_dict(best["state"])
     weights = Path(out) if out else model_paths(agent, seed)[0]
     times = clock.read()
-    mix = settings.get("env_mix") or []  # each training env's keys of the mix, as they were resolved
+    mix = settings.get("env_mix") or []  # train_env is the shared config; train_env_mix each env's keys of the mix
     meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
                 overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {}),
                            **({"env_mix": [dict(e) for e in env_mix]} if env_mix is not None else {})},
@@ -677,24 +714,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="change a key of the training env's config (envs/config.py), e.g. "
                              "random_max_radius_m=60 or randomize='{\"comm_delay_s\": [0.1, 0.1]}' (a randomize "
                              "changes only the ranges it names); validation keeps the default plant")
-    parser.add_argument("--env-mix", default=None, metavar="JSON",
+    parser.add_argument("--env-mix", action="append", default=[], metavar="JSON",
                         help="a list of env-config changes, entry i %% len applied to training env i, e.g. "
                              "'[{\"random_max_radius_m\": 12}, {\"random_max_radius_m\": 20}]' (half the envs on arcs of "
-                             "5.8-12 m, half on 5.8-20 m); '[]' or none: every env alike; --env-set applies on top, to every env")
+                             "5.8-12 m, half on 5.8-20 m); '[]' or none: every env alike; --env-set may not set a key the mix sets")
     parser.add_argument("--hyperparams", dest="hp_overrides", action="append", default=[], metavar="KEY=VALUE",
                         help=f"change a hyperparameter: {', '.join(HYPERPARAM_BOUNDS)}")
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from eval.plan import parse_overrides, parse_value
+    from eval.plan import parse_overrides
 
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
     try:
         config = parse_overrides(args.env_overrides, "--env-set")
         hyperparams = parse_overrides(args.hp_overrides, "--hyperparams")
-        env_mix = None if args.env_mix is None else parse_value(args.env_mix)
+        env_mix = None
+        if len(args.env_mix) > 1:
+            raise ValueError("--env-mix given twice: give one list")
+        if args.env_mix:
+            try:
+                env_mix = json.loads(args.env_mix[0])
+            except ValueError as exc:
+                raise ValueError(f"--env-mix {args.env_mix[0]!r} is not JSON: {exc}") from None
+            check_env_mix(env_mix, int(common.load_hyperparams()["n_envs"]))
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
               config=config or None, hyperparams=hyperparams or None,
