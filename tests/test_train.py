@@ -557,6 +557,21 @@ def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
     assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.1
 
 
+def test_anneal_lr_takes_the_learning_rate_linearly_to_zero_at_the_last_step():
+    for bad in (0.5, 2, True):
+        with pytest.raises(ValueError, match="anneal_lr must be an integer in"):
+            ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"anneal_lr": bad})
+    lr = common.load_hyperparams()["learning_rate"]
+    assert ppo.build_model("ppo", 0, ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], SHORT_ROLLOUT)).lr_schedule(0.25) == lr
+    model = ppo.build_model("ppo", 0, ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"anneal_lr": 1, **SHORT_ROLLOUT}))
+    assert model.lr_schedule(1.0) == lr and model.lr_schedule(0.25) == pytest.approx(0.25 * lr)
+    seen = []
+    model.learn(total_timesteps=2 * 8 * 16, callback=lambda *a: seen.append(model.policy.optimizer.param_groups[0]["lr"]) or True)
+    # the first rollout at the full rate, the second after an update at half the run, the last update at 0
+    assert seen[0] == lr and seen[-1] == pytest.approx(0.5 * lr) and model.policy.optimizer.param_groups[0]["lr"] == 0.0
+    model.get_env().close()
+
+
 def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(tmp_path):
     settings = {**ppo.AGENTS["ppo"], "env_mix": [{"random_max_radius_m": 12.0}, {"random_max_radius_m": 30.0}]}
     venv = ppo.make_vec_env("ppo", 0, 4, settings)

@@ -93,7 +93,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                # clone's |phi| is about 3.9, so -3 explored with about 0.19 of full steering, and every
                # fine-tuning lost the clone's centimetres; -6 explores with about 0.01 (docs/learning.md)
                "log_std": -6.0, **TRAIN_ENV},
-    "residual-ppo": {"timesteps": 1_000_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
+    # 125 k steps, not as many as 20 minutes buy (about 150 k on this machine's 2 cores, one seed at a time):
+    # the cap, not the machine's speed, decides the last checkpoint, and one seed alone reaches it in about
+    # 1,100 s; beyond 75 k the expert ratio rose on every seed of the thirteenth session's runs
+    "residual-ppo": {"timesteps": 125_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
                      # several times exp(log_std); at -2.5 the training return measured mostly the
@@ -125,16 +128,19 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: bound on its correction, a fraction of full steering) and ``residual_period_s`` (how often
 #: ``residual-ppo`` decides its correction, s; :func:`agents.learned.hold_cycles`) and
 #: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``) and
-#: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`).
+#: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`)
+#: and ``anneal_lr`` (1: the learning rate falls linearly from its value to 0 at the run's last step,
+#: ``timesteps``, as CleanRL's PPO does by default and rl-zoo3's ``lin_`` schedules; 0 by default).
 HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
     "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
     "max_grad_norm": (1e-3, 100.0, float), "target_kl": (1e-4, 10.0, float), "n_epochs": (1, 100, int),
     "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
     "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float), "residual_period_s": (1e-3, 1.0, float),
-    "residual_penalty": (0.0, 1.0, float), "residual_mirror": (0, 1, int),
+    "residual_penalty": (0.0, 1.0, float), "residual_mirror": (0, 1, int), "anneal_lr": (0, 1, int),
 }
-AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror")
+AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
+                     "anneal_lr")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -379,6 +385,7 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
     """The SB3 ``PPO`` of step 2 (and its env)."""
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import LinearSchedule
 
     from agents.learned import model_paths, to_sb3
 
@@ -388,6 +395,10 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
                                  "clip_range", "ent_coef", "vf_coef", "max_grad_norm", "use_sde", "sde_sample_freq")
               if k in hp}
     kwargs.update(settings.get("ppo", {}))
+    if settings.get("anneal_lr"):
+        # SB3 calls the schedule with progress_remaining = 1 - steps / timesteps (a resumed run counts
+        # from its first step), so the rate is learning_rate * progress_remaining, 0 at the last step
+        kwargs["learning_rate"] = LinearSchedule(float(kwargs["learning_rate"]), 0.0, 1.0)
     policy, policy_kwargs = hp.get("policy", "MlpPolicy"), dict(hp.get("policy_kwargs", {}))
     if agent == "residual-ppo" and settings.get("residual_mirror"):
         policy, policy_kwargs["mirror"] = mirror_policy(), residual_mirror(settings, config)
