@@ -765,6 +765,9 @@ def test_models_are_shipped_for_every_agent_and_three_seeds():
             assert weights.stat().st_size <= 1_000_000
             meta = json.loads(sidecar.read_text())
             assert meta["command"] and meta["versions"] and meta["curve"] and meta["times"]["wall_s"] > 0
+            if "trained_timesteps" in meta:  # a PPO run: ended by its step cap, not by the machine's speed
+                assert not meta["stopped_by_budget"] and meta["trained_timesteps"] >= meta["settings"]["timesteps"], (agent, seed)
+                assert meta["settings"]["timesteps"] == ppo.AGENTS[agent]["timesteps"], (agent, seed)
 
 
 @pytest.mark.parametrize("agent, seed", [(a, k) for a in AGENTS for k in range(3)])
