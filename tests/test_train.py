@@ -100,6 +100,7 @@ def test_bc_saves_a_weights_only_model_that_loads(model_dir):
     meta = json.loads(sidecar.read_text())
     assert meta["agent"] == "bc" and meta["observation_shape"] == [59] and meta["bc_losses"]
     assert meta["sha256"] == learned.sha256_file(weights) and "versions" in meta and "times" in meta
+    assert meta["machine"]["cpu"] and meta["machine"]["cores"] >= 1
     ctrl = make_controller("bc", model_path=str(weights))
     env = common.make_env({"track": "double-lane-change"})
     ep = rollout(env, ctrl, seed=0, max_steps=50)

@@ -115,7 +115,7 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     log(f"[4/4] validation: RMS lateral {val['rms_lateral_m']:.4f} m, max {val['max_lateral_m']:.3f} m, "
         f"completed {val['completed']:.0%}")
     weights = Path(out) if out else model_paths(AGENT, seed)[0]
-    meta.update(command=command, versions=common.versions(), bc_losses=losses, validation=val,
+    meta.update(command=command, versions=common.versions(), machine=common.machine(), bc_losses=losses, validation=val,
                 curve=[{"timesteps": 0, **val}], validation_reward=common.validation_reward(),
                 demos={"dir": str(demos_dir), "dataset_id": demos.DATASET_ID, "episodes": dataset.total_episodes,
                        "steps": len(data["actions"])},

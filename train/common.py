@@ -287,6 +287,20 @@ def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1
                     max_steps=max_steps, workers=workers)
 
 
+def machine() -> Dict[str, Any]:
+    """What a run ran on, for the sidecar: the CPU's model name (Linux's ``/proc/cpuinfo``, else
+    :func:`platform.processor`), the core count and the platform. Two machines can round some
+    library kernels differently, so a run need not reproduce to the last bit across them
+    (docs/learning.md)."""
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
+
+
 def versions() -> Dict[str, str]:
     import gymnasium
     import stable_baselines3

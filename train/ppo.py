@@ -678,7 +678,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     weights = Path(out) if out else model_paths(agent, seed)[0]
     times = clock.read()
     mix = settings.get("env_mix") or []  # train_env is the shared config; train_env_mix each env's keys of the mix
-    meta.update(command=command, versions=common.versions(), hyperparams=str(common.HYPERPARAMS.name),
+    meta.update(command=command, versions=common.versions(), machine=common.machine(), hyperparams=str(common.HYPERPARAMS.name),
                 overrides={"env": dict(config or {}), "hyperparams": dict(hyperparams or {}),
                            **({"env_mix": [dict(e) for e in env_mix]} if env_mix is not None else {})},
                 train_env=agent_env_config(settings, config),
