@@ -93,9 +93,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                # clone's |phi| is about 3.9, so -3 explored with about 0.19 of full steering, and every
                # fine-tuning lost the clone's centimetres; -6 explores with about 0.01 (docs/learning.md)
                "log_std": -6.0, **TRAIN_ENV},
-    # 125 k steps, not as many as 20 minutes buy (about 150 k on this machine's 2 cores, one seed at a time):
-    # the cap, not the machine's speed, decides the last checkpoint, and one seed alone reaches it in about
-    # 1,100 s; beyond 75 k the expert ratio rose on every seed of the thirteenth session's runs
+    # 125 k steps, not as many as 20 minutes buy: the cap, not the machine's speed, ends the run (one seed at a
+    # time with --subproc reached it inside the budget on the slowest machine it was trained on, and past 75 k
+    # the expert ratio rose on every seed: docs/learning.md)
     "residual-ppo": {"timesteps": 125_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
