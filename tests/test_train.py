@@ -100,7 +100,7 @@ def test_bc_saves_a_weights_only_model_that_loads(model_dir):
     meta = json.loads(sidecar.read_text())
     assert meta["agent"] == "bc" and meta["observation_shape"] == [59] and meta["bc_losses"]
     assert meta["sha256"] == learned.sha256_file(weights) and "versions" in meta and "times" in meta
-    assert meta["machine"]["cpu"] and meta["machine"]["cores"] >= 1
+    assert meta["machine"]["cpu"] and meta["machine"]["simd"] and meta["machine"]["cores"] >= 1
     ctrl = make_controller("bc", model_path=str(weights))
     env = common.make_env({"track": "double-lane-change"})
     ep = rollout(env, ctrl, seed=0, max_steps=50)
@@ -766,7 +766,7 @@ def test_models_are_shipped_for_every_agent_and_three_seeds():
             assert weights.stat().st_size <= 1_000_000
             meta = json.loads(sidecar.read_text())
             assert meta["command"] and meta["versions"] and meta["curve"] and meta["times"]["wall_s"] > 0
-            if "trained_timesteps" in meta:  # a PPO run: ended by its step cap, not by the machine's speed
+            if agent in ppo.AGENTS:  # a PPO run: ended by its step cap, not by the machine's speed
                 assert not meta["stopped_by_budget"] and meta["trained_timesteps"] >= meta["settings"]["timesteps"], (agent, seed)
                 assert meta["settings"]["timesteps"] == ppo.AGENTS[agent]["timesteps"], (agent, seed)
 

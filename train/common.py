@@ -289,16 +289,20 @@ def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1
 
 def machine() -> Dict[str, Any]:
     """What a run ran on, for the sidecar: the CPU's model name (Linux's ``/proc/cpuinfo``, else
-    :func:`platform.processor`), the core count and the platform. Two machines can round some
-    library kernels differently, so a run need not reproduce to the last bit across them
-    (docs/learning.md)."""
-    cpu = platform.processor()
+    :func:`platform.processor`, else the architecture), the SIMD level torch's kernels use, the
+    cores this process may use and the platform. Two machines can round some library kernels
+    differently, so a run need not reproduce to the last bit across them (docs/learning.md)."""
+    import torch
+
+    cpu = ""
     try:
         with open("/proc/cpuinfo") as fh:
-            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
+            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), "")
     except OSError:
         pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform()}
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return {"cpu": cpu or platform.processor() or platform.machine(), "simd": torch.backends.cpu.get_cpu_capability(),
+            "cores": cores, "platform": platform.platform()}
 
 
 def versions() -> Dict[str, str]:

@@ -93,9 +93,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                # clone's |phi| is about 3.9, so -3 explored with about 0.19 of full steering, and every
                # fine-tuning lost the clone's centimetres; -6 explores with about 0.01 (docs/learning.md)
                "log_std": -6.0, **TRAIN_ENV},
-    # 125 k steps, not as many as 20 minutes buy: the cap, not the machine's speed, ends the run (one seed at a
-    # time with --subproc reached it inside the budget on the slowest machine it was trained on, and past 75 k
-    # the expert ratio rose on every seed: docs/learning.md)
+    # 125 k steps, not as many as 20 minutes buy: the cap, not the machine's speed, ends the run (on the slowest
+    # machine it was trained on, one seed at a time with --subproc, a run would reach it just inside the budget;
+    # past 75 k the expert ratio rose on every seed: docs/learning.md)
     "residual-ppo": {"timesteps": 125_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
@@ -130,7 +130,7 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``) and
 #: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`)
 #: and ``anneal_lr`` (1: the learning rate falls linearly from its value to 0 at the run's last step,
-#: ``timesteps``, as CleanRL's PPO does by default and rl-zoo3's ``lin_`` schedules; 0 by default).
+#: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default).
 HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
     "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
