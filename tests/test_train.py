@@ -573,6 +573,27 @@ def test_anneal_lr_takes_the_learning_rate_linearly_to_zero_at_the_last_step():
     model.get_env().close()
 
 
+def test_net_width_sets_both_hidden_layers_and_the_saved_model_loads_with_them(tmp_path):
+    for bad in (3, 513, 64.5, True):
+        with pytest.raises(ValueError, match="net_width must be an integer in"):
+            ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": bad})
+    with pytest.raises(ValueError, match="net_width: bc-ppo starts from its bc model"):
+        ppo.apply_hyperparams("bc-ppo", ppo.AGENTS["bc-ppo"], {"net_width": 128})
+    model = ppo.build_model("residual-ppo", 0, ppo.apply_hyperparams(
+        "residual-ppo", ppo.AGENTS["residual-ppo"], {"net_width": 24, **SHORT_ROLLOUT}))
+    assert [m.out_features for m in model.policy.mlp_extractor.policy_net if hasattr(m, "out_features")] == [24, 24]
+    assert model.policy.action_net.weight.abs().max() == 0.0  # still the expert at step 0
+    model.get_env().close()
+    side = ppo.train("ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
+                     out=str(tmp_path / "w.pt"), hyperparams={"net_width": 16, **SHORT_ROLLOUT}, **QUIET)
+    assert side["net_arch"] == [16, 16] and side["vf_arch"] == [16, 16]
+    ctrl = make_controller("ppo", model_path=str(tmp_path / "w.pt"))
+    assert [w.shape for w, _ in ctrl.actor.layers] == [(16, 59), (16, 16)]
+    actions = []
+    rollout(common.make_env({"track": "double-lane-change"}), ctrl, seed=0, max_steps=20, on_step=lambda s: actions.append(s.action))
+    assert len(actions) == 20 and np.isfinite(actions).all()
+
+
 def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(tmp_path):
     settings = {**ppo.AGENTS["ppo"], "env_mix": [{"random_max_radius_m": 12.0}, {"random_max_radius_m": 30.0}]}
     venv = ppo.make_vec_env("ppo", 0, 4, settings)

@@ -130,7 +130,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``) and
 #: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`)
 #: and ``anneal_lr`` (1: the learning rate falls linearly from its value to 0 at the run's last step,
-#: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default).
+#: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
+#: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
+#: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers).
 HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
     "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
@@ -138,9 +140,10 @@ HYPERPARAM_BOUNDS: Dict[str, tuple] = {
     "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
     "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float), "residual_period_s": (1e-3, 1.0, float),
     "residual_penalty": (0.0, 1.0, float), "residual_mirror": (0, 1, int), "anneal_lr": (0, 1, int),
+    "net_width": (4, 512, int),
 }
 AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
-                     "anneal_lr")
+                     "anneal_lr", "net_width")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -152,6 +155,8 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
             raise ValueError(f"unknown hyperparameter {key!r}; --hyperparams takes {', '.join(HYPERPARAM_BOUNDS)}")
         if key.startswith("residual_") and agent != "residual-ppo":
             raise ValueError(f"{key} is residual-ppo's; {agent} has no correction")
+        if key == "net_width" and agent == "bc-ppo":
+            raise ValueError("net_width: bc-ppo starts from its bc model, whose layers it keeps")
         lo, hi, kind = HYPERPARAM_BOUNDS[key]
         ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
         if kind is int:
@@ -400,6 +405,9 @@ def build_model(agent: str, seed: int, settings: Mapping[str, Any], tensorboard_
         # from its first step), so the rate is learning_rate * progress_remaining, 0 at the last step
         kwargs["learning_rate"] = LinearSchedule(float(kwargs["learning_rate"]), 0.0, 1.0)
     policy, policy_kwargs = hp.get("policy", "MlpPolicy"), dict(hp.get("policy_kwargs", {}))
+    if settings.get("net_width"):  # two hidden layers of that width, for the actor and the critic
+        width = int(settings["net_width"])
+        policy_kwargs["net_arch"] = dict(pi=[width, width], vf=[width, width])
     if agent == "residual-ppo" and settings.get("residual_mirror"):
         policy, policy_kwargs["mirror"] = mirror_policy(), residual_mirror(settings, config)
     model = PPO(policy, venv, policy_kwargs=policy_kwargs, seed=seed, device="cpu", verbose=0,
