@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import envs
 from eval import metrics, outputs
 from eval.executor import run_specs
-from eval.plan import (DEFAULT_SPEEDS_KPH, DEFAULT_TRACKS, Plan, RunSpec, TrackSpec, parse_overrides,
+from eval.plan import (DEFAULT_SPEEDS_KPH, DEFAULT_TRACKS, MAX_SEEDS, Plan, RunSpec, TrackSpec, parse_overrides,
                        plan_comparison)
 from eval.runner import TRACE_COLUMNS, EpisodeResult, row_fields
 from eval.table import format_table
@@ -166,8 +166,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``python -m eval compare`` from parsed arguments; bad arguments exit 2 before any run."""
     try:
-        if not 1 <= args.seeds <= 100_000:
-            raise ValueError(f"--seeds must be in [1, 100000], got {args.seeds}")
+        if not 1 <= args.seeds <= MAX_SEEDS:
+            raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}], got {args.seeds}")
         if args.first_seed < 0:
             raise ValueError(f"--first-seed must be >= 0, got {args.first_seed}")
         outputs.check_out_dir(args.out)

@@ -23,6 +23,8 @@ DEFAULT_TRACKS: Tuple[str, ...] = ("paper",)
 DEFAULT_SPEEDS_KPH: Tuple[float, ...] = (10.0, 15.0, 20.0)
 #: Config keys the comparison sets itself; ``--set`` may not override them.
 RESERVED_KEYS = ("track", "speed_limit_kph")
+#: At most this many seeds per comparison or sweep (``--seeds``), so that a plan's size is bounded.
+MAX_SEEDS = 100_000
 
 TrackSpec = Union[str, os.PathLike, np.ndarray, Tuple[str, Any]]
 
@@ -251,6 +253,8 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
                              f"({slug(label)!r}); rename one or pass (label, spec) pairs")
     speeds = list(dict.fromkeys(check_speeds(speeds_kph)))
     names = list(dict.fromkeys(check_controllers(controllers)))
+    if len(seeds) > MAX_SEEDS:
+        raise ValueError(f"{len(seeds)} seeds; at most {MAX_SEEDS}")
     seeds = list(dict.fromkeys(int(s) for s in seeds))
     if not seeds or any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of integers >= 0, got {seeds}")

@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from eval import io, metrics, outputs
-from eval.plan import RESERVED_KEYS, SCENARIOS, Plan, TrackSpec, parse_overrides, parse_value, plan_comparison
+from eval.plan import MAX_SEEDS, RESERVED_KEYS, SCENARIOS, Plan, TrackSpec, parse_overrides, parse_value, plan_comparison
 
 #: Bump when a change of code or format makes stored runs wrong: it is part of every run id.
 FORMAT_VERSION = 1
@@ -65,6 +65,9 @@ REPORT_DIR = "report"
 REPORT_MARKER = "sweep.json"
 #: The metrics drawn against each swept key (every metric is in runs.csv).
 FIGURE_METRICS: Tuple[str, ...] = ("max_lateral_m", "rms_lateral_m", "max_yaw_rad", "rms_yaw_rad")
+#: At most this many runs per sweep (tracks x speeds x grid points x controller settings x seeds),
+#: checked before the runs are listed, so that no grid makes the plan take unbounded time or memory.
+MAX_RUNS = 1_000_000
 #: At most this many figure files per sweep (one per swept key and combination of the others).
 MAX_FIGURES = 60
 #: Fields of a runs.csv row before the swept keys, and after the metrics.
@@ -346,7 +349,7 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
         ValueError: naming what is wrong: a bad track, speed, controller, seed or ``--set`` key; an
             unknown grid key, an empty or bad grid, a value outside its key's bounds (or outside a
             chosen controller's ``config_range``), an unknown controller parameter or a bad value
-            of one, a key swept twice. Nothing has run yet.
+            of one, a key swept twice, more than :data:`MAX_RUNS` runs. Nothing has run yet.
     """
     from envs.config import ENV_CONFIG
     from envs.vehicle import VehicleParams
@@ -363,6 +366,13 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
     env_axes = [_check_env_axis(a, list(overrides)) for a in axes if a.controller is None]
     ctrl_axes = [_check_controller_axis(a, base.controllers) for a in axes if a.controller is not None]
     axes = [next(x for x in env_axes + ctrl_axes if x.key == a.key) for a in axes]
+    n_env = math.prod(len(a.values) for a in env_axes)
+    n_ctrl = sum(math.prod(len(a.values) for a in ctrl_axes if a.controller == name) for name in base.controllers)
+    n_runs = len(base.tracks) * len(base.speeds_kph) * n_env * n_ctrl * len(base.seeds)
+    if n_runs > MAX_RUNS:
+        raise ValueError(f"the sweep has {n_runs} runs ({len(base.tracks)} tracks x {len(base.speeds_kph)} speeds x "
+                         f"{n_env} grid points x {n_ctrl} controller settings x {len(base.seeds)} seeds); "
+                         f"at most {MAX_RUNS}: use fewer grid values or seeds")
     env_points = [dict(zip([a.key for a in env_axes], values))
                   for values in itertools.product(*[a.values for a in env_axes])]
     per_track: Dict[str, List[Dict[str, Any]]] = {}
@@ -690,8 +700,8 @@ def main(args: argparse.Namespace) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
     try:
-        if args.seeds < 1:
-            raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+        if not 1 <= args.seeds <= MAX_SEEDS:
+            raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}], got {args.seeds}")
         if args.batch is not None and args.batch < 1:
             raise ValueError(f"--batch must be >= 1, got {args.batch}")
         if args.address is not None and args.executor != "ray":

@@ -19,6 +19,7 @@ pytest.importorskip("envs.lane_following", reason="the env is not built yet")
 import agents.base
 from agents import Controller, register_controller
 from eval import executor, metrics, runner, sweep
+from eval.plan import plan_comparison
 from eval.__main__ import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,6 +124,23 @@ def test_bad_grids_exit_2_before_anything_runs(tmp_path, capsys, grid, message):
     assert exc.value.code == 2
     assert message in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    # each grid is within its 100000 values; their product is not: refused before any run is listed
+    (["--grid", "comm_delay_s=0:0.3:0.00001", "--grid", "position_noise_std=0:0.1:0.00001"],
+     "the sweep has 300040001 runs (1 tracks x 1 speeds x 300040001 grid points x 1 controller settings x 1 seeds)"),
+    (["--grid", "comm_delay_s=0,0.1", "--seeds", "100000000"], "--seeds must be in [1, 100000], got 100000000"),
+    (["--grid", "comm_delay_s=0,0.1", "--seeds", "0"], "--seeds must be in [1, 100000], got 0"),
+])
+def test_a_sweep_too_large_to_list_exits_2_at_once(tmp_path, capsys, argv, message):
+    out = tmp_path / "sweep"
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", *argv, "--controllers", "stanley", "--out", str(out), *SHORT_ARGS])
+    assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert not out.exists()
+    with pytest.raises(ValueError, match=r"100001 seeds; at most 100000"):
+        plan_comparison(["paper"], seeds=range(100_001))
 
 
 def test_an_unknown_set_key_exits_2(tmp_path, capsys):
