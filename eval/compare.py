@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import envs
 from eval import metrics, outputs
-from eval.executor import run_specs
+from eval.executor import check_jobs, run_specs
 from eval.plan import (DEFAULT_SPEEDS_KPH, DEFAULT_TRACKS, MAX_SEEDS, Plan, RunSpec, TrackSpec, parse_overrides,
                        plan_comparison)
 from eval.runner import TRACE_COLUMNS, EpisodeResult, row_fields
@@ -166,6 +166,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run ``python -m eval compare`` from parsed arguments; bad arguments exit 2 before any run."""
     try:
+        check_jobs(args.jobs)
         if not 1 <= args.seeds <= MAX_SEEDS:
             raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}], got {args.seeds}")
         if args.first_seed < 0:

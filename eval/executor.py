@@ -236,6 +236,21 @@ def _ray_map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int, address:
         raise
 
 
+#: At most this many worker processes per CPU (``--jobs``; a local pool, or a Ray cluster started
+#: here): the runs are CPU-bound, so more workers add only memory (each imports torch and the env).
+MAX_JOBS_PER_CPU = 4
+
+
+def check_jobs(jobs: int) -> int:
+    """The worker count ``jobs`` asks for (``<= 0``: one per CPU); ``ValueError`` above
+    :data:`MAX_JOBS_PER_CPU` per CPU of this machine."""
+    cpus = os.cpu_count() or 1
+    if int(jobs) > MAX_JOBS_PER_CPU * cpus:
+        raise ValueError(f"--jobs {jobs}: at most {MAX_JOBS_PER_CPU * cpus} ({MAX_JOBS_PER_CPU} per CPU, {cpus} CPUs "
+                         "here); the runs are CPU-bound, so more workers add only memory")
+    return cpus if jobs <= 0 else int(jobs)
+
+
 def map_unordered(fn: Callable[[Any], Any], tasks: Sequence[Any], executor: str = "local", jobs: int = 1,
                   start_method: Optional[str] = None, address: Optional[str] = None,
                   batch: Optional[int] = None, connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> Iterator[Any]:
@@ -245,7 +260,8 @@ def map_unordered(fn: Callable[[Any], Any], tasks: Sequence[Any], executor: str 
         fn: a module-level function (it is pickled by reference); it must not depend on the worker.
         tasks: picklable tasks.
         executor: ``"local"`` (this machine) or ``"ray"`` (a Ray cluster, see :func:`connect_ray`).
-        jobs: ``"local"``: worker processes (``<= 0``: one per CPU; 1 runs in this process).
+        jobs: ``"local"``: worker processes (``<= 0``: one per CPU; 1 runs in this process; at most
+            :data:`MAX_JOBS_PER_CPU` per CPU, :func:`check_jobs`).
             ``"ray"``: the CPUs of a local cluster (``<= 0``: all); a joined cluster uses all it has.
         start_method: multiprocessing start method of the local pool; default ``"fork"`` where the
             platform has it (workers then know controllers registered at run time), else ``"spawn"``.
@@ -259,8 +275,10 @@ def map_unordered(fn: Callable[[Any], Any], tasks: Sequence[Any], executor: str 
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose one of {', '.join(EXECUTORS)}")
     if executor == "ray":
+        if address is None:  # a cluster started here, with that many CPUs
+            check_jobs(jobs)
         return _ray_map(fn, list(tasks), jobs, address, batch, connect_timeout_s)
-    jobs = (os.cpu_count() or 1) if jobs <= 0 else int(jobs)
+    jobs = check_jobs(jobs)
     return _local_map(fn, tasks, max(1, min(jobs, len(tasks))), start_method)
 
 

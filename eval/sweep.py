@@ -700,6 +700,9 @@ def main(args: argparse.Namespace) -> int:
     from concurrent.futures.process import BrokenProcessPool
 
     try:
+        if args.executor == "local" or args.address is None:
+            from eval.executor import check_jobs
+            check_jobs(args.jobs)
         if not 1 <= args.seeds <= MAX_SEEDS:
             raise ValueError(f"--seeds must be in [1, {MAX_SEEDS}], got {args.seeds}")
         if args.batch is not None and args.batch < 1:

@@ -176,6 +176,7 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     (["--speeds", "1e-3"], ["bad speed", "1e-3", "from 2 to 150"]),  # positive, but hours of steps a lap
     (["--out", "/dev/null/x"], ["--out", "'/dev/null' is not a writable folder"]),  # refused before any run
     (["--seeds", "0"], ["--seeds"]),
+    (["--jobs", "100000"], ["--jobs 100000: at most", "per CPU"]),  # a worker each would fill the memory
 ])
 def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
     out = tmp_path / "out"

@@ -132,6 +132,8 @@ def test_bad_grids_exit_2_before_anything_runs(tmp_path, capsys, grid, message):
      "the sweep has 300040001 runs (1 tracks x 1 speeds x 300040001 grid points x 1 controller settings x 1 seeds)"),
     (["--grid", "comm_delay_s=0,0.1", "--seeds", "100000000"], "--seeds must be in [1, 100000], got 100000000"),
     (["--grid", "comm_delay_s=0,0.1", "--seeds", "0"], "--seeds must be in [1, 100000], got 0"),
+    (["--grid", "comm_delay_s=0,0.1", "--jobs", "100000"], "--jobs 100000: at most"),
+    (["--grid", "comm_delay_s=0,0.1", "--jobs", "100000", "--executor", "ray"], "--jobs 100000: at most"),
 ])
 def test_a_sweep_too_large_to_list_exits_2_at_once(tmp_path, capsys, argv, message):
     out = tmp_path / "sweep"
