@@ -126,6 +126,22 @@ MAX_OBJECTIVE_RMS_WEIGHT = 1e-2
 SINC_MAX_ARG = 0.3
 #: Config keys a bound cannot model (with what it needs).
 _UNSUPPORTED = {"dynamics": "kinematic"}
+#: The bounds of the solver's limits (lowest, highest): solve-replay rounds, IPOPT iterations and IPOPT
+#: CPU seconds per round, so that no setting makes a bound take unbounded time (at most 50 rounds of an
+#: hour each).
+SOLVER_LIMITS = {"max_rounds": (1, 50), "max_iter": (1, 100_000), "max_cpu_time_s": (1e-3, 3600.0)}
+
+
+def check_solver_limits(max_rounds: int, max_iter: int, max_cpu_time_s: float,
+                        names: Sequence[str] = tuple(SOLVER_LIMITS)) -> None:
+    """``ValueError`` naming (by ``names``, e.g. the command line's flags) the limit that is not a
+    number within :data:`SOLVER_LIMITS`."""
+    for key, name, value in zip(SOLVER_LIMITS, names, (max_rounds, max_iter, max_cpu_time_s)):
+        lo, hi = SOLVER_LIMITS[key]
+        whole = key != "max_cpu_time_s"
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and (not whole or float(value).is_integer())
+        if not ok or not (lo <= value <= hi):  # NaN fails the range
+            raise ValueError(f"{name} must be {'an integer' if whole else 'a number'} in [{lo:g}, {hi:g}], got {value!r}")
 
 
 class BoundError(RuntimeError):
@@ -518,7 +534,8 @@ def compute_bound(track_label: str, track_spec: Any, speed_kph: float,
         track_label, track_spec: as :func:`eval.plan.resolve_track` returns them.
         speed_kph: the speed limit (km/h). overrides: further env config keys.
         objective: ``"rms"`` or ``"max"``. seed: ``env.reset`` seed (it picks the ``"random"`` road).
-        max_rounds: solve-replay rounds at most. max_iter, max_cpu_time_s: IPOPT limits per round.
+        max_rounds: solve-replay rounds at most. max_iter, max_cpu_time_s: IPOPT limits per round
+            (each within :data:`SOLVER_LIMITS`).
         start_controller: what round 0 linearizes about: ``"path"`` (:func:`on_path_reference`, the
             default) or the name of a closed-loop controller whose run is taken.
         start_commands: commands to start from instead (their replay starts round 0), shape (n,).
@@ -528,6 +545,7 @@ def compute_bound(track_label: str, track_spec: Any, speed_kph: float,
         BoundError: IPOPT failed, the replay left the road or never matched the optimizer.
     """
     from agents import make_controller
+    check_solver_limits(max_rounds, max_iter, max_cpu_time_s)
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {', '.join(OBJECTIVES)}, got {objective!r}")
     config = full_env_config(track_spec, speed_kph, overrides)
@@ -851,8 +869,8 @@ def _main(args: argparse.Namespace) -> int:
         print(multiples_table(results, args.objective, Path(args.cache_dir) if args.cache_dir else None))
         return 0
     try:
-        if args.max_rounds < 1 or args.max_iter < 1 or not (args.max_cpu_time > 0 and math.isfinite(args.max_cpu_time)):
-            raise ValueError("--max-rounds, --max-iter and --max-cpu-time must be positive")
+        check_solver_limits(args.max_rounds, args.max_iter, args.max_cpu_time,
+                            names=("--max-rounds", "--max-iter", "--max-cpu-time"))
         if args.seed < 0:
             raise ValueError(f"--seed must be >= 0, got {args.seed}")
         if args.cache_dir is not None and os.path.exists(args.cache_dir) and not os.path.isdir(args.cache_dir):

@@ -113,6 +113,10 @@ def test_solver_failure_is_a_failure_not_a_bound(tmp_path, monkeypatch, capsys):
     ["--set", "policy_frequency=50"],
     ["--set", "speed_limit_kph=30"],
     ["--max-rounds", "0"],
+    ["--max-rounds", "1000000000"],
+    ["--max-iter", "1000000000"],
+    ["--max-cpu-time", "1e12"],
+    ["--max-cpu-time", "nan"],
 ])
 def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
     def must_not_solve(*args, **kwargs):
@@ -124,6 +128,19 @@ def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
         eval_main(["bound", *argv])
     assert exc.value.code == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_the_solver_limits_are_bounded_and_named():
+    bound.check_solver_limits(50, 100_000, 3600.0)
+    for args, says in (((51, 300, 120.0), r"max_rounds must be an integer in \[1, 50\], got 51"),
+                       ((6, 2.5, 120.0), "max_iter must be an integer"),
+                       ((6, 300, float("nan")), r"max_cpu_time_s must be a number in \[0.001, 3600\], got nan")):
+        with pytest.raises(ValueError, match=says):
+            bound.check_solver_limits(*args)
+    with pytest.raises(ValueError, match="--max-iter must be an integer"):
+        bound.check_solver_limits(6, 0, 120.0, names=("--max-rounds", "--max-iter", "--max-cpu-time"))
+    with pytest.raises(ValueError, match="max_rounds must be"):
+        bound.compute_bound("paper", "paper", 15.0, max_rounds=0)
 
 
 def test_bad_arguments_exit_2_on_the_command_line():
