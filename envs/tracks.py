@@ -39,6 +39,7 @@ Bad input raises ``ValueError`` naming the problem.
 from __future__ import annotations
 
 import functools
+import io
 import math
 import os
 from dataclasses import dataclass
@@ -194,12 +195,23 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
 # ----------------------------------------------------------------------------------------------
 # files
 # ----------------------------------------------------------------------------------------------
+#: The largest track CSV read (bytes): room for more points than a path may hold
+#: (:data:`envs.path.MAX_PATH_SAMPLES`) at any sane precision, so that no file makes a load take
+#: unbounded time or memory.
+MAX_TRACK_FILE_BYTES = 128 * 1024 * 1024
+
+
 def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
-    """The (N, 2) ``x_m, y_m`` points of a track CSV (``#`` comments and extra columns ignored)."""
+    """The (N, 2) ``x_m, y_m`` points of a track CSV (``#`` comments and extra columns ignored);
+    ``ValueError`` for a file that cannot be read, is not text, is over :data:`MAX_TRACK_FILE_BYTES`
+    or holds no points."""
     path = os.fspath(path)
     try:
         with open(path, "r", encoding="utf-8") as fh:
-            lines = fh.readlines()
+            text = fh.read(MAX_TRACK_FILE_BYTES + 1)  # characters; at least as many bytes
+            if len(text) > MAX_TRACK_FILE_BYTES or os.fstat(fh.fileno()).st_size > MAX_TRACK_FILE_BYTES:
+                raise ValueError(f"track file {path!r} is over {MAX_TRACK_FILE_BYTES:,} bytes (MAX_TRACK_FILE_BYTES)")
+            lines = io.StringIO(text).readlines()  # split as readlines splits
     except OSError as exc:
         raise ValueError(f"track file {path!r} cannot be read: {exc.strerror or exc}") from None
     except UnicodeDecodeError:
@@ -237,7 +249,6 @@ def _read_fast(lines: List[str]) -> Optional[np.ndarray]:
     None where the parser refuses something (the line-by-line reader then names the line) or
     finds no points; it accepts a subset of what the line-by-line reader does, with the same values.
     """
-    import io
     import warnings
 
     skip = 0
@@ -405,6 +416,6 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry",
+__all__ = ["MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry",
            "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",
            "random_track", "read_track_csv", "register_track", "track_entry", "tracks_help"]

@@ -200,6 +200,21 @@ def test_a_smoothed_track_reaches_the_env():
     assert env.unwrapped.path is path
 
 
+def test_a_track_file_over_the_size_bound_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as fh:  # sparse: 4 GiB of NULs on one line, no disk used
+        fh.truncate(4 * 1024 ** 3)
+    with pytest.raises(ValueError, match=r"track file .*big.csv' is over 134,217,728 bytes"):
+        tracks_mod.read_track_csv(big)
+    small = tmp_path / "small.csv"
+    small.write_text("0,0\n10,0\n20,1\n")
+    monkeypatch.setattr(tracks_mod, "MAX_TRACK_FILE_BYTES", 16)
+    assert tracks_mod.read_track_csv(small).shape == (3, 2)  # 16 bytes: at the bound
+    small.write_text("0,0\n10,0\n20,1\n30,3\n")
+    with pytest.raises(ValueError, match="is over 16 bytes"):
+        tracks_mod.read_track_csv(small)
+
+
 def test_the_fast_csv_reader_reads_what_the_line_reader_reads(tmp_path, monkeypatch):
     f = tmp_path / "t.csv"
     f.write_text("# a comment\nx_m;y_m;w\n0;0;3\n10.5,0.25,3,4\n\n20,1  # trailing comment\n30,3\n")
