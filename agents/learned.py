@@ -52,7 +52,8 @@ MODEL_DIR = Path(__file__).resolve().parent / "models"
 AGENTS = ("ppo", "bc", "bc-ppo", "residual-ppo")
 #: Version of the model file format (the sidecar's ``format``).
 MODEL_FORMAT = 1
-#: Bytes a model's ``.pt`` may have (the shipped ones are far smaller); a larger file is refused unread.
+#: Bytes a model's ``.pt``, its sidecar or a training checkpoint may have (the shipped ones are far
+#: smaller); a larger file is refused unread.
 MAX_MODEL_BYTES = 64 * 1024 * 1024
 ACTIVATIONS = ("tanh", "relu")
 PathLike = Union[str, os.PathLike]
@@ -98,8 +99,9 @@ def load_model(weights: PathLike, sidecar: Optional[PathLike] = None) -> Tuple[D
     for p in (weights, sidecar):
         if not p.is_file():
             raise ValueError(f"model file {str(p)!r} not found")
-    if weights.stat().st_size > MAX_MODEL_BYTES:
-        raise ValueError(f"model file {str(weights)!r} is over {MAX_MODEL_BYTES} bytes")
+    for p in (weights, sidecar):
+        if p.stat().st_size > MAX_MODEL_BYTES:
+            raise ValueError(f"model file {str(p)!r} is over {MAX_MODEL_BYTES} bytes")
     try:
         meta = json.loads(sidecar.read_text())
     except (OSError, ValueError) as exc:

@@ -686,6 +686,23 @@ def test_weights_with_a_pickled_payload_do_not_run(tmp_path):
     assert not _Payload.marker.exists()
 
 
+def test_model_files_sidecars_and_checkpoints_over_the_size_bound_are_refused_unread(tmp_path, monkeypatch):
+    import torch
+
+    weights = tmp_path / "m.pt"
+    torch.save({"x": torch.zeros(4)}, weights)
+    sidecar = weights.with_suffix(".json")
+    sidecar.write_text(json.dumps({"format": 1, "agent": "bc", "observation_shape": [59], "pad": "x" * 4096}))
+    monkeypatch.setattr(learned, "MAX_MODEL_BYTES", weights.stat().st_size)
+    with pytest.raises(ValueError, match=r"model file .*m.json' is over"):  # the weights pass, the sidecar not
+        load_model(weights)
+    monkeypatch.setattr(learned, "MAX_MODEL_BYTES", 16)
+    with pytest.raises(ValueError, match=r"model file .*m.pt' is over 16 bytes"):
+        load_model(weights)
+    with pytest.raises(ValueError, match=r"checkpoint .*m.pt' is over 16 bytes"):
+        ppo.load_checkpoint(None, weights)
+
+
 def test_a_crafted_sb3_zip_is_refused_without_trust(tmp_path):
     _Payload.marker = tmp_path / "ran_zip"
     path = tmp_path / "evil.zip"

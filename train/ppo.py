@@ -571,8 +571,12 @@ def save_checkpoint(model, path: Path, curve, best) -> None:
 def load_checkpoint(model, path: Path):
     import torch
 
+    from agents.learned import MAX_MODEL_BYTES
+
     if not Path(path).is_file():
         raise ValueError(f"checkpoint {str(path)!r} not found")
+    if Path(path).stat().st_size > MAX_MODEL_BYTES:
+        raise ValueError(f"checkpoint {str(path)!r} is over {MAX_MODEL_BYTES} bytes")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
         model.policy.load_state_dict(payload["policy"])
