@@ -102,7 +102,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import numpy as np
 
-from eval import metrics
+from eval import io, metrics
 
 #: Bump when the formulation changes: cached bounds of another version are not used.
 SOLVER_VERSION = "1"
@@ -738,8 +738,10 @@ def lookup_bound(track_label: str, track_spec: Any, speed_kph: float,
     directory = BOUNDS_DIR if directory is None else Path(directory)
     for path in sorted(directory.glob(f"*_{key[:16]}.json")):
         try:
-            data = json.loads(path.read_text())
+            data = io.read_json(path)
         except (OSError, ValueError):
+            continue
+        if not isinstance(data, dict):
             continue
         if data.get("key") == key and data.get("solver_version") == SOLVER_VERSION:
             return data
@@ -861,7 +863,7 @@ def _main(args: argparse.Namespace) -> int:
     parser: argparse.ArgumentParser = args._bound_parser
     if args.multiples:
         try:
-            results = json.loads(Path(args.multiples).read_text())
+            results = io.read_json(args.multiples)
             if not isinstance(results, dict) or not isinstance(results.get("rows"), list):
                 raise ValueError("it has no 'rows' list")
         except (OSError, ValueError) as exc:

@@ -135,6 +135,27 @@ def write_json(path: PathLike, payload: Any) -> Path:
     return atomic_write(path, lambda fh: fh.write(text))
 
 
+#: The largest JSON file read back (bytes): a comparison's results, a sweep's run, a cached bound.
+#: A larger file is refused unread, so that no file makes a load take unbounded time or memory.
+MAX_JSON_BYTES = 512 * 1024 * 1024
+
+
+def read_json(path: PathLike) -> Any:
+    """The JSON document at ``path``; ``ValueError`` naming the file if it cannot be read, is over
+    :data:`MAX_JSON_BYTES` or is not JSON (a missing file: ``FileNotFoundError``, an ``OSError``)."""
+    path = Path(path)
+    with open(path, "rb") as fh:
+        if os.fstat(fh.fileno()).st_size > MAX_JSON_BYTES:
+            raise ValueError(f"{os.fspath(path)!r} is over {MAX_JSON_BYTES:,} bytes (MAX_JSON_BYTES)")
+        data = fh.read(MAX_JSON_BYTES + 1)
+    if len(data) > MAX_JSON_BYTES:  # a file that grew, or one whose size the OS does not give
+        raise ValueError(f"{os.fspath(path)!r} is over {MAX_JSON_BYTES:,} bytes (MAX_JSON_BYTES)")
+    try:
+        return json.loads(data)
+    except ValueError as exc:  # UnicodeDecodeError included
+        raise ValueError(f"{os.fspath(path)!r} is not JSON: {exc}") from None
+
+
 def write_text(path: PathLike, text: str) -> Path:
     """Write ``text``, atomically."""
     return atomic_write(path, lambda fh: fh.write(text))

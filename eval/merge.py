@@ -10,12 +10,11 @@ output, comparisons of different env configs, and two rows for the same run that
 from __future__ import annotations
 
 import argparse
-import json
 import os
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
 
-from eval import outputs
+from eval import io, outputs
 from eval.runner import row_fields
 from eval.table import format_table
 
@@ -34,7 +33,9 @@ def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, An
         path = Path(folder) / "results.json"
         if not path.is_file():
             raise ValueError(f"{os.fspath(folder)!r} is not a comparison's output (no results.json)")
-        doc = json.loads(path.read_text())
+        doc = io.read_json(path)
+        if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
+            raise ValueError(f"{os.fspath(path)!r} is not a comparison's results (no 'rows' list)")
         m = doc.get("meta", {})
         if not meta:
             meta = {**m, "merged_from": []}

@@ -485,7 +485,7 @@ class Store:
     def load(self, run_id: str) -> Optional[Dict[str, Any]]:
         """The finished record of ``run_id``, or None (absent, or not a whole record of this format)."""
         try:
-            record = json.loads((self.runs / f"{run_id}.json").read_text())
+            record = io.read_json(self.runs / f"{run_id}.json")
         except (OSError, ValueError):
             return None
         ok = (isinstance(record, dict) and record.get("id") == run_id and record.get("status") == "ok"

@@ -318,3 +318,21 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
         merge([tmp_path / "a", tmp_path / "c"], tmp_path / "m2")
     with pytest.raises(ValueError, match="not a comparison"):
         merge([tmp_path / "nothing"], tmp_path / "m3")
+    (tmp_path / "bad").mkdir()
+    for text, says in (("{half", "is not JSON"), ("[1, 2]", "no 'rows' list")):
+        (tmp_path / "bad" / "results.json").write_text(text)
+        with pytest.raises(ValueError, match=says):
+            merge([tmp_path / "a", tmp_path / "bad"], tmp_path / "m4")
+        assert not (tmp_path / "m4").exists()
+
+
+def test_read_json_refuses_a_file_over_its_bound_unread(tmp_path, monkeypatch):
+    f = tmp_path / "r.json"
+    f.write_text('{"rows": []}')
+    assert io.read_json(f) == {"rows": []}
+    monkeypatch.setattr(io, "MAX_JSON_BYTES", 8)
+    with pytest.raises(ValueError, match=r"r.json' is over 8 bytes"):
+        io.read_json(f)
+    f.write_bytes(b"\xff\xfe")
+    with pytest.raises(ValueError, match="is not JSON"):
+        io.read_json(f)
