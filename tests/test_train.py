@@ -79,6 +79,16 @@ def test_demos_are_deterministic_and_written_whole(tmp_path):
         demos.collect_episodes(0)
     with pytest.raises(ValueError, match="noise"):
         demos.collect_episodes(1, noise=float("nan"))
+    # an id that is not Minari's, or that would leave the root folder, is refused before anything is written
+    victim = tmp_path / "victim-v0"
+    victim.mkdir()
+    for bad in ("../victim-v0", "no-version", "a/../../b-v0", "/abs/x-v0", "x-v0/"):
+        with pytest.raises(ValueError, match=r"is not of the form \(namespace/\)name-v\(version\)"):
+            demos.write_dataset(a, tmp_path / "root", bad)
+        with pytest.raises(ValueError, match="is not of the form"):
+            demos.load_demos(tmp_path / "root", bad)
+    assert victim.is_dir() and not (tmp_path / "root").exists()
+    assert demos.check_dataset_id("ns/sub/name_2-v12") == "ns/sub/name_2-v12"
 
 
 def test_behaviour_cloning_lowers_its_loss(dataset_dir):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -52,6 +53,18 @@ def _minari_root(root: os.PathLike):
             os.environ.pop("MINARI_DATASETS_PATH", None)
         else:
             os.environ["MINARI_DATASETS_PATH"] = old
+
+
+#: A dataset id: Minari's ``(namespace/)name-v(version)``, the version required, each part of word
+#: characters and ``-`` (so the id cannot leave the root folder it is written under).
+_DATASET_ID = re.compile(r"(?:[-\w]+/)*[-\w]+-v\d+")
+
+
+def check_dataset_id(dataset_id: str) -> str:
+    """``dataset_id`` if it is a Minari id (``namespace/name-vN``), else ``ValueError`` naming it."""
+    if not isinstance(dataset_id, str) or not _DATASET_ID.fullmatch(dataset_id):
+        raise ValueError(f"dataset id {dataset_id!r} is not of the form (namespace/)name-v(version), e.g. {DATASET_ID}")
+    return dataset_id
 
 
 def collect_episodes(episodes: int, seed: int = 0, noise: float = 0.05, noise_tau_s: float = 0.5,
@@ -138,6 +151,7 @@ def write_dataset(episodes: List[Dict[str, Any]], out: os.PathLike = DEFAULT_OUT
     import minari
     from minari.data_collector import EpisodeBuffer
 
+    check_dataset_id(dataset_id)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     final = out / dataset_id
@@ -174,6 +188,7 @@ def load_demos(out: os.PathLike = DEFAULT_OUT, dataset_id: str = DATASET_ID):
     """The Minari dataset ``dataset_id`` under ``out`` (``ValueError`` naming the command if it is missing)."""
     import minari
 
+    check_dataset_id(dataset_id)
     if not (Path(out) / dataset_id / "data").is_dir():
         raise ValueError(f"no Minari dataset {dataset_id!r} in {os.fspath(out)!r}; write it with "
                          f"`python -m train demos --out {os.fspath(out)}`")
@@ -204,6 +219,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     try:
+        check_dataset_id(args.dataset_id)  # before minutes of episodes
         episodes = collect_episodes(args.episodes, args.seed, args.noise, args.noise_tau, args.max_steps, progress=True)
     except ValueError as exc:
         args.parser.error(str(exc))
