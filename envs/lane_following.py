@@ -116,6 +116,10 @@ class LaneFollowingEnv(gym.Env):
     |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
     speed profile needs for the whole path.
 
+    **Reset**: ``reset(seed=...)`` draws the road (``random`` track), the plant and the noise from
+    the seed; the env takes no reset ``options`` (an empty dict or None), and any other gets a
+    ``ValueError``: what an episode is is set by the config.
+
     **info** (each step and at reset): ``lateral_error``, ``yaw_error``, ``s``, ``speed``,
     ``steering_wheel_angle`` (actual), ``steering_wheel_command`` (as applied, after clipping),
     ``front_wheel_angle``, ``curvature``, ``completed``, ``off_road``, true ``x``, ``y``,
@@ -291,6 +295,9 @@ class LaneFollowingEnv(gym.Env):
     # gymnasium API
     # ------------------------------------------------------------------------------------------
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        if options:  # not silently ignored: a key here would change nothing
+            raise ValueError(f"lane-following-v0 takes no reset options, got {options!r}; set env config keys "
+                             "instead (gym.make('lane-following-v0', config={...}))")
         super().reset(seed=seed)
         c = self.config
         self._draw_plant()

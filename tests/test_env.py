@@ -114,6 +114,15 @@ def test_action_clipping_and_non_finite():
             env.step(bad)
 
 
+def test_reset_options_are_refused_not_ignored():
+    env = make({"track": STRAIGHT})
+    a, _ = env.reset(seed=3, options=None)
+    b, _ = env.reset(seed=3, options={})  # what SB3's vector envs pass
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match=r"takes no reset options, got \{'speed_limit_kph': 20\}"):
+        env.reset(seed=3, options={"speed_limit_kph": 20})
+
+
 
 @pytest.mark.parametrize("bad", ["0.5", np.array(["0.5"]), np.array([0.5 + 0.1j]), np.array([0.5 + 0j]), 0.5j,
                                  np.array([True]), [None], np.array([0.5], dtype=object)])
