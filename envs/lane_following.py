@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any, Dict, Optional, Tuple
+from typing import Any, Dict, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -295,7 +295,8 @@ class LaneFollowingEnv(gym.Env):
     # gymnasium API
     # ------------------------------------------------------------------------------------------
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
-        if options:  # not silently ignored: a key here would change nothing
+        if options is not None and not (isinstance(options, Mapping) and len(options) == 0):
+            # not silently ignored: a key here would change nothing
             raise ValueError(f"lane-following-v0 takes no reset options, got {options!r}; set env config keys "
                              "instead (gym.make('lane-following-v0', config={...}))")
         super().reset(seed=seed)

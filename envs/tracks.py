@@ -208,9 +208,12 @@ def read_track_csv(path: Union[str, os.PathLike]) -> np.ndarray:
     path = os.fspath(path)
     try:
         with open(path, "r", encoding="utf-8") as fh:
-            text = fh.read(MAX_TRACK_FILE_BYTES + 1)  # characters; at least as many bytes
-            if len(text) > MAX_TRACK_FILE_BYTES or os.fstat(fh.fileno()).st_size > MAX_TRACK_FILE_BYTES:
-                raise ValueError(f"track file {path!r} is over {MAX_TRACK_FILE_BYTES:,} bytes (MAX_TRACK_FILE_BYTES)")
+            too_big = ValueError(f"track file {path!r} is over {MAX_TRACK_FILE_BYTES:,} bytes (MAX_TRACK_FILE_BYTES)")
+            if os.fstat(fh.fileno()).st_size > MAX_TRACK_FILE_BYTES:
+                raise too_big
+            text = fh.read(MAX_TRACK_FILE_BYTES + 1)  # characters, each at least a byte: a file that grew
+            if len(text) > MAX_TRACK_FILE_BYTES:
+                raise too_big
             lines = io.StringIO(text).readlines()  # split as readlines splits
     except OSError as exc:
         raise ValueError(f"track file {path!r} cannot be read: {exc.strerror or exc}") from None

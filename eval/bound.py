@@ -93,7 +93,7 @@ import re
 import sys
 import time
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
@@ -102,6 +102,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import numpy as np
 
+from envs.schema import Key
 from eval import io, metrics
 
 #: Bump when the formulation changes: cached bounds of another version are not used.
@@ -126,22 +127,21 @@ MAX_OBJECTIVE_RMS_WEIGHT = 1e-2
 SINC_MAX_ARG = 0.3
 #: Config keys a bound cannot model (with what it needs).
 _UNSUPPORTED = {"dynamics": "kinematic"}
-#: The bounds of the solver's limits (lowest, highest): solve-replay rounds, IPOPT iterations and IPOPT
-#: CPU seconds per round, so that no setting makes a bound take unbounded time (at most 50 rounds of an
-#: hour each).
-SOLVER_LIMITS = {"max_rounds": (1, 50), "max_iter": (1, 100_000), "max_cpu_time_s": (1e-3, 3600.0)}
+#: The solver's limits, with their bounds: solve-replay rounds, IPOPT iterations and IPOPT CPU seconds
+#: per round, so that no setting makes a bound take unbounded time (at most 50 rounds of an hour each).
+SOLVER_LIMITS: Dict[str, Key] = {k.name: k for k in (
+    Key("max_rounds", 6, "solve-replay rounds at most", "int", 1, 50),
+    Key("max_iter", 300, "IPOPT iterations per round", "int", 1, 100_000),
+    Key("max_cpu_time_s", 120.0, "IPOPT CPU time per round (s)", "float", 1e-3, 3600.0),
+)}
 
 
 def check_solver_limits(max_rounds: int, max_iter: int, max_cpu_time_s: float,
                         names: Sequence[str] = tuple(SOLVER_LIMITS)) -> None:
     """``ValueError`` naming (by ``names``, e.g. the command line's flags) the limit that is not a
-    number within :data:`SOLVER_LIMITS`."""
-    for key, name, value in zip(SOLVER_LIMITS, names, (max_rounds, max_iter, max_cpu_time_s)):
-        lo, hi = SOLVER_LIMITS[key]
-        whole = key != "max_cpu_time_s"
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and (not whole or float(value).is_integer())
-        if not ok or not (lo <= value <= hi):  # NaN fails the range
-            raise ValueError(f"{name} must be {'an integer' if whole else 'a number'} in [{lo:g}, {hi:g}], got {value!r}")
+    number within :data:`SOLVER_LIMITS` (a bool, NaN, a non-integer count or a huge one included)."""
+    for key, name, value in zip(SOLVER_LIMITS.values(), names, (max_rounds, max_iter, max_cpu_time_s)):
+        replace(key, label=name).check(value)
 
 
 class BoundError(RuntimeError):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing as mp
+import numbers
 import os
 import socket
 import threading
@@ -245,6 +246,8 @@ def check_jobs(jobs: int) -> int:
     """The worker count ``jobs`` asks for (``<= 0``: one per CPU); ``ValueError`` above
     :data:`MAX_JOBS_PER_CPU` per CPU of this machine."""
     cpus = os.cpu_count() or 1
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral):
+        raise ValueError(f"--jobs must be an integer, got {jobs!r}")
     if int(jobs) > MAX_JOBS_PER_CPU * cpus:
         raise ValueError(f"--jobs {jobs}: at most {MAX_JOBS_PER_CPU * cpus} ({MAX_JOBS_PER_CPU} per CPU, {cpus} CPUs "
                          "here); the runs are CPU-bound, so more workers add only memory")

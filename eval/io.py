@@ -137,7 +137,7 @@ def write_json(path: PathLike, payload: Any) -> Path:
 
 #: The largest JSON file read back (bytes): a comparison's results, a sweep's run, a cached bound.
 #: A larger file is refused unread, so that no file makes a load take unbounded time or memory.
-MAX_JSON_BYTES = 512 * 1024 * 1024
+MAX_JSON_BYTES = 256 * 1024 * 1024
 
 
 def read_json(path: PathLike) -> Any:
@@ -154,6 +154,8 @@ def read_json(path: PathLike) -> Any:
         return json.loads(data)
     except ValueError as exc:  # UnicodeDecodeError included
         raise ValueError(f"{os.fspath(path)!r} is not JSON: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"{os.fspath(path)!r} is not JSON this reader takes: nested too deeply") from None
 
 
 def write_text(path: PathLike, text: str) -> Path:

@@ -14,11 +14,34 @@ import os
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
 
-from eval import io, outputs
-from eval.runner import row_fields
+from eval import io, metrics, outputs
+from eval.runner import RUN_FIELDS, row_fields
 from eval.table import format_table
 
 _RUN_KEY = ("controller", "model_seed", "track", "speed_kph", "seed")
+
+
+def _check_results(doc: Any, path: Path) -> Dict[str, Any]:
+    """``doc`` if it has the shape of a comparison's ``results.json``, else ``ValueError`` naming what
+    it lacks: a ``rows`` list of at least one row, each a dict with the run's fields and every metric,
+    and a ``meta`` dict whose lists are lists."""
+    where = f"{os.fspath(path)!r} is not a comparison's results"
+    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list) or not doc["rows"]:
+        raise ValueError(f"{where} (no 'rows' list with a row)")
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        raise ValueError(f"{where} ('meta' is not a dict)")
+    for name in ("tracks", "speeds_kph", "controllers", "seeds"):
+        if not isinstance(meta.get(name, []), list):
+            raise ValueError(f"{where} (meta {name!r} is not a list)")
+    if not isinstance(meta.get("model_seeds", {}), dict):
+        raise ValueError(f"{where} (meta 'model_seeds' is not a dict)")
+    need = (*RUN_FIELDS, *metrics.METRIC_NAMES)
+    for i, row in enumerate(doc["rows"]):
+        lacks = [k for k in need if k not in row] if isinstance(row, dict) else ["every field"]
+        if lacks:
+            raise ValueError(f"{where} (row {i} lacks {', '.join(lacks)})")
+    return doc
 
 
 def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, Any]]:
@@ -33,9 +56,7 @@ def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, An
         path = Path(folder) / "results.json"
         if not path.is_file():
             raise ValueError(f"{os.fspath(folder)!r} is not a comparison's output (no results.json)")
-        doc = io.read_json(path)
-        if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list):
-            raise ValueError(f"{os.fspath(path)!r} is not a comparison's results (no 'rows' list)")
+        doc = _check_results(io.read_json(path), path)
         m = doc.get("meta", {})
         if not meta:
             meta = {**m, "merged_from": []}

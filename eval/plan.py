@@ -7,6 +7,7 @@ key, a bad speed or seed) is found here, before any run starts: :func:`plan_comp
 from __future__ import annotations
 
 import ast
+import itertools
 import json
 import math
 import os
@@ -123,14 +124,18 @@ def check_controllers(names: Optional[Sequence[str]]) -> List[str]:
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: a JSON (or Python) literal when it parses, else the string itself."""
+    """A ``--set`` value: a JSON (or Python) literal when it parses, else the string itself;
+    ``ValueError`` for a literal nested too deeply to parse."""
     try:
-        return json.loads(text)
-    except ValueError:
         try:
-            return ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            return text
+            return json.loads(text)
+        except ValueError:
+            try:
+                return ast.literal_eval(text)
+            except (ValueError, SyntaxError):
+                return text
+    except (RecursionError, MemoryError):
+        raise ValueError(f"value {text[:40]!r}... is nested too deeply") from None
 
 
 def parse_overrides(items: Optional[Sequence[str]], option: str = "--set") -> Dict[str, Any]:
@@ -253,8 +258,9 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
                              f"({slug(label)!r}); rename one or pass (label, spec) pairs")
     speeds = list(dict.fromkeys(check_speeds(speeds_kph)))
     names = list(dict.fromkeys(check_controllers(controllers)))
+    seeds = list(itertools.islice(seeds, MAX_SEEDS + 1))  # a range or generator is not listed whole
     if len(seeds) > MAX_SEEDS:
-        raise ValueError(f"{len(seeds)} seeds; at most {MAX_SEEDS}")
+        raise ValueError(f"more than {MAX_SEEDS} seeds; at most {MAX_SEEDS}")
     seeds = list(dict.fromkeys(int(s) for s in seeds))
     if not seeds or any(s < 0 for s in seeds):
         raise ValueError(f"seeds must be a non-empty list of integers >= 0, got {seeds}")

@@ -264,6 +264,7 @@ class SweepRun:
         overrides: every env config key it sets beyond track and speed (``--set``, scenario, grid).
         point: the swept and ``--set`` keys' values, as runs.csv's columns (a controller
             parameter only for runs of its controller).
+        track_spec: the track as its run id records it.
     """
 
     run_id: str
@@ -276,6 +277,8 @@ class SweepRun:
     seed: int
     overrides: Mapping[str, Any]
     point: Mapping[str, Any]
+    #: what the run id records of the track (:func:`_track_descriptor`), computed once per plan
+    track_spec: Any = None
 
 
 @dataclass
@@ -293,13 +296,27 @@ class SweepPlan:
         return [a.key for a in self.axes] + [k for k in self.overrides if k not in {a.key for a in self.axes}]
 
 
+def _file_sha256(path: str) -> str:
+    """A file's SHA-256, read in blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 def _track_descriptor(track: Any) -> Any:
+    """What a run id records of a track: its name; a CSV's path and content hash; an array's points.
+    :func:`plan_sweep` computes it once per track, not once per run."""
     if isinstance(track, str):
         if os.path.isfile(track):
-            with open(track, "rb") as fh:
-                return {"path": track, "sha256": hashlib.sha256(fh.read()).hexdigest()}
+            return {"path": track, "sha256": _file_sha256(track)}
         return track
     return {"array": io.json_safe(getattr(track, "tolist", lambda: track)())}
+
+
+#: ``run_id``'s default for ``model_sha256``: compute it from the model file.
+_COMPUTE: Any = object()
 
 
 def _model_digest(controller: str, controller_kwargs: Mapping[str, Any]) -> Optional[str]:
@@ -313,12 +330,14 @@ def _model_digest(controller: str, controller_kwargs: Mapping[str, Any]) -> Opti
 
 
 def run_id(controller: str, controller_kwargs: Mapping[str, Any], track_label: str, track: Any,
-           speed_kph: float, seed: int, overrides: Mapping[str, Any]) -> str:
+           speed_kph: float, seed: int, overrides: Mapping[str, Any], track_spec: Any = None,
+           model_sha256: Optional[str] = _COMPUTE) -> str:
     """The hash (20 hex digits) of a run's full spec: :data:`FORMAT_VERSION`, the env id, the
     controller and its parameters, the track (its name; a CSV's path and content hash; an array's
     points), the speed limit (km/h), the seed, the **complete** validated env config (defaults
     included, so a changed default changes the id) and, for a learned controller, its model file's
-    SHA-256 (so a retrained model is run again)."""
+    SHA-256 (so a retrained model is run again). ``track_spec`` (:func:`_track_descriptor`) and
+    ``model_sha256`` (:func:`_model_digest`) may be passed in, computed once for many runs."""
     import envs
     from envs.config import ENV_CONFIG
     from eval.runner import env_config
@@ -327,9 +346,9 @@ def run_id(controller: str, controller_kwargs: Mapping[str, Any], track_label: s
     config.pop("track")
     payload = {"format": FORMAT_VERSION, "env_id": envs.ENV_ID, "controller": controller,
                "controller_kwargs": dict(sorted(controller_kwargs.items())), "track_label": track_label,
-               "track": _track_descriptor(track), "speed_kph": float(speed_kph), "seed": int(seed),
-               "env_config": config}
-    digest = _model_digest(controller, controller_kwargs)
+               "track": _track_descriptor(track) if track_spec is None else track_spec,
+               "speed_kph": float(speed_kph), "seed": int(seed), "env_config": config}
+    digest = _model_digest(controller, controller_kwargs) if model_sha256 is _COMPUTE else model_sha256
     if digest is not None:  # a retrained model is a new run, not a finished one
         payload["model_sha256"] = digest
     text = json.dumps(io.json_safe(payload), sort_keys=True, separators=(",", ":"), default=str)
@@ -398,7 +417,9 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
         _check_observation_shapes(name, [o for full in per_track.values() for o in full])
     runs: List[SweepRun] = []
     set_point = {k: v for k, v in overrides.items() if k not in seen}
+    digests: Dict[Tuple[str, Tuple], Optional[str]] = {}  # each model file hashed once
     for label, track in base.tracks:
+        spec = _track_descriptor(track)  # a CSV read and hashed once, not once per run
         for speed in base.speeds_kph:
             for name in base.controllers:
                 mine = [a for a in ctrl_axes if a.controller == name]
@@ -407,10 +428,13 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
                 for env_point, full in zip(env_points, per_track[label]):
                     for kwargs in kw_points:
                         point = {**env_point, **{f"{name}.{k}": v for k, v in kwargs.items()}, **set_point}
+                        kw = tuple(sorted(kwargs.items()))
                         for seed in base.seeds:
-                            rid = run_id(name, kwargs, label, track, speed, seed, full)
-                            runs.append(SweepRun(rid, len(runs), name, tuple(sorted(kwargs.items())), label, track,
-                                                 speed, seed, full, point))
+                            if (name, kw) not in digests:
+                                digests[name, kw] = _model_digest(name, kwargs)
+                            rid = run_id(name, kwargs, label, track, speed, seed, full, spec, digests[name, kw])
+                            runs.append(SweepRun(rid, len(runs), name, kw, label, track, speed, seed, full, point,
+                                                 spec))
     return SweepPlan(runs, axes, base, overrides)
 
 
@@ -420,7 +444,8 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
 def describe(run: SweepRun) -> Dict[str, Any]:
     """A run's spec as JSON-able data (stored with its result)."""
     return io.json_safe({"controller": run.controller, "controller_kwargs": dict(run.controller_kwargs),
-                         "track": run.track_label, "track_spec": _track_descriptor(run.track),
+                         "track": run.track_label,
+                         "track_spec": _track_descriptor(run.track) if run.track_spec is None else run.track_spec,
                          "speed_kph": run.speed_kph, "seed": run.seed, "overrides": dict(run.overrides),
                          "point": dict(run.point)})
 

@@ -117,6 +117,7 @@ def test_solver_failure_is_a_failure_not_a_bound(tmp_path, monkeypatch, capsys):
     ["--max-iter", "1000000000"],
     ["--max-cpu-time", "1e12"],
     ["--max-cpu-time", "nan"],
+    ["--max-iter", "1" + "0" * 400],  # past a float: refused, not an OverflowError
 ])
 def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
     def must_not_solve(*args, **kwargs):
@@ -132,8 +133,10 @@ def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
 
 def test_the_solver_limits_are_bounded_and_named():
     bound.check_solver_limits(50, 100_000, 3600.0)
+    bound.check_solver_limits(np.int64(6), np.int32(300), np.float32(120.0))
     for args, says in (((51, 300, 120.0), r"max_rounds must be an integer in \[1, 50\], got 51"),
                        ((6, 2.5, 120.0), "max_iter must be an integer"),
+                       ((6, 300.0, 120.0), "max_iter must be an integer"), ((True, 300, 120.0), "max_rounds"),
                        ((6, 300, float("nan")), r"max_cpu_time_s must be a number in \[0.001, 3600\], got nan")):
         with pytest.raises(ValueError, match=says):
             bound.check_solver_limits(*args)

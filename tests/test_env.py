@@ -121,6 +121,9 @@ def test_reset_options_are_refused_not_ignored():
     np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match=r"takes no reset options, got \{'speed_limit_kph': 20\}"):
         env.reset(seed=3, options={"speed_limit_kph": 20})
+    for bad in (0, [], "", False, np.zeros(2)):  # falsy, but not an empty mapping
+        with pytest.raises(ValueError, match="takes no reset options"):
+            env.reset(seed=3, options=bad)
 
 
 

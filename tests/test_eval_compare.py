@@ -177,6 +177,7 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     (["--out", "/dev/null/x"], ["--out", "'/dev/null' is not a writable folder"]),  # refused before any run
     (["--seeds", "0"], ["--seeds"]),
     (["--jobs", "100000"], ["--jobs 100000: at most", "per CPU"]),  # a worker each would fill the memory
+    (["--set", "comm_delay_s=" + "[" * 50_000 + "]" * 50_000], ["nested too deeply"]),  # not a RecursionError
 ])
 def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
     out = tmp_path / "out"
@@ -319,7 +320,13 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
     with pytest.raises(ValueError, match="not a comparison"):
         merge([tmp_path / "nothing"], tmp_path / "m3")
     (tmp_path / "bad").mkdir()
-    for text, says in (("{half", "is not JSON"), ("[1, 2]", "no 'rows' list")):
+    good = json.loads((tmp_path / "a" / "results.json").read_text())
+    (tmp_path / "bad" / "results.json").write_text(json.dumps({**good, "meta": [1]}))
+    with pytest.raises(ValueError, match="'meta' is not a dict"):
+        merge([tmp_path / "bad"], tmp_path / "m4")
+    for text, says in (("{half", "is not JSON"), ("[1, 2]", "no 'rows' list"), ('{"rows": []}', "no 'rows' list"),
+                       ('{"rows": [{"track": "paper"}], "meta": {}}', "row 0 lacks controller, model_seed, speed_kph"),
+                       ('{"rows": [1]}', "row 0 lacks every field"), ("[" * 100_000 + "]" * 100_000, "nested too deeply")):
         (tmp_path / "bad" / "results.json").write_text(text)
         with pytest.raises(ValueError, match=says):
             merge([tmp_path / "a", tmp_path / "bad"], tmp_path / "m4")

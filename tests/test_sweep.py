@@ -141,8 +141,25 @@ def test_a_sweep_too_large_to_list_exits_2_at_once(tmp_path, capsys, argv, messa
         main(["sweep", *argv, "--controllers", "stanley", "--out", str(out), *SHORT_ARGS])
     assert exc.value.code == 2 and message in capsys.readouterr().err
     assert not out.exists()
-    with pytest.raises(ValueError, match=r"100001 seeds; at most 100000"):
+    with pytest.raises(ValueError, match=r"more than 100000 seeds; at most 100000"):
         plan_comparison(["paper"], seeds=range(100_001))
+    assert plan_comparison(["straight"], seeds=(s for s in (3, 1, 3))).seeds == [3, 1]  # a generator, once
+
+
+def test_a_csv_track_is_hashed_once_per_plan_not_once_per_run(tmp_path, monkeypatch):
+    track = tmp_path / "t.csv"
+    track.write_text("0,0\n50,0\n100,0\n")
+    read = []
+    real = sweep._file_sha256
+    monkeypatch.setattr(sweep, "_file_sha256", lambda p: read.append(p) or real(p))
+    runs = _plan(["comm_delay_s=0,0.05,0.1"], tracks=[str(track)], seeds=(0, 1)).runs
+    assert len(runs) == 6 and len({r.run_id for r in runs}) == 6 and len(read) == 1
+    assert runs[0].run_id == sweep.run_id(runs[0].controller, dict(runs[0].controller_kwargs), runs[0].track_label,
+                                          runs[0].track, runs[0].speed_kph, runs[0].seed, runs[0].overrides)
+    track.write_text("0,0\n50,0\n100,1\n")  # another content: another hash, other run ids
+    again = _plan(["comm_delay_s=0,0.05,0.1"], tracks=[str(track)], seeds=(0, 1)).runs
+    assert sweep.describe(again[0])["track_spec"]["sha256"] != sweep.describe(runs[0])["track_spec"]["sha256"]
+    assert not {r.run_id for r in again} & {r.run_id for r in runs}
 
 
 def test_an_unknown_set_key_exits_2(tmp_path, capsys):

@@ -207,10 +207,11 @@ def test_a_track_file_over_the_size_bound_is_refused_before_it_is_read(tmp_path,
     with pytest.raises(ValueError, match=r"track file .*big.csv' is over 134,217,728 bytes"):
         tracks_mod.read_track_csv(big)
     small = tmp_path / "small.csv"
-    small.write_text("0,0\n10,0\n20,1\n")
+    small.write_text("0,0\n1,0\n2,1\n3,3\n")
+    assert small.stat().st_size == 16
     monkeypatch.setattr(tracks_mod, "MAX_TRACK_FILE_BYTES", 16)
-    assert tracks_mod.read_track_csv(small).shape == (3, 2)  # 16 bytes: at the bound
-    small.write_text("0,0\n10,0\n20,1\n30,3\n")
+    assert tracks_mod.read_track_csv(small).shape == (4, 2)  # 16 bytes: at the bound
+    small.write_text("0,0\n1,0\n2,1\n3,3\n4,4\n")
     with pytest.raises(ValueError, match="is over 16 bytes"):
         tracks_mod.read_track_csv(small)
 

@@ -584,9 +584,12 @@ def test_anneal_lr_takes_the_learning_rate_linearly_to_zero_at_the_last_step():
 
 
 def test_net_width_sets_both_hidden_layers_and_the_saved_model_loads_with_them(tmp_path):
-    for bad in (3, 513, 64.5, True):
-        with pytest.raises(ValueError, match="net_width must be an integer in"):
+    for bad in (3, 513, 64.5, 64.0, True, 10 ** 400, float("nan")):
+        with pytest.raises(ValueError, match=r"hyperparameter net_width must be an integer in \[4, 512\]"):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": bad})
+    assert ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": np.int64(32)})["net_width"] == 32
+    with pytest.raises(ValueError, match=r"hyperparameter learning_rate must be a number in \[1e-07, 1\], got 1000"):
+        ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"learning_rate": 10 ** 400})
     with pytest.raises(ValueError, match="net_width: bc-ppo starts from its bc model"):
         ppo.apply_hyperparams("bc-ppo", ppo.AGENTS["bc-ppo"], {"net_width": 128})
     model = ppo.build_model("residual-ppo", 0, ppo.apply_hyperparams(
@@ -851,3 +854,30 @@ def test_rank_check_drives_the_shipped_model_of_a_curve_measured_under_another_r
     assert [p["who"] for p in result["points"]] == ["clothoid", "pure-pursuit", "bc/seed0@0",
                                                     "bc/seed1 (shipped, driven now)"]
     assert result["reward"] == common.validation_reward() and -1.0 <= result["spearman"] <= 1.0
+
+
+def test_load_curves_reads_seed_sidecars_only_and_names_a_bad_one(tmp_path, capsys):
+    from train import curves
+    from train.__main__ import main as train_main
+
+    models = tmp_path / "models"
+    (models / "ppo").mkdir(parents=True)
+    (models / "ppo" / "seed0.json").write_text(json.dumps({"curve": [{"timesteps": 0, "rms_lateral_m": 0.5}]}))
+    (models / "ppo" / "seedx.json").write_text("not a sidecar")  # not seed<k>.json: left alone
+    assert list(curves.load_curves(models)) == ["ppo"] and list(curves.load_curves(models)["ppo"]) == [0]
+    for text in ("{half", json.dumps({"curve": [{"timesteps": 0}]}), json.dumps([1])):
+        (models / "ppo" / "seed1.json").write_text(text)
+        with pytest.raises(ValueError, match="seed1.json"):
+            curves.load_curves(models)
+        with pytest.raises(SystemExit) as exc:
+            train_main(["curves", "--models", str(models), "--out", str(tmp_path / "out"), "--no-rank"])
+        assert exc.value.code == 2 and "seed1.json" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_env_mix_nested_too_deeply_exits_2(capsys):
+    from train.__main__ import main as train_main
+
+    with pytest.raises(SystemExit) as exc:
+        train_main(["ppo", "--env-mix", "[" * 50_000 + "]" * 50_000, "--timesteps", "1"])
+    assert exc.value.code == 2 and "nested too deeply" in capsys.readouterr().err

@@ -27,14 +27,25 @@ CLASSICAL = ("clothoid", "pure-pursuit", "stanley", "mpc")
 
 
 def load_curves(models: Optional[Path] = None) -> Dict[str, Dict[int, Dict[str, Any]]]:
-    """``{agent: {seed: sidecar}}`` of every model under ``models`` (default: the package's)."""
+    """``{agent: {seed: sidecar}}`` of every model under ``models`` (default: the package's): the
+    ``<agent>/seed<k>.json`` files, read by the bounded :func:`eval.io.read_json`; ``ValueError``
+    naming a file that is not a sidecar with a curve (a list of validations, each with its
+    ``timesteps`` and ``rms_lateral_m``)."""
     from agents.learned import AGENTS, MODEL_DIR
+    from eval.io import read_json
 
     models = Path(models) if models else MODEL_DIR
     out: Dict[str, Dict[int, Dict[str, Any]]] = {}
     for agent in AGENTS:
         for side in sorted((models / agent).glob("seed*.json")):
-            out.setdefault(agent, {})[int(side.stem[4:])] = json.loads(side.read_text())
+            if not side.stem[4:].isdigit():  # seed<k>.json only
+                continue
+            doc = read_json(side)
+            curve = doc.get("curve", []) if isinstance(doc, dict) else None
+            if not isinstance(curve, list) or not all(isinstance(r, dict) and "timesteps" in r and "rms_lateral_m" in r
+                                                      for r in curve):
+                raise ValueError(f"{str(side)!r} is not a model sidecar with a learning curve")
+            out.setdefault(agent, {})[int(side.stem[4:])] = doc
     return out
 
 
@@ -119,7 +130,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from eval.io import atomic_write
 
-    curves = load_curves(args.models)
+    try:
+        curves = load_curves(args.models)
+    except (OSError, ValueError) as exc:
+        args.parser.error(str(exc))
     if not curves:
         args.parser.error("no models found; train them with `make train`")
     out = Path(args.out)

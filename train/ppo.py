@@ -62,6 +62,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
+from envs.schema import Key
 from train import common
 
 #: How the training env of the PPO agents differs from the YAML's: the policy acts at 20 Hz (gamma 0.98
@@ -122,7 +123,8 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 }
 
 
-#: What ``--hyperparams KEY=VALUE`` may change, with its bounds (lowest, highest, type): PPO's own
+#: What ``--hyperparams KEY=VALUE`` may change, each an :class:`envs.schema.Key` with its bounds and
+#: kind (checked as the env's config keys are: a bool, NaN or a huge number is refused): PPO's own
 #: arguments (on top of the YAML's and the agent's ``ppo`` changes) and the agent's ``log_std`` (the
 #: starting exploration noise, log of the std in action units), ``residual_scale`` (``residual-ppo``'s
 #: bound on its correction, a fraction of full steering) and ``residual_period_s`` (how often
@@ -133,15 +135,19 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
 #: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
 #: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers).
-HYPERPARAM_BOUNDS: Dict[str, tuple] = {
-    "learning_rate": (1e-7, 1.0, float), "gamma": (0.0, 1.0, float), "gae_lambda": (0.0, 1.0, float),
-    "clip_range": (1e-3, 1.0, float), "ent_coef": (0.0, 1.0, float), "vf_coef": (0.0, 10.0, float),
-    "max_grad_norm": (1e-3, 100.0, float), "target_kl": (1e-4, 10.0, float), "n_epochs": (1, 100, int),
-    "n_steps": (8, 65_536, int), "batch_size": (2, 65_536, int), "sde_sample_freq": (-1, 65_536, int),
-    "log_std": (-10.0, 2.0, float), "residual_scale": (1e-3, 1.0, float), "residual_period_s": (1e-3, 1.0, float),
-    "residual_penalty": (0.0, 1.0, float), "residual_mirror": (0, 1, int), "anneal_lr": (0, 1, int),
-    "net_width": (4, 512, int),
-}
+def _hp(name: str, lo: float, hi: float, kind: str = "float") -> Key:
+    return Key(name, None, name, kind, lo, hi, label=f"hyperparameter {name}")
+
+
+HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
+    _hp("learning_rate", 1e-7, 1.0), _hp("gamma", 0.0, 1.0), _hp("gae_lambda", 0.0, 1.0),
+    _hp("clip_range", 1e-3, 1.0), _hp("ent_coef", 0.0, 1.0), _hp("vf_coef", 0.0, 10.0),
+    _hp("max_grad_norm", 1e-3, 100.0), _hp("target_kl", 1e-4, 10.0), _hp("n_epochs", 1, 100, "int"),
+    _hp("n_steps", 8, 65_536, "int"), _hp("batch_size", 2, 65_536, "int"), _hp("sde_sample_freq", -1, 65_536, "int"),
+    _hp("log_std", -10.0, 2.0), _hp("residual_scale", 1e-3, 1.0), _hp("residual_period_s", 1e-3, 1.0),
+    _hp("residual_penalty", 0.0, 1.0), _hp("residual_mirror", 0, 1, "int"), _hp("anneal_lr", 0, 1, "int"),
+    _hp("net_width", 4, 512, "int"),
+)}
 AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
                      "anneal_lr", "net_width")
 
@@ -157,14 +163,7 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
             raise ValueError(f"{key} is residual-ppo's; {agent} has no correction")
         if key == "net_width" and agent == "bc-ppo":
             raise ValueError("net_width: bc-ppo starts from its bc model, whose layers it keeps")
-        lo, hi, kind = HYPERPARAM_BOUNDS[key]
-        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
-        if kind is int:
-            ok_type = ok_type and float(value).is_integer()
-        if not ok_type or not (lo <= value <= hi):  # NaN fails the range
-            raise ValueError(f"hyperparameter {key} must be {'an integer' if kind is int else 'a number'} "
-                             f"in [{lo:g}, {hi:g}], got {value!r}")
-        value = kind(value)
+        value = HYPERPARAM_BOUNDS[key].check(value)  # int or float
         if key in AGENT_HYPERPARAMS:
             out[key] = value
         else:
@@ -761,7 +760,9 @@ def main(args: argparse.Namespace) -> int:
             try:
                 env_mix = json.loads(args.env_mix[0])
             except ValueError as exc:
-                raise ValueError(f"--env-mix {args.env_mix[0]!r} is not JSON: {exc}") from None
+                raise ValueError(f"--env-mix {args.env_mix[0][:80]!r} is not JSON: {exc}") from None
+            except RecursionError:
+                raise ValueError(f"--env-mix {args.env_mix[0][:80]!r}...: nested too deeply") from None
             check_env_mix(env_mix, int(common.load_hyperparams()["n_envs"]))
         train(args.command, args.seed, args.timesteps, args.max_wall_s, args.out, args.tensorboard_log,
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
