@@ -188,10 +188,21 @@ def write_csv(path: PathLike, columns: Mapping[str, np.ndarray], comment: str = 
     return atomic_write(path, write_gz, binary=True)
 
 
+#: The most characters :func:`read_trace` reads (after decompression): a trace of a 2,000,000-step
+#: run is well under it, and no file, a compressed one included, can make the read unbounded.
+MAX_TRACE_CHARS = 1 << 30
+
+
 def read_trace(path: PathLike) -> Dict[str, np.ndarray]:
-    """Columns of a CSV written by :func:`write_csv`, plain or ``.gz`` (``#`` lines skipped)."""
+    """Columns of a CSV written by :func:`write_csv`, plain or ``.gz`` (``#`` lines skipped);
+    ``ValueError`` naming the file if it is over :data:`MAX_TRACE_CHARS` or has no header."""
     with (gzip.open(path, "rt") if str(path).endswith(".gz") else open(path)) as fh:
-        lines = [ln for ln in fh if not ln.startswith("#")]
+        text = fh.read(MAX_TRACE_CHARS + 1)
+    if len(text) > MAX_TRACE_CHARS:
+        raise ValueError(f"trace {os.fspath(path)!r} is over {MAX_TRACE_CHARS:,} characters (MAX_TRACE_CHARS)")
+    lines = [ln for ln in io.StringIO(text) if not ln.startswith("#")]
+    if not lines:
+        raise ValueError(f"trace {os.fspath(path)!r} has no header line")
     names = lines[0].strip().split(",")
     data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
     return {n: data[:, i] for i, n in enumerate(names)}

@@ -333,6 +333,22 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
         assert not (tmp_path / "m4").exists()
 
 
+def test_read_trace_is_bounded_after_decompression(tmp_path, monkeypatch):
+    import gzip
+
+    path = tmp_path / "t.csv.gz"
+    io.write_csv(path, {"a": np.arange(3.0), "b": np.ones(3)}, comment="x")
+    assert list(io.read_trace(path)) == ["a", "b"]
+    with gzip.open(tmp_path / "bomb.csv.gz", "wt") as fh:  # small on disk, large unpacked
+        fh.write("a\n" + "1\n" * 5000)
+    monkeypatch.setattr(io, "MAX_TRACE_CHARS", 4096)
+    with pytest.raises(ValueError, match=r"bomb.csv.gz' is over 4,096 characters"):
+        io.read_trace(tmp_path / "bomb.csv.gz")
+    (tmp_path / "empty.csv").write_text("# only a comment\n")
+    with pytest.raises(ValueError, match="has no header line"):
+        io.read_trace(tmp_path / "empty.csv")
+
+
 def test_read_json_refuses_a_file_over_its_bound_unread(tmp_path, monkeypatch):
     f = tmp_path / "r.json"
     f.write_text('{"rows": []}')
