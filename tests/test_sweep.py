@@ -162,6 +162,18 @@ def test_a_csv_track_is_hashed_once_per_plan_not_once_per_run(tmp_path, monkeypa
     assert not {r.run_id for r in again} & {r.run_id for r in runs}
 
 
+def test_check_jobs_takes_integers_up_to_four_per_cpu():
+    import os
+
+    cpus = os.cpu_count() or 1
+    assert executor.check_jobs(0) == cpus and executor.check_jobs(-1) == cpus and executor.check_jobs(np.int64(2)) == 2
+    assert executor.check_jobs(4 * cpus) == 4 * cpus
+    for bad, says in ((4 * cpus + 1, "at most"), (True, "must be an integer"), (2.5, "must be an integer"),
+                      (float("nan"), "must be an integer")):
+        with pytest.raises(ValueError, match=says):
+            executor.check_jobs(bad)
+
+
 def test_an_unknown_set_key_exits_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["sweep", "--grid", "comm_delay_s=0,0.1", "--set", "no_such_key=1", "--controllers", "stanley",
