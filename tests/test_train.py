@@ -584,10 +584,11 @@ def test_anneal_lr_takes_the_learning_rate_linearly_to_zero_at_the_last_step():
 
 
 def test_net_width_sets_both_hidden_layers_and_the_saved_model_loads_with_them(tmp_path):
-    for bad in (3, 513, 64.5, 64.0, True, 10 ** 400, float("nan")):
+    for bad in (3, 513, 64.5, 512.5, True, 10 ** 400, 1e300, float("inf"), float("nan")):
         with pytest.raises(ValueError, match=r"hyperparameter net_width must be an integer in \[4, 512\]"):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": bad})
     assert ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": np.int64(32)})["net_width"] == 32
+    assert ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"net_width": 64.0})["net_width"] == 64
     with pytest.raises(ValueError, match=r"hyperparameter learning_rate must be a number in \[1e-07, 1\], got 1000"):
         ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"learning_rate": 10 ** 400})
     with pytest.raises(ValueError, match="net_width: bc-ppo starts from its bc model"):

@@ -163,7 +163,10 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
             raise ValueError(f"{key} is residual-ppo's; {agent} has no correction")
         if key == "net_width" and agent == "bc-ppo":
             raise ValueError("net_width: bc-ppo starts from its bc model, whose layers it keeps")
-        value = HYPERPARAM_BOUNDS[key].check(value)  # int or float
+        spec = HYPERPARAM_BOUNDS[key]
+        if spec.kind == "int" and isinstance(value, float) and value.is_integer():
+            value = int(value)  # 5.0 is 5 (NaN, inf and 2.5 are not integers: refused below)
+        value = spec.check(value)  # int or float
         if key in AGENT_HYPERPARAMS:
             out[key] = value
         else:
