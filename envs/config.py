@@ -61,6 +61,9 @@ def _cross_checks(c: Dict[str, Any]) -> None:
     if w > 1.0 + 1e-12:
         raise ValueError(f"config: reward_lateral_weight + reward_lateral_peak_weight + reward_yaw_weight + "
                          f"reward_steering_rate_weight = {w!r} must not exceed 1 (the reward stays in [-1, 1])")
+    if 0.0 < c["reward_lateral_turn_scale_m"] < 1e-4:
+        raise ValueError(f"config['reward_lateral_turn_scale_m'] ({c['reward_lateral_turn_scale_m']!r}) must be 0 "
+                         f"(off) or at least 1e-4, as reward_lateral_scale_m")
     if not c["random_min_radius_m"] <= c["random_max_radius_m"]:
         raise ValueError(f"config['random_min_radius_m'] ({c['random_min_radius_m']!r}) must not exceed "
                          f"random_max_radius_m ({c['random_max_radius_m']!r})")
@@ -113,6 +116,14 @@ ENV_CONFIG = Schema([
     Key("reward_steering_rate_weight", 0.02, "w_rate, weight of the steering-rate term", lo=0.0, hi=1.0),
     Key("reward_lateral_scale_m", 0.001, "e0, the lateral error where the lateral term's log shape bends (m)",
         lo=1e-4, hi=10.0),
+    Key("reward_lateral_turn_scale_m", 0.0, "e_turn, e0 in a turn at the car's limit: the lateral term bends at "
+                                            "e0 * (e_turn / e0)^r, r = min(1, the largest absolute curvature within "
+                                            "reward_turn_window_m / the car's max curvature), so at e0 on a "
+                                            "straight and at e_turn at the limit (m); 0: off, e0 everywhere",
+        lo=0.0, hi=10.0),
+    Key("reward_turn_window_m", 3.0, "half-width of the arc-length window, around the car's station, whose "
+                                     "largest absolute curvature sets r for reward_lateral_turn_scale_m (m)",
+        lo=0.0, hi=100.0),
     Key("reward_yaw_scale_rad", 0.05, "psi0, the yaw error where the yaw term's log shape bends (rad)", lo=1e-4,
         hi=1.0),
     Key("reward_offroad_penalty", 1.0, "the reward is -this on the step that leaves the road", lo=0.0, hi=1.0),

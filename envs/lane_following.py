@@ -100,7 +100,10 @@ class LaneFollowingEnv(gym.Env):
 
     (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``, ``lateral_peak``; weights
     :attr:`reward_weights`, which sum to at most 1, so r is in [0, 1] on the road; w_peak is 0 by
-    default, a quadratic charge on decimetre errors for experiments: docs/learning.md), and r = -``reward_offroad_penalty`` on the
+    default, a quadratic charge on decimetre errors for experiments: docs/learning.md; with
+    ``reward_lateral_turn_scale_m`` e_turn, 0 by default, e0 rises geometrically towards e_turn as
+    the largest |curvature| within ``reward_turn_window_m`` of the car nears the car's limit, so a
+    centimetre off the line costs less around near-limit turns, also for experiments), and r = -``reward_offroad_penalty`` on the
     step that leaves the road (term ``offroad``). The log shape keeps the reward sensitive to
     millimetre errors (``reward_lateral_scale_m``, e0 = 1 mm: a cut of a tenth earns about as much
     at 2 mm as at 20 cm) and bounded far off the line; delta_command is the change of the
@@ -218,6 +221,11 @@ class LaneFollowingEnv(gym.Env):
         self._peak_scale = float(c["reward_lateral_peak_scale_m"])
         e0, psi0 = float(c["reward_lateral_scale_m"]), float(c["reward_yaw_scale_rad"])
         self._reward_scales = (e0, math.log1p((self._emax / e0) ** 2), psi0, math.log1p((math.pi / psi0) ** 2))
+        e_turn = float(c["reward_lateral_turn_scale_m"])
+        self._turn_ratio = e_turn / e0 if e_turn > 0.0 else None  # e_turn / e0, or None: e0 everywhere
+        self._turn_window = float(c["reward_turn_window_m"])
+        self._turn_kappa = None  # per path sample, max |curvature| within the window (set by reset)
+        self._turn_kappa_path = None
         self._pos_noise = float(c["position_noise_std"])
         self._head_noise = float(c["heading_noise_std"])
         self._set_plant({})
@@ -317,6 +325,9 @@ class LaneFollowingEnv(gym.Env):
             if self._redrawn is None:
                 self._fixed_profile = profile
         self.speed_profile = profile
+        if self._turn_ratio is not None and self._turn_kappa_path is not self.path:
+            self._turn_kappa = self.path.max_abs_curvature_within(self._turn_window)
+            self._turn_kappa_path = self.path
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
         x0, y0, h0, _ = self.path.interpolate(0.0)
         off, yaw_off = self._start_offset
@@ -397,13 +408,19 @@ class LaneFollowingEnv(gym.Env):
     def _rewards(self, command_change: float) -> Dict[str, float]:
         """The reward's named terms, unweighted, from the true (noise-free) errors of this step.
 
-        ``alive`` 1; ``lateral`` l(e / e0, e_max / e0); ``yaw`` l(yaw_error / psi0, pi / psi0);
+        ``alive`` 1; ``lateral`` l(e / e0, e_max / e0) (with ``reward_lateral_turn_scale_m`` set, e0
+        here is e0 * (e_turn / e0)^r, r the window's max |curvature| over the car's max, at most 1); ``yaw`` l(yaw_error / psi0, pi / psi0);
         ``steering_rate`` min(1, (command change / (omega_max dt_policy))^2); ``lateral_peak``
         min(1, (e / e_peak)^2), each in [0, 1];
         ``offroad`` 1 on the step that leaves the road (see the class docstring).
         """
         proj = self._proj
         e0, le, psi0, ly = self._reward_scales
+        if self._turn_ratio is not None:  # e0 rises towards e_turn as the turn nears the car's limit
+            path = self.path
+            kappa = float(np.interp(proj.s, path.s, self._turn_kappa))
+            e0 = e0 * self._turn_ratio ** min(1.0, kappa / self._kmax)
+            le = math.log1p((self._emax / e0) ** 2)
         en = proj.lateral_error / e0
         yn = proj.yaw_error / psi0
         rn = command_change / self._rate_ref

@@ -487,6 +487,43 @@ class ReferencePath:
             i = int(np.searchsorted(self.s, s, side="right")) - 1
         return 0 if i < 0 else (n - 2 if i > n - 2 else i)
 
+    def max_abs_curvature_within(self, half_width_m: float) -> np.ndarray:
+        """Per sample i, the largest |curvature| of the samples within ``half_width_m`` of arc
+        length (1/m, shape (N,)): max |k_j| over |s_j - s_i| <= w. A closed lap (``loop``) wraps
+        round; an open path's window stops at its ends. O(N log N): a range-maximum query by
+        doubling (the window's max is that of two overlapping spans of 2^j samples), one level at
+        a time, so memory stays O(N).
+        """
+        w = float(half_width_m)
+        if not (math.isfinite(w) and w >= 0.0):
+            raise ValueError(f"max_abs_curvature_within: half_width_m must be finite and >= 0, got {half_width_m!r}")
+        k = np.abs(np.asarray(self.curvature))
+        s = np.asarray(self.s)
+        n = self._n
+        if self.loop and 2.0 * w >= self.length:
+            return np.full(n, float(k.max()))
+        if self.loop:  # the lap before and after this one (the end sample is the start's twin)
+            s_all = np.concatenate([s[:-1] - self.length, s, s[1:] + self.length])
+            k_all = np.concatenate([k[:-1], k, k[1:]])
+        else:
+            s_all, k_all = s, k
+        lo = np.searchsorted(s_all, s - w, side="left")
+        hi = np.searchsorted(s_all, s + w, side="right") - 1  # inclusive; sample i itself is inside
+        span = hi - lo + 1
+        level = np.floor(np.log2(span)).astype(np.int64)
+        out = np.empty(n)
+        cur = k_all.copy()  # cur[i] = max of k_all[i : i + 2^j]
+        j = 0
+        while True:
+            sel = np.flatnonzero(level == j)
+            if sel.size:
+                out[sel] = np.maximum(cur[lo[sel]], cur[hi[sel] - (1 << j) + 1])
+            if j >= int(level.max()):
+                return out
+            step = 1 << j
+            cur = np.maximum(cur[:-step], cur[step:]) if cur.size > step else cur
+            j += 1
+
     def project(self, x: float, y: float, heading: Optional[float] = None, *,
                 s_hint: Optional[float] = None, window: float = DEFAULT_WINDOW_M) -> Projection:
         """Project a pose onto the path: nearest point, signed lateral error, yaw error, curvature.

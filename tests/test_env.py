@@ -660,6 +660,59 @@ def test_the_quadratic_lateral_term_charges_decimetres_as_their_square():
         make({"reward_lateral_peak_scale_m": 0.0})
 
 
+def test_the_turn_scale_bends_the_lateral_term_later_near_the_limit():
+    """``reward_lateral_turn_scale_m`` e_turn: the lateral term bends at e0 (e_turn / e0)^r, r the
+    largest absolute curvature within ``reward_turn_window_m`` over the car's max, at most 1. Off (0,
+    the default) and at e_turn = e0 the rewards are the plain ones to the last bit."""
+    def run(config):
+        env = make({"track": "paper", "speed_limit_kph": 15, "policy_frequency": 20, **config})
+        _, info = env.reset(seed=0)
+        out = []
+        while info["s"] < 60.0:  # past paper's first 6 m turn (at 40-50 m)
+            _, reward, term, trunc, info = env.step(simple_tracker(env, info, lookahead=3.0))
+            assert not (term or trunc)
+            out.append((reward, info["reward_terms"]["lateral"], info["s"], info["lateral_error"]))
+        return env.unwrapped, out
+
+    _, plain = run({})
+    _, same = run({"reward_lateral_turn_scale_m": 0.001})
+    assert same == plain
+    u, turned = run({"reward_lateral_turn_scale_m": 0.01, "reward_turn_window_m": 2.0})
+    k = u.path.max_abs_curvature_within(2.0)
+    seen = set()
+    for (_, lat0, s, e), (_, lat, s2, e2) in zip(plain, turned):
+        r = min(1.0, float(np.interp(s2, u.path.s, k)) / u.vehicle_params.max_curvature)
+        e0 = 0.001 * 10.0 ** r
+        assert lat == pytest.approx(min(1.0, math.log1p((e2 / e0) ** 2) / math.log1p((2.0 / e0) ** 2)), rel=1e-12)
+        seen.add(round(r, 1))
+    assert {0.0, 0.9} <= seen  # a straight (e0) and the 6 m turn near the 5.6 m limit
+    with pytest.raises(ValueError, match="reward_lateral_turn_scale_m"):
+        make({"reward_lateral_turn_scale_m": 5e-5})
+    with pytest.raises(ValueError, match="reward_turn_window_m"):
+        make({"reward_turn_window_m": -1.0})
+
+
+def test_the_windowed_curvature_maximum_is_the_brute_force_one():
+    """``ReferencePath.max_abs_curvature_within``: per sample the max |k| within the window, wrapping a
+    closed lap round, stopping at an open path's ends."""
+    from envs.path import ReferencePath
+    rng = np.random.default_rng(3)
+    s = np.cumsum(rng.uniform(0.05, 0.5, 400))
+    k = rng.normal(0.0, 0.1, s.size)
+    k[-1] = k[0]  # a closed lap's end sample is its start's twin
+    for loop in (False, True):
+        path = ReferencePath.from_arrays(s, np.cos(s), np.sin(s), s, k, loop=loop)
+        sp, kp, length = np.asarray(path.s), np.abs(k), path.length
+        for w in (0.0, 0.3, 2.0, 17.0, 1e3):
+            d = np.abs(sp[:, None] - sp[None, :])
+            if loop:
+                d = np.minimum(d, length - d)
+            brute = np.where(d <= w, kp[None, :], 0.0).max(axis=1)
+            assert np.array_equal(path.max_abs_curvature_within(w), brute), (loop, w)
+    with pytest.raises(ValueError, match="half_width_m"):
+        path.max_abs_curvature_within(float("nan"))
+
+
 def test_the_preview_goes_round_a_closed_lap(tmp_path):
     """Near the finish of a lap the observation's preview shows the start, as ReferencePath.interpolate does."""
     a = np.linspace(0.0, 2 * math.pi, 120, endpoint=False)

@@ -194,10 +194,15 @@ def pool(roads: Sequence[Mapping[str, Any]]) -> Dict[str, float]:
 def validation_reward() -> Dict[str, Any]:
     """The reward keys of the env's default config, which :func:`validate`'s ``mean_step_reward`` is
     measured under. Sidecars record them (``validation_reward``), so a learning curve measured under
-    another reward is known as such (:func:`train.curves.rank_check`)."""
+    another reward is known as such (:func:`train.curves.rank_check`). The near-limit turn scale's two
+    keys count only when it is on (``reward_lateral_turn_scale_m`` > 0): off, the reward is the one
+    before they existed, to the last bit, and so are the curves recorded then."""
     from envs.config import ENV_CONFIG
 
-    return {k: v for k, v in ENV_CONFIG.defaults().items() if k.startswith("reward_")}
+    keys = {k: v for k, v in ENV_CONFIG.defaults().items() if k.startswith("reward_")}
+    if not keys["reward_lateral_turn_scale_m"]:
+        del keys["reward_lateral_turn_scale_m"], keys["reward_turn_window_m"]
+    return keys
 
 
 def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequence[int] = VALIDATION_SEEDS,
