@@ -705,8 +705,13 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
                 times={"wall_s": times["wall_s"] + best["wall_before"], "cpu_s": times["cpu_s"]})
     sidecar = common.save_model(model.policy, weights, meta)
-    log(f"[4/4] saved {weights}: kept the policy of {best.get('timesteps')} steps "
-        f"(validation RMS lateral {best.get('rms_lateral_m', float('nan')):.4f} m), {meta['times']['wall_s']:.0f} s")
+    if best.get("timesteps") is None:  # no checkpoint passed the rule (e.g. none completed every road)
+        log(f"[4/4] saved {weights}: no checkpoint passed the {selection} rule (none completed every validation "
+            f"road it needs), so this is the last policy, of {int(model.num_timesteps)} steps; the sidecar's "
+            f"kept.timesteps is null. {meta['times']['wall_s']:.0f} s")
+    else:
+        log(f"[4/4] saved {weights}: kept the policy of {best['timesteps']} steps "
+            f"(validation RMS lateral {best['rms_lateral_m']:.4f} m), {meta['times']['wall_s']:.0f} s")
     return sidecar
 
 
