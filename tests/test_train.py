@@ -823,6 +823,17 @@ def test_models_are_shipped_for_every_agent_and_three_seeds():
                 assert meta["settings"]["timesteps"] == ppo.AGENTS[agent]["timesteps"], (agent, seed)
 
 
+def test_the_shipped_curves_were_measured_under_the_present_reward():
+    """So the rank check ranks their checkpoints (a reward key added off by default must not make them
+    look measured under another reward: :func:`train.common.validation_reward` leaves such keys out)."""
+    now = common.validation_reward()
+    assert "reward_lateral_turn_scale_m" not in now and "reward_turn_window_m" not in now  # off by default
+    for agent in AGENTS:
+        for seed in shipped_seeds(agent):
+            meta = json.loads(model_paths(agent, seed)[1].read_text())
+            assert meta["validation_reward"] == now, (agent, seed)
+
+
 @pytest.mark.parametrize("agent, seed", [(a, k) for a in AGENTS for k in range(3)])
 def test_every_shipped_model_loads_acts_deterministically_and_completes_paper(agent, seed):
     env = common.make_env({"track": "paper", "speed_limit_kph": 10})
