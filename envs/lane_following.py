@@ -101,7 +101,7 @@ class LaneFollowingEnv(gym.Env):
     (terms ``alive``, ``lateral``, ``yaw``, ``steering_rate``, ``lateral_peak``; weights
     :attr:`reward_weights`, which sum to at most 1, so r is in [0, 1] on the road; w_peak is 0 by
     default, a quadratic charge on decimetre errors for experiments: docs/learning.md; with
-    ``reward_lateral_turn_scale_m`` e_turn, 0 by default, e0 rises geometrically towards e_turn as
+    ``reward_lateral_turn_scale_m`` e_turn, 0 by default, e0 moves geometrically towards e_turn as
     the largest |curvature| within ``reward_turn_window_m`` of the car nears the car's limit, so a
     centimetre off the line costs less around near-limit turns, also for experiments), and r = -``reward_offroad_penalty`` on the
     step that leaves the road (term ``offroad``). The log shape keeps the reward sensitive to
@@ -224,7 +224,7 @@ class LaneFollowingEnv(gym.Env):
         e_turn = float(c["reward_lateral_turn_scale_m"])
         self._turn_ratio = e_turn / e0 if e_turn > 0.0 else None  # e_turn / e0, or None: e0 everywhere
         self._turn_window = float(c["reward_turn_window_m"])
-        self._turn_kappa = None  # per path sample, max |curvature| within the window (set by reset)
+        self._turn_kappa = None  # per path sample, max |curvature| within the window (set per path by _rewards)
         self._turn_kappa_path = None
         self._pos_noise = float(c["position_noise_std"])
         self._head_noise = float(c["heading_noise_std"])
@@ -325,9 +325,6 @@ class LaneFollowingEnv(gym.Env):
             if self._redrawn is None:
                 self._fixed_profile = profile
         self.speed_profile = profile
-        if self._turn_ratio is not None and self._turn_kappa_path is not self.path:
-            self._turn_kappa = self.path.max_abs_curvature_within(self._turn_window)
-            self._turn_kappa_path = self.path
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
         x0, y0, h0, _ = self.path.interpolate(0.0)
         off, yaw_off = self._start_offset
@@ -416,8 +413,11 @@ class LaneFollowingEnv(gym.Env):
         """
         proj = self._proj
         e0, le, psi0, ly = self._reward_scales
-        if self._turn_ratio is not None:  # e0 rises towards e_turn as the turn nears the car's limit
+        if self._turn_ratio is not None:  # e0 moves towards e_turn as the turn nears the car's limit
             path = self.path
+            if self._turn_kappa_path is not path:  # once per path (a redrawn road, or after configure)
+                self._turn_kappa = path.max_abs_curvature_within(self._turn_window)
+                self._turn_kappa_path = path
             kappa = float(np.interp(proj.s, path.s, self._turn_kappa))
             e0 = e0 * self._turn_ratio ** min(1.0, kappa / self._kmax)
             le = math.log1p((self._emax / e0) ** 2)

@@ -490,7 +490,8 @@ class ReferencePath:
     def max_abs_curvature_within(self, half_width_m: float) -> np.ndarray:
         """Per sample i, the largest |curvature| of the samples within ``half_width_m`` of arc
         length (1/m, shape (N,)): max |k_j| over |s_j - s_i| <= w. A closed lap (``loop``) wraps
-        round; an open path's window stops at its ends. O(N log N): a range-maximum query by
+        round (its end sample and its start, one point, count as one: the larger of their two
+        curvatures); an open path's window stops at its ends. O(N log N): a range-maximum query by
         doubling (the window's max is that of two overlapping spans of 2^j samples), one level at
         a time, so memory stays O(N).
         """
@@ -503,6 +504,7 @@ class ReferencePath:
         if self.loop and 2.0 * w >= self.length:
             return np.full(n, float(k.max()))
         if self.loop:  # the lap before and after this one (the end sample is the start's twin)
+            k[0] = k[-1] = max(k[0], k[-1])
             s_all = np.concatenate([s[:-1] - self.length, s, s[1:] + self.length])
             k_all = np.concatenate([k[:-1], k, k[1:]])
         else:

@@ -697,13 +697,12 @@ def test_the_windowed_curvature_maximum_is_the_brute_force_one():
     closed lap round, stopping at an open path's ends."""
     from envs.path import ReferencePath
     rng = np.random.default_rng(3)
-    s = np.cumsum(rng.uniform(0.05, 0.5, 400))
-    k = rng.normal(0.0, 0.1, s.size)
-    k[-1] = k[0]  # a closed lap's end sample is its start's twin
-    for loop in (False, True):
+    for n, loop in ((400, False), (400, True), (2, False), (2, True), (3, True)):
+        s = np.cumsum(rng.uniform(0.05, 0.5, n))
+        k = rng.normal(0.0, 0.1, n)
         path = ReferencePath.from_arrays(s, np.cos(s), np.sin(s), s, k, loop=loop)
         sp, kp, length = np.asarray(path.s), np.abs(k), path.length
-        for w in (0.0, 0.3, 2.0, 17.0, 1e3):
+        for w in (0.0, 0.3, 2.0, 17.0, length / 2, 1e3):
             d = np.abs(sp[:, None] - sp[None, :])
             if loop:
                 d = np.minimum(d, length - d)
@@ -711,6 +710,20 @@ def test_the_windowed_curvature_maximum_is_the_brute_force_one():
             assert np.array_equal(path.max_abs_curvature_within(w), brute), (loop, w)
     with pytest.raises(ValueError, match="half_width_m"):
         path.max_abs_curvature_within(float("nan"))
+
+
+def test_the_turn_scale_follows_each_redrawn_road_and_a_new_window():
+    """The windowed curvature is the present path's: redrawn roads each get theirs, and so does a
+    ``configure`` (even before the next reset)."""
+    env = make({"track": "random", "reward_lateral_turn_scale_m": 0.01})
+    u = env.unwrapped
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        env.step(np.zeros(1, np.float32))
+        assert np.array_equal(u._turn_kappa, u.path.max_abs_curvature_within(3.0))
+    u.configure({"reward_turn_window_m": 10.0})
+    env.step(np.zeros(1, np.float32))
+    assert np.array_equal(u._turn_kappa, u.path.max_abs_curvature_within(10.0))
 
 
 def test_the_preview_goes_round_a_closed_lap(tmp_path):
