@@ -78,6 +78,7 @@ def shipped_seeds(agent: str, directory: Optional[PathLike] = None) -> List[int]
 
 
 def sha256_file(path: PathLike) -> str:
+    """A file's SHA-256 (64 hex digits), read in 1 MiB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):

@@ -50,6 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
+from agents.learned import sha256_file
 from eval import io, metrics, outputs
 from eval.plan import MAX_SEEDS, RESERVED_KEYS, SCENARIOS, Plan, TrackSpec, parse_overrides, parse_value, plan_comparison
 
@@ -296,21 +297,12 @@ class SweepPlan:
         return [a.key for a in self.axes] + [k for k in self.overrides if k not in {a.key for a in self.axes}]
 
 
-def _file_sha256(path: str) -> str:
-    """A file's SHA-256, read in blocks."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _track_descriptor(track: Any) -> Any:
     """What a run id records of a track: its name; a CSV's path and content hash; an array's points.
     :func:`plan_sweep` computes it once per track, not once per run."""
     if isinstance(track, str):
         if os.path.isfile(track):
-            return {"path": track, "sha256": _file_sha256(track)}
+            return {"path": track, "sha256": sha256_file(track)}
         return track
     return {"array": io.json_safe(getattr(track, "tolist", lambda: track)())}
 
@@ -321,7 +313,7 @@ _COMPUTE: Any = object()
 
 def _model_digest(controller: str, controller_kwargs: Mapping[str, Any]) -> Optional[str]:
     """The SHA-256 of a learned controller's model file (None for the classical controllers)."""
-    from agents.learned import CONTROLLERS, model_paths, sha256_file
+    from agents.learned import CONTROLLERS, model_paths
 
     path = controller_kwargs.get("model_path")
     if path is None and controller in CONTROLLERS:

@@ -150,8 +150,8 @@ def test_a_csv_track_is_hashed_once_per_plan_not_once_per_run(tmp_path, monkeypa
     track = tmp_path / "t.csv"
     track.write_text("0,0\n50,0\n100,0\n")
     read = []
-    real = sweep._file_sha256
-    monkeypatch.setattr(sweep, "_file_sha256", lambda p: read.append(p) or real(p))
+    real = sweep.sha256_file
+    monkeypatch.setattr(sweep, "sha256_file", lambda p: read.append(p) or real(p))
     runs = _plan(["comm_delay_s=0,0.05,0.1"], tracks=[str(track)], seeds=(0, 1)).runs
     assert len(runs) == 6 and len({r.run_id for r in runs}) == 6 and len(read) == 1
     assert runs[0].run_id == sweep.run_id(runs[0].controller, dict(runs[0].controller_kwargs), runs[0].track_label,
