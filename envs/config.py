@@ -103,7 +103,7 @@ ENV_CONFIG = Schema([
                                    "observation) (m)", lo=0.0, hi=10.0),
     Key("heading_noise_std", 0.0, "std of the noise on the heading the controllers see (rad)", lo=0.0, hi=math.pi),
     Key("max_lateral_error_m", 2.0, "|lateral error| that ends the episode (m); the drawn lane is twice as wide",
-        lo=0.0, hi=1000.0, lo_open=True),
+        lo=0.01, hi=1000.0),
     Key("initial_lateral_offset_m", 0.0, "start this far left of the path start (m)", lo=-1000.0, hi=1000.0),
     Key("initial_yaw_offset_rad", 0.0, "start with this heading error (rad)", lo=-math.pi, hi=math.pi),
     Key("reward_lateral_weight", 0.8, "w_lat, weight of the lateral-error term (weights sum to at most 1)",

@@ -167,6 +167,8 @@ class LaneFollowingEnv(gym.Env):
         self.road = None
         self._hw_vehicle = None
         self.path: Optional[ReferencePath] = None
+        self._needs_reset = True
+        self._built = False
         self.configure({**(config or {}), **kwargs})
         self.reset()
 
@@ -179,7 +181,10 @@ class LaneFollowingEnv(gym.Env):
         return ENV_CONFIG.defaults()
 
     def configure(self, config: Dict[str, Any]) -> None:
-        """Merge ``config`` into the current config, validate it and rebuild the env (call before reset).
+        """Merge ``config`` into the current config, validate it and rebuild the env; ``reset()`` next.
+
+        The rebuild starts a new car and servo, so :meth:`step` refuses to run until the next
+        :meth:`reset`. A config that fails leaves the env's config as it was.
 
         Raises:
             ValueError: an unknown key (the message lists the valid ones) or a bad value (names the key).
@@ -191,8 +196,17 @@ class LaneFollowingEnv(gym.Env):
         merged.update(copy.deepcopy({k: v for k, v in config.items() if k != "track"}))
         if "track" in config:
             merged["track"] = config["track"]
-        self.config = ENV_CONFIG.validate(merged)
-        self._build()
+        validated = ENV_CONFIG.validate(merged)  # a bad value fails here, with nothing changed
+        previous, self.config = self.config, validated
+        self._needs_reset = True
+        try:
+            self._build()
+        except Exception:  # e.g. a track that does not load: rebuild the env of the config before
+            self.config = previous
+            if self._built:
+                self._build()
+            raise
+        self._built = True
 
     def _build(self) -> None:
         c = self.config
@@ -309,6 +323,7 @@ class LaneFollowingEnv(gym.Env):
                              "instead (gym.make('lane-following-v0', config={...}))")
         super().reset(seed=seed)
         c = self.config
+        self._needs_reset = False
         self._draw_plant()
         if self._redrawn is not None:
             self.path = self._redrawn.build(int(self.np_random.integers(2 ** 31 - 1)),
@@ -348,6 +363,8 @@ class LaneFollowingEnv(gym.Env):
         return self._observation(), self._info()
 
     def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("configure() rebuilt the env: call reset() before step()")
         raw = np.asarray(action)
         if raw.dtype.kind not in "fiu":  # refuse strings, bools, complex and objects rather than convert them
             raise ValueError(f"action must be a real number (a steering fraction), got {action!r} "

@@ -859,7 +859,7 @@ def multiples_table(results: Mapping[str, Any], objective: str = "rms", director
 
 
 def _main(args: argparse.Namespace) -> int:
-    from eval.plan import check_overrides, check_speeds, parse_overrides, resolve_track
+    from eval.plan import check_env_config, check_overrides, check_speeds, parse_overrides, resolve_track
     parser: argparse.ArgumentParser = args._bound_parser
     if args.multiples:
         try:
@@ -881,6 +881,12 @@ def _main(args: argparse.Namespace) -> int:
         speeds = list(dict.fromkeys(check_speeds(args.speeds or [10, 15, 20])))
         overrides = parse_overrides(args.overrides)
         check_overrides(overrides, tracks[0][1], speeds[0])
+        for label, track in tracks:
+            for speed in speeds:
+                try:
+                    check_env_config(track, speed, overrides)
+                except (ValueError, TypeError) as exc:
+                    raise ValueError(f"bad env config on {label} at {speed:g} km/h: {exc}") from None
         check_bound_config(overrides)
     except ValueError as exc:
         parser.error(str(exc))  # usage and message, exit status 2, nothing solved

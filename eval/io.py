@@ -38,6 +38,26 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
+def check_writable_folder(folder: PathLike, option: str, shown: PathLike | None = None) -> None:
+    """``ValueError`` naming ``option`` and ``shown`` (default ``folder``) unless a file can be written
+    in ``folder``, or, if it does not exist yet, in its nearest existing ancestor (where it would be
+    made). The check writes and deletes one temporary file there, because permission bits do not tell
+    (``/proc`` looks writable to root)."""
+    folder = Path(folder)
+    shown = folder if shown is None else shown
+    probe = folder.resolve()
+    while not probe.exists():
+        probe = probe.parent
+    try:
+        if not probe.is_dir():
+            raise NotADirectoryError(str(probe))
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{option} {str(shown)!r}: {str(probe)!r} is not a writable folder "
+                         f"({type(exc).__name__})") from None
+
+
 def _fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)

@@ -24,7 +24,7 @@ import shutil
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
 
-from eval.io import process_alive, remove_stale_temporaries, write_csv, write_json, write_rows_csv, write_text
+from eval.io import check_writable_folder, process_alive, remove_stale_temporaries, write_csv, write_json, write_rows_csv, write_text
 
 #: Files whose presence marks a folder as a comparison's (so it may be replaced as a whole).
 MARKER = "results.json"
@@ -65,12 +65,7 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
     if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
         raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
                          f"(no {marker}); choose a new or empty folder")
-    parent = out.resolve().parent
-    probe = parent
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK):
-        raise ValueError(f"--out {str(out)!r}: {str(probe)!r} is not a writable folder")
+    check_writable_folder(out.resolve().parent, "--out", out)  # the output is staged beside it
     return out
 
 

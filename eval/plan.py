@@ -171,6 +171,16 @@ def check_overrides(overrides: Mapping[str, Any], track: Any, speed_kph: float) 
     return shape
 
 
+def check_env_config(track: Any, speed_kph: float, overrides: Mapping[str, Any]) -> None:
+    """``ValueError`` if the env config of one run is bad: every key's bounds and every cross-check
+    (e.g. ``initial_speed_kph`` against this speed), and the vehicle parameters, without building
+    the env (cheap enough to call for every track and speed of a plan)."""
+    from envs.config import ENV_CONFIG
+    from envs.vehicle import VehicleParams
+
+    VehicleParams.from_config(ENV_CONFIG.validate({**ENV_CONFIG.defaults(), **env_config(track, speed_kph, overrides)}))
+
+
 def check_model_seeds(names: Sequence[str], model_seeds: Optional[Sequence[int]],
                       observation_shape: Tuple[int, ...]) -> Dict[str, List[Optional[int]]]:
     """``{controller: [model seed, ...]}``: the training seeds of each learned agent (default: every
@@ -275,6 +285,11 @@ def plan_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
         per_track[label] = {**overrides, **extra}
         if extra:
             check_overrides(per_track[label], track, speeds[0])
+        for speed in speeds:  # the cross-checks that depend on the speed, before any run
+            try:
+                check_env_config(track, speed, per_track[label])
+            except (ValueError, TypeError) as exc:
+                raise ValueError(f"bad env config on {label} at {speed:g} km/h: {exc}") from None
     specs: List[RunSpec] = []
     for label, track in resolved:
         for speed in speeds:

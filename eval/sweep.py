@@ -52,7 +52,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from agents.learned import sha256_file
 from eval import io, metrics, outputs
-from eval.plan import MAX_SEEDS, RESERVED_KEYS, SCENARIOS, Plan, TrackSpec, parse_overrides, parse_value, plan_comparison
+from eval.plan import (MAX_SEEDS, RESERVED_KEYS, SCENARIOS, Plan, TrackSpec, check_env_config, parse_overrides,
+                       parse_value, plan_comparison)
 
 #: Bump when a change of code or format makes stored runs wrong: it is part of every run id.
 FORMAT_VERSION = 1
@@ -362,10 +363,6 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
             chosen controller's ``config_range``), an unknown controller parameter or a bad value
             of one, a key swept twice, more than :data:`MAX_RUNS` runs. Nothing has run yet.
     """
-    from envs.config import ENV_CONFIG
-    from envs.vehicle import VehicleParams
-    from eval.runner import env_config
-
     overrides = dict(overrides or {})
     axes = [parse_grid(g) if isinstance(g, str) else g for g in grid]
     seen: Dict[str, int] = {}
@@ -396,8 +393,7 @@ def plan_sweep(grid: Sequence[Union[str, Axis]] = (), tracks: Sequence[TrackSpec
         for o in full:
             for speed in base.speeds_kph:
                 try:
-                    VehicleParams.from_config(ENV_CONFIG.validate({**ENV_CONFIG.defaults(),
-                                                                  **env_config(track, speed, o)}))
+                    check_env_config(track, speed, o)
                 except (ValueError, TypeError) as exc:
                     shown = {k: o[k] for k in o if k in seen} or o
                     raise ValueError(f"bad env config at grid point {shown}: {exc}") from None

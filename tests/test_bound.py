@@ -118,6 +118,7 @@ def test_solver_failure_is_a_failure_not_a_bound(tmp_path, monkeypatch, capsys):
     ["--max-cpu-time", "1e12"],
     ["--max-cpu-time", "nan"],
     ["--max-iter", "1" + "0" * 400],  # past a float: refused, not an OverflowError
+    ["--speeds", "20", "10", "--set", "initial_speed_kph=15"],  # bad only at the second speed
 ])
 def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
     def must_not_solve(*args, **kwargs):

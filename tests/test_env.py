@@ -561,6 +561,7 @@ def test_random_track_without_bends_draws_straights_and_arcs_only():
     ({"track": np.array([[0.0, 0.0]])}, "track"),
     ({"centering_position": 3}, "centering_position"),
     ({"max_lateral_error_m": "2"}, "max_lateral_error_m"),
+    ({"max_lateral_error_m": 1e-170}, "max_lateral_error_m"),  # the lateral term's log scale would be 0
 ])
 def test_bad_config_values(config, key):
     with pytest.raises(ValueError, match=key):
@@ -714,7 +715,7 @@ def test_the_windowed_curvature_maximum_is_the_brute_force_one():
 
 def test_the_turn_scale_follows_each_redrawn_road_and_a_new_window():
     """The windowed curvature is the present path's: redrawn roads each get theirs, and so does a
-    ``configure`` (even before the next reset)."""
+    ``configure``."""
     env = make({"track": "random", "reward_lateral_turn_scale_m": 0.01})
     u = env.unwrapped
     for seed in (0, 1):
@@ -722,8 +723,30 @@ def test_the_turn_scale_follows_each_redrawn_road_and_a_new_window():
         env.step(np.zeros(1, np.float32))
         assert np.array_equal(u._turn_kappa, u.path.max_abs_curvature_within(3.0))
     u.configure({"reward_turn_window_m": 10.0})
+    env.reset(seed=1)
     env.step(np.zeros(1, np.float32))
     assert np.array_equal(u._turn_kappa, u.path.max_abs_curvature_within(10.0))
+
+
+def test_configure_wants_a_reset_and_a_failed_one_changes_nothing():
+    """``configure`` rebuilds the car, so a step before the next reset is refused, not driven from
+    the origin; a config that fails (a bad value, or a track that does not load) leaves the config
+    as it was, and the env resets and steps as before."""
+    env = make({"track": "random"})
+    u = env.unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(1, np.float32))
+    u.configure({"reward_turn_window_m": 5.0})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(1, np.float32))
+    before = dict(u.config)
+    for bad in ({"track": "no-such-track", "policy_frequency": 20}, {"policy_frequency": 0}):
+        with pytest.raises(ValueError, match="track|policy_frequency"):
+            u.configure(bad)
+        assert u.config == before
+    env.reset(seed=0)
+    _, reward, *_ = env.step(np.zeros(1, np.float32))
+    assert math.isfinite(reward) and u.config["policy_frequency"] == before["policy_frequency"]
 
 
 def test_the_preview_goes_round_a_closed_lap(tmp_path):

@@ -178,6 +178,8 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     (["--seeds", "0"], ["--seeds"]),
     (["--jobs", "100000"], ["--jobs 100000: at most", "per CPU"]),  # a worker each would fill the memory
     (["--set", "comm_delay_s=" + "[" * 50_000 + "]" * 50_000], ["nested too deeply"]),  # not a RecursionError
+    # a cross-check that fails only at the second speed, found before the first speed runs
+    (["--speeds", "20", "10", "--set", "initial_speed_kph=15"], ["at 10 km/h", "initial_speed_kph"]),
 ])
 def test_bad_arguments_exit_2_before_running(argv, expected, tmp_path, capsys):
     out = tmp_path / "out"

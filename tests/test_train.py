@@ -6,6 +6,7 @@ Training here is only a smoke run: a few thousand steps with validation episodes
 import json
 import os
 import pickle
+import re
 import subprocess
 import sys
 import zipfile
@@ -519,6 +520,27 @@ def test_training_refuses_bad_settings(tmp_path, monkeypatch):
         common.train_env_config({"randomize": {"wheelbase_m": [2, 3]}})
 
 
+def test_training_checks_its_paths_seed_and_env_before_building_anything(tmp_path, monkeypatch):
+    """An unwritable --out, --checkpoint-dir or --tensorboard-log, a file that is not a checkpoint, a
+    track that does not load, a bad seed or warm-up: each a ValueError naming it, before a model is built."""
+    def must_not_build(*args, **kwargs):
+        raise AssertionError("a model was built despite a bad argument")
+
+    monkeypatch.setattr(ppo, "build_model", must_not_build)
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"not a checkpoint")
+    (tmp_path / "a-file").write_text("")
+    for kwargs, says in (({"out": "/proc/nope/x.pt"}, "--out '/proc/nope/x.pt': '/proc' is not a writable folder"),
+                         ({"out": str(tmp_path)}, "is a folder"),
+                         ({"checkpoint_dir": str(tmp_path / "a-file" / "c")}, "--checkpoint-dir"),
+                         ({"tensorboard_log": "/proc/nope"}, "--tensorboard-log"),
+                         ({"resume": str(garbage)}, "not a checkpoint written by python -m train"),
+                         ({"config": {"track": "no-such-track"}}, "track"),
+                         ({"seed": -1}, "--seed"), ({"critic_warmup": -5}, "critic_warmup")):
+        with pytest.raises(ValueError, match=re.escape(says) if "'" in says else says):
+            ppo.train("ppo", **{"timesteps": 10, "out": str(tmp_path / "m.pt"), "progress": False, **QUIET, **kwargs})
+
+
 def test_train_cli_errors_exit_2(tmp_path, capsys):
     from train.__main__ import main
     for argv, says in ((["ppo", "--out", str(tmp_path / "m.zip")], ".pt"), (["bc", "--epochs", "0"], "epochs"),
@@ -665,7 +687,9 @@ def test_a_checkpoint_write_cleans_up_a_killed_one(tmp_path):
     model = bc.build_ppo(0)
     ppo.save_checkpoint(model, tmp_path / "ppo_seed0_last.pt", [], {})
     assert not stale.exists() and (tmp_path / "ppo_seed0_last.pt").is_file()
-    assert ppo.load_checkpoint(model, tmp_path / "ppo_seed0_last.pt") is not None
+    checkpoint = ppo.read_checkpoint(tmp_path / "ppo_seed0_last.pt")
+    assert checkpoint["curve"] == [] and checkpoint["num_timesteps"] == int(model.num_timesteps)
+    ppo.load_checkpoint(model, checkpoint, tmp_path / "ppo_seed0_last.pt")
 
 
 def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path):
@@ -714,7 +738,7 @@ def test_model_files_sidecars_and_checkpoints_over_the_size_bound_are_refused_un
     with pytest.raises(ValueError, match=r"model file .*m.pt' is over 16 bytes"):
         load_model(weights)
     with pytest.raises(ValueError, match=r"checkpoint .*m.pt' is over 16 bytes"):
-        ppo.load_checkpoint(None, weights)
+        ppo.read_checkpoint(weights)
 
 
 def test_a_crafted_sb3_zip_is_refused_without_trust(tmp_path):

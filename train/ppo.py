@@ -239,7 +239,7 @@ def agent_env_config(settings: Mapping[str, Any], config: Optional[Mapping[str, 
     """The agent's training env: the YAML's, then the agent's ``env`` keys and extra ``randomize`` ranges
     (:data:`AGENTS`), then, for training env ``env_index``, its entry of the agent's ``env_mix``
     (:func:`check_env_mix`; none for ``env_index=None``, the config the envs share), then ``config``
-    (validated), which so sets a key in every env (:func:`check_mix_envs` refuses one that the mix also
+    (validated), which so sets a key in every env (:func:`check_train_envs` refuses one that the mix also
     sets). A ``randomize`` in ``config`` changes the ranges it
     names and keeps the others (a range ``[x, x]`` fixes a key at ``x``)."""
     base = common.train_env_config()
@@ -278,12 +278,25 @@ def check_env_mix(mix: Any, n_envs: int) -> List[Dict[str, Any]]:
     return out
 
 
-def check_mix_envs(agent: str, settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> None:
-    """Build one env per entry of ``settings["env_mix"]``; ``ValueError`` naming the entry if its config
-    is bad (a key, a value, a track that does not load), if its observation or action space differs
-    from the shared config's, if ``config`` (``--env-set``) sets a key that an entry sets too (one of
-    them would be ignored), or, for ``residual-ppo``, if an entry changes the policy or simulation
-    rate (the expert and its correction period run at one rate in training and evaluation)."""
+def check_train_envs(agent: str, settings: Mapping[str, Any], config: Optional[Mapping[str, Any]] = None) -> None:
+    """Build the training env of the shared config once, then one per entry of ``settings["env_mix"]``;
+    ``ValueError`` if the shared config is bad (a key, a value, a track that does not load: ``--env-set``),
+    naming the entry if an entry's is, if its observation or action space differs from the shared
+    config's, if ``config`` (``--env-set``) sets a key that an entry sets too (one of them would be
+    ignored), or, for ``residual-ppo``, if an entry changes the policy or simulation rate (the expert
+    and its correction period run at one rate in training and evaluation)."""
+
+    def spaces(env_config):
+        env = common.make_env(env_config)
+        try:
+            return env.observation_space.shape, env.action_space.shape
+        finally:
+            env.close()
+
+    try:
+        shared = spaces(agent_env_config(settings, config))
+    except (TypeError, KeyError, OSError) as exc:
+        raise ValueError(f"the training env (--env-set): {exc}") from None
     mix = settings.get("env_mix") or ()
     if not mix:
         return
@@ -296,14 +309,6 @@ def check_mix_envs(agent: str, settings: Mapping[str, Any], config: Optional[Map
         raise ValueError(f"env_mix sets {', '.join(rates)}: residual-ppo's expert and correction period run at "
                          f"one rate in every env (--env-set)")
 
-    def spaces(env_config):
-        env = common.make_env(env_config)
-        try:
-            return env.observation_space.shape, env.action_space.shape
-        finally:
-            env.close()
-
-    shared = spaces(agent_env_config(settings, config))
     for i, entry in enumerate(mix):
         try:
             got = spaces(agent_env_config(settings, config, i))
@@ -570,28 +575,76 @@ def save_checkpoint(model, path: Path, curve, best) -> None:
     atomic_write(path, lambda fh: fh.write(buf.getvalue()), binary=True)
 
 
-def load_checkpoint(model, path: Path):
+#: What :func:`save_checkpoint` writes; a file without one of these is not a checkpoint of a run.
+CHECKPOINT_KEYS = ("policy", "optimizer", "num_timesteps", "curve_json", "best_json", "best_state")
+
+
+def read_checkpoint(path: Path) -> Dict[str, Any]:
+    """A checkpoint of :func:`save_checkpoint`, read weights-only, before any model is built: its
+    ``payload`` (the tensors), ``curve`` and ``best`` (the run's record, ``best["state"]`` the kept
+    weights) and ``num_timesteps``. ``ValueError`` naming the file if it is missing, over
+    :data:`agents.learned.MAX_MODEL_BYTES`, not loadable weights-only, or not a checkpoint."""
     import torch
 
     from agents.learned import MAX_MODEL_BYTES
 
-    if not Path(path).is_file():
+    path = Path(path)
+    if not path.is_file():
         raise ValueError(f"checkpoint {str(path)!r} not found")
-    if Path(path).stat().st_size > MAX_MODEL_BYTES:
+    if path.stat().st_size > MAX_MODEL_BYTES:
         raise ValueError(f"checkpoint {str(path)!r} is over {MAX_MODEL_BYTES} bytes")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-        model.policy.load_state_dict(payload["policy"])
-        model.policy.optimizer.load_state_dict(payload["optimizer"])
+        missing = [k for k in CHECKPOINT_KEYS if k not in payload] if isinstance(payload, dict) else CHECKPOINT_KEYS
+        if missing:
+            raise KeyError(f"it has no {', '.join(missing)}")
+        curve, best = json.loads(payload["curve_json"]), json.loads(payload["best_json"])
+        steps = int(payload["num_timesteps"])
+        if not isinstance(curve, list) or not isinstance(best, dict) or steps < 0:
+            raise TypeError("its curve, record or step count is malformed")
     except Exception as exc:
-        raise ValueError(f"cannot resume from {str(path)!r}: {type(exc).__name__}: {exc}") from None
-    model.num_timesteps = int(payload["num_timesteps"])
-    best = json.loads(payload["best_json"])
+        raise ValueError(f"cannot resume from {str(path)!r}: not a checkpoint written by python -m train "
+                         f"({type(exc).__name__}: {exc})") from None
     if "score" not in best and "rms_lateral_m" in best:  # a checkpoint written before the score was stored
         best["score"] = best["rms_lateral_m"]
     if payload["best_state"]:
         best["state"] = payload["best_state"]
-    return json.loads(payload["curve_json"]), best
+    return {"payload": payload, "curve": curve, "best": best, "num_timesteps": steps}
+
+
+def load_checkpoint(model, checkpoint: Mapping[str, Any], path: Path) -> None:
+    """Put a :func:`read_checkpoint` result's weights, optimizer and step count into ``model``;
+    ``ValueError`` if they do not fit it (a checkpoint of another agent or network)."""
+    payload = checkpoint["payload"]
+    try:
+        model.policy.load_state_dict(payload["policy"])
+        model.policy.optimizer.load_state_dict(payload["optimizer"])
+    except Exception as exc:
+        raise ValueError(f"cannot resume from {str(path)!r}: its weights do not fit this run's policy "
+                         f"({type(exc).__name__}: {exc})") from None
+    model.num_timesteps = checkpoint["num_timesteps"]
+
+
+def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, settings: Mapping[str, Any]) -> None:
+    """``ValueError`` if the run of ``checkpoint`` cannot be continued by this one: its curve's rewards,
+    its checkpoint rule, its env mix or its expert roads differ (start a new run instead)."""
+    best = checkpoint["best"]
+    if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
+        raise ValueError(f"cannot resume from {path!r}: its curve's rewards were measured under "
+                         f"{best['validation_reward']}, this version's env rewards "
+                         f"{common.validation_reward()}; start a new run")
+    # a checkpoint written before the rule was stored: residual-ppo's runs were the ones with an expert reference
+    theirs = best.get("selection", "expert_ratio" if "expert_roads" in best else "rms")
+    if theirs != selection:
+        raise ValueError(f"cannot resume from {path!r}: its run kept checkpoints by {theirs!r}, this one "
+                         f"by {selection!r} (--selection); start a new run")
+    if best.get("env_mix", []) != list(settings.get("env_mix") or []):  # none before the mix was stored
+        raise ValueError(f"cannot resume from {path!r}: its run's env_mix was {best.get('env_mix', [])}, this "
+                         f"one's {list(settings.get('env_mix') or [])} (--env-mix); start a new run")
+    if selection in SELECTIONS and len(best.get("expert_roads", ())) != SELECTIONS[selection][2]:
+        raise ValueError(f"cannot resume from {path!r}: its ratio to the expert was measured on "
+                         f"{len(best.get('expert_roads', ()))} roads, this run's {selection!r} takes it on "
+                         f"{SELECTIONS[selection][2]} (train.common); start a new run")
 
 
 def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s: Optional[float] = None,
@@ -639,8 +692,23 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         raise ValueError(f"max_wall_s must be in (0, 604800], got {settings['max_wall_s']!r}")
     if int(settings["eval_freq"]) < 1:
         raise ValueError(f"eval_freq must be >= 1, got {settings['eval_freq']!r}")
-    agent_env_config(settings, config)  # a bad env key fails here, before anything is built
-    check_mix_envs(agent, settings, config)
+    if not (isinstance(seed, int) and 0 <= seed < 2 ** 32):
+        raise ValueError(f"--seed must be an integer in [0, 2**32 - 1], got {seed!r}")
+    if int(settings.get("critic_warmup", 0)) < 0:
+        raise ValueError(f"critic_warmup must be >= 0 steps, got {settings['critic_warmup']!r}")
+    check_train_envs(agent, settings, config)  # a bad env key, value or track fails here, before anything is built
+    from eval.io import check_writable_folder
+
+    weights_out = Path(out) if out else model_paths(agent, seed)[0]
+    if weights_out.is_dir():
+        raise ValueError(f"--out {str(weights_out)!r} is a folder; name a .pt file")
+    check_writable_folder(weights_out.parent, "--out", weights_out)
+    for option, folder in (("--checkpoint-dir", checkpoint_dir), ("--tensorboard-log", tensorboard_log)):
+        if folder:
+            check_writable_folder(folder, option)
+    checkpoint = read_checkpoint(Path(resume)) if resume else None
+    if checkpoint is not None:
+        check_resume(checkpoint, resume, settings.get("selection", "rms"), settings)
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
@@ -656,24 +724,9 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     selection = settings.get("selection", "rms")
     best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection,
                             "env_mix": list(settings.get("env_mix") or [])}
-    if resume:
-        curve, best = load_checkpoint(model, Path(resume))
-        if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
-            raise ValueError(f"cannot resume from {resume!r}: its curve's rewards were measured under "
-                             f"{best['validation_reward']}, this version's env rewards "
-                             f"{common.validation_reward()}; start a new run")
-        # a checkpoint written before the rule was stored: residual-ppo's runs were the ones with an expert reference
-        theirs = best.get("selection", "expert_ratio" if "expert_roads" in best else "rms")
-        if theirs != selection:
-            raise ValueError(f"cannot resume from {resume!r}: its run kept checkpoints by {theirs!r}, this one "
-                             f"by {selection!r} (--selection); start a new run")
-        if best.get("env_mix", []) != list(settings.get("env_mix") or []):  # none before the mix was stored
-            raise ValueError(f"cannot resume from {resume!r}: its run's env_mix was {best.get('env_mix', [])}, this "
-                             f"one's {list(settings.get('env_mix') or [])} (--env-mix); start a new run")
-        if selection in SELECTIONS and len(best.get("expert_roads", ())) != SELECTIONS[selection][2]:
-            raise ValueError(f"cannot resume from {resume!r}: its ratio to the expert was measured on "
-                             f"{len(best.get('expert_roads', ()))} roads, this run's {selection!r} takes it on "
-                             f"{SELECTIONS[selection][2]} (train.common); start a new run")
+    if checkpoint is not None:
+        load_checkpoint(model, checkpoint, Path(resume))
+        curve, best = checkpoint["curve"], checkpoint["best"]
         best["wall_before"] = curve[-1]["wall_s"] if curve else 0.0
         log(f"      resumed {resume} at {model.num_timesteps} steps")
     ckpt = Path(checkpoint_dir) if checkpoint_dir else None
@@ -689,7 +742,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     model.get_env().close()
     if "state" in best:
         model.policy.load_state_dict(best["state"])
-    weights = Path(out) if out else model_paths(agent, seed)[0]
+    weights = weights_out
     times = clock.read()
     mix = settings.get("env_mix") or []  # train_env is the shared config; train_env_mix each env's keys of the mix
     meta.update(command=command, versions=common.versions(), machine=common.machine(), hyperparams=str(common.HYPERPARAMS.name),
@@ -779,4 +832,7 @@ def main(args: argparse.Namespace) -> int:
               subproc=args.subproc, selection=args.selection, env_mix=env_mix)
     except ValueError as exc:
         args.parser.error(str(exc))
+    except OSError as exc:  # e.g. a disk that filled up during the run: no traceback, a nonzero status
+        print(f"python -m train {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     return 0
