@@ -580,14 +580,15 @@ def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
     assert env["randomize"] == {**want, "initial_lateral_offset_m": [0.0, 0.0]}
     with pytest.raises(ValueError, match="unknown config key"):
         ppo.train("ppo", timesteps=10, config={"no_such_key": 1}, progress=False, **QUIET)
+    # (residual-ppo's env mix sets the radii in a quarter of its envs, so --env-set a radius drops the mix)
     side = ppo.train("residual-ppo", 0, timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False,
                      out=str(tmp_path / "o.pt"), critic_warmup=10_000, config={"random_max_radius_m": 30.0},
-                     hyperparams={"residual_scale": 0.1, "gamma": 0.99, **SHORT_ROLLOUT}, **QUIET)
-    assert side["overrides"] == {"env": {"random_max_radius_m": 30.0},
-                                 "hyperparams": {"residual_scale": 0.1, "gamma": 0.99, **SHORT_ROLLOUT}}
-    assert side["train_env"]["random_max_radius_m"] == 30.0 and side["residual_scale"] == 0.1
-    assert side["settings"]["ppo"]["gamma"] == 0.99
-    assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.1
+                     hyperparams={"residual_scale": 0.05, "gamma": 0.99, **SHORT_ROLLOUT}, env_mix=[], **QUIET)
+    assert side["overrides"] == {"env": {"random_max_radius_m": 30.0}, "env_mix": [],
+                                 "hyperparams": {"residual_scale": 0.05, "gamma": 0.99, **SHORT_ROLLOUT}}
+    assert side["train_env"]["random_max_radius_m"] == 30.0 and side["residual_scale"] == 0.05
+    assert side["settings"]["ppo"]["gamma"] == 0.99 and side["settings"]["env_mix"] == []
+    assert make_controller("residual-ppo", model_path=str(tmp_path / "o.pt")).residual_scale == 0.05
 
 
 def test_anneal_lr_takes_the_learning_rate_linearly_to_zero_at_the_last_step():

@@ -103,7 +103,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # several times exp(log_std); at -2.5 the training return measured mostly the
                      # exploration's own errors (docs/learning.md)
                      "log_std": -3.5,
-                     "residual_scale": 0.05, **TRAIN_ENV,
+                     # at most 0.1 of full steering: at 0.05 (the recipe until the twenty-third session) the
+                     # correction's gain in turns was bounded, 0.96-0.99 of the expert held out (docs/learning.md)
+                     "residual_scale": 0.1, **TRAIN_ENV,
                      # the env, and the expert inside, at the evaluation's 100 Hz; the correction is decided
                      # every 0.05 s (20 Hz, the other agents' rate) and held in between, so the residual learns
                      # on top of the same expert it runs with (at 20 Hz the expert's 5-cycle moving average
@@ -119,7 +121,11 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      "residual_mirror": 1,
                      # its roads' arcs 5.8-20 m (not 5.8-60 m): more of the near-limit turns where a correction
                      # learned on gentle roads made the car leave `paper` at a 0.2 s delay (docs/learning.md)
-                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0}},
+                     "env": {**TRAIN_ENV["env"], "policy_frequency": 100, "random_max_radius_m": 20.0},
+                     # a quarter of the envs (0 and 4 of 8) on straights and arcs of 150-600 m, as the circuits
+                     # are made and as the straight-and-arc validation roads are drawn (other seeds), where the
+                     # expert's error is a fraction of a millimetre and a correction should stay near zero
+                     "env_mix": [{**common.STRAIGHT_ARC_CONFIG}, {}, {}, {}]},
 }
 
 
