@@ -292,6 +292,39 @@ def residual_action(expert_action: float, policy_action: float, scale: float) ->
     return 1.0 if a > 1.0 else (-1.0 if a < -1.0 else a)
 
 
+def residual_gate(observation: np.ndarray, curvature_idx: np.ndarray, gate: Optional[float]) -> float:
+    """The fraction of the residual's bound open on this cycle, in [0, 1]: ``min(1, dk / gate)``, with
+    ``dk = max_j |k_j - k_0|`` the largest change of the path curvature (in units of the car's
+    tightest, kmax, as the observation holds it) between the projection (k_0) and the pose after the
+    delay and the previews ``curvature_idx`` names (:func:`envs.lane_following.curvature_indices`).
+
+    Closed (0) where the road ahead keeps its curvature, a straight or a steady arc, which the expert
+    tracks to a fraction of a millimetre; fully open where the curvature changes by ``gate`` kmax or
+    more within the preview, where the delay makes the expert lag. ``gate`` None: always open (1), the
+    constant bound of models trained before the gate existed.
+    """
+    if gate is None:
+        return 1.0
+    k = np.asarray(observation, dtype=np.float64).reshape(-1)[curvature_idx]
+    change = float(np.max(np.abs(k[1:] - k[0])))
+    return min(1.0, change / gate)
+
+
+#: The bounds of ``residual_gate`` (kmax): below, the gate is a switch; above, it opens only in the tightest turns.
+RESIDUAL_GATE_RANGE = (1e-3, 2.0)
+
+
+def check_residual_gate(gate: Any) -> Optional[float]:
+    """``gate`` as a float in :data:`RESIDUAL_GATE_RANGE`, or None; ``ValueError`` naming it otherwise."""
+    if gate is None:
+        return None
+    lo, hi = RESIDUAL_GATE_RANGE
+    if isinstance(gate, bool) or not isinstance(gate, (int, float)) or not (math.isfinite(gate) and lo <= gate <= hi):
+        raise ValueError(f"residual_gate must be a number in [{lo:g}, {hi:g}] (a curvature change in units of the "
+                         f"car's tightest) or absent, got {gate!r}")
+    return float(gate)
+
+
 #: The longest decision period a residual may hold its correction over (s).
 MAX_RESIDUAL_PERIOD_S = 1.0
 
@@ -322,7 +355,9 @@ class ResidualPPOController(LearnedController):
     The expert acts every control cycle. The policy decides its correction every
     ``residual_period_s`` seconds (sidecar; :func:`hold_cycles` cycles of the env's ``1 /
     policy_frequency``) and holds it in between, as in training (``train.ppo.make_residual_env``).
-    A model without ``residual_period_s`` decides every cycle.
+    A model without ``residual_period_s`` decides every cycle. With a ``residual_gate`` (sidecar),
+    the bound is ``residual_scale`` times :func:`residual_gate` of each cycle's observation: no
+    correction where the road ahead keeps its curvature.
     """
 
     name = "residual-ppo"
@@ -335,6 +370,13 @@ class ResidualPPOController(LearnedController):
         period = meta.get("residual_period_s")
         self.residual_period_s = None if period is None else float(period)
         hold_cycles(self.residual_period_s, 0.01)  # a bad sidecar value fails on load
+        self.residual_gate = check_residual_gate(meta.get("residual_gate"))
+        if self.residual_gate is not None:
+            from envs.lane_following import curvature_indices
+
+            self._curvature_idx = curvature_indices(self.env_observation_shape[0])
+        else:
+            self._curvature_idx = None
         self.expert = ClothoidTrackingController(**meta.get("expert_params", {}))
         self._hold, self._cycle, self._correction = 1, 0, 0.0
 
@@ -350,7 +392,8 @@ class ResidualPPOController(LearnedController):
         if self._cycle % self._hold == 0:
             self._correction = self.policy_action(residual_observation(observation, expert))
         self._cycle += 1
-        a = residual_action(expert, self._correction, self.residual_scale)
+        gate = residual_gate(observation, self._curvature_idx, self.residual_gate)
+        a = residual_action(expert, self._correction, self.residual_scale * gate)
         command = self.params.action_to_steering_wheel([a])
         self.last_command = command
         return command

@@ -43,6 +43,20 @@ STEER_PREVIEW_S = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 N_FIXED_OBS = 2 + len(STEER_PREVIEW_S) + 3 + 5 + 3
 
 
+def curvature_indices(n_obs: int) -> np.ndarray:
+    """Indices of the path-curvature entries (each / kmax) in an observation of ``n_obs`` entries: at
+    the projection (17), after the delay (22), then each preview's (26 + 4j), in that order.
+
+    Raises:
+        ValueError: ``n_obs`` is not ``N_FIXED_OBS + 4 * len(preview_offsets_m)`` for some length.
+    """
+    n_preview, rest = divmod(int(n_obs) - N_FIXED_OBS, 4)
+    if n_preview < 0 or rest:
+        raise ValueError(f"an observation of {n_obs} entries is not this env's: it has {N_FIXED_OBS} + 4 per "
+                         f"preview offset")
+    return np.array([N_FIXED_OBS - 6, N_FIXED_OBS - 1] + [N_FIXED_OBS + 4 * j + 3 for j in range(n_preview)])
+
+
 class LaneFollowingEnv(gym.Env):
     """Lateral control of an Ackermann car on a reference path, with delayed, lagging steering.
 

@@ -432,10 +432,35 @@ def test_residual_hold_cycles():
             learned.hold_cycles(period, dt)
 
 
-@pytest.mark.parametrize("period_s, cycles", [(0.05, 5), (None, 1)])
-def test_residual_training_env_and_controller_apply_the_same_held_correction(period_s, cycles):
+def test_residual_gate_opens_with_the_curvature_change_ahead():
+    """Closed on a straight or a steady arc, linear in the largest curvature change between the projection
+    and the previews, fully open at ``gate``; None is the constant bound of the models before it."""
+    from envs.lane_following import curvature_indices
+
+    n = common.make_env({"track": "paper"}).observation_space.shape[0]
+    idx = curvature_indices(n)
+    obs = np.zeros(n)
+    assert learned.residual_gate(obs, idx, 0.1) == 0.0 and learned.residual_gate(obs, idx, None) == 1.0
+    obs[idx] = 0.4  # a steady arc: every curvature entry the same
+    assert learned.residual_gate(obs, idx, 0.1) == 0.0
+    obs[idx[-1]] = 0.43  # the arc tightens 20 m ahead
+    assert learned.residual_gate(obs, idx, 0.1) == pytest.approx(0.3)
+    obs[idx[-1]] = 0.2  # and opens fully once the change reaches the gate, in either direction
+    assert learned.residual_gate(obs, idx, 0.1) == 1.0
+    for bad in (0.0, -0.1, float("nan"), 5.0, True, "0.1"):
+        with pytest.raises(ValueError, match="residual_gate"):
+            learned.check_residual_gate(bad)
+    with pytest.raises(ValueError, match="residual_gate must be"):
+        ppo.apply_hyperparams("residual-ppo", ppo.AGENTS["residual-ppo"], {"residual_gate": 0.0})
+    with pytest.raises(ValueError, match="not this env's"):
+        curvature_indices(n + 1)
+
+
+@pytest.mark.parametrize("period_s, cycles, gate", [(0.05, 5, None), (None, 1, None), (0.05, 5, 0.05)])
+def test_residual_training_env_and_controller_apply_the_same_held_correction(period_s, cycles, gate):
     """The training wrapper and the evaluation controller drive the env with identical commands: the
-    expert every 100 Hz cycle plus a correction decided every ``period_s`` and held in between."""
+    expert every 100 Hz cycle plus a correction decided every ``period_s`` and held in between (with a
+    ``gate``, its bound opened each cycle by the curvature change ahead)."""
     import gymnasium as gym
     import torch
 
@@ -446,11 +471,19 @@ def test_residual_training_env_and_controller_apply_the_same_held_correction(per
         model.policy.action_net.weight.normal_(0.0, 1.0)
         model.policy.action_net.bias.fill_(0.3)
     n = model.observation_space.shape[0]
-    meta = common.policy_meta("residual-ppo", model, (n - 1,), residual_scale=0.05, residual_period_s=period_s)
+    meta = common.policy_meta("residual-ppo", model, (n - 1,), residual_scale=0.05, residual_period_s=period_s,
+                              **({} if gate is None else {"residual_gate": gate}))
     ctrl = learned.ResidualPPOController.from_policy(model.policy, meta)
-    config = {"track": "paper", "speed_limit_kph": 15}
-    want = []
-    rollout(common.make_env(config), ctrl, seed=0, max_steps=60, on_step=lambda s: want.append(float(s.action[0])))
+    # with a gate, far enough along `paper` at 20 km/h for its first bend to come into the preview (step 360)
+    config, steps = ({"track": "paper", "speed_limit_kph": 15}, 60) if gate is None else \
+        ({"track": "paper", "speed_limit_kph": 20}, 420)
+    want, gates = [], []
+
+    def record(s):
+        want.append(float(s.action[0]))
+        gates.append(learned.residual_gate(s.observation, ctrl._curvature_idx, gate) if gate else 1.0)
+
+    rollout(common.make_env(config), ctrl, seed=0, max_steps=steps, on_step=record)
 
     class Record(gym.Wrapper):
         def step(self, action):
@@ -458,17 +491,19 @@ def test_residual_training_env_and_controller_apply_the_same_held_correction(per
             return self.env.step(action)
 
     got, decisions, rewards = [], [], []
-    env = ppo.make_residual_env(Record(common.make_env(config)), 0.05, period_s)
+    env = ppo.make_residual_env(Record(common.make_env(config)), 0.05, period_s, residual_gate=gate)
     obs, _ = env.reset(seed=0)
-    while len(got) < 60:
+    while len(got) < steps:
         decisions.append(len(got))
         obs, reward, *_ = env.step(np.array([ctrl.policy_action(obs)], dtype=np.float32))
         rewards.append(reward)
-    np.testing.assert_array_equal(np.array(got[:60]), np.array(want, dtype=np.float32))
-    assert decisions == list(range(0, 60, cycles))  # one decision per period
+    np.testing.assert_array_equal(np.array(got[:steps]), np.array(want, dtype=np.float32))
+    assert decisions == list(range(0, steps, cycles))  # one decision per period
+    if gate is not None:  # the run saw the gate closed on the straight, then open at the bend
+        assert gates[0] == 0.0 and gates[-1] == 1.0
     assert len(set(np.round(np.diff(want), 6))) > 2 and all(0.0 <= r <= 1.0 for r in rewards)
     # residual_penalty charges the squared correction, and changes nothing else
-    charged = ppo.make_residual_env(common.make_env(config), 0.05, period_s, residual_penalty=0.5)
+    charged = ppo.make_residual_env(common.make_env(config), 0.05, period_s, residual_penalty=0.5, residual_gate=gate)
     obs, _ = charged.reset(seed=0)
     for reward in rewards[:5]:
         p = ctrl.policy_action(obs)

@@ -62,6 +62,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
+from agents.learned import RESIDUAL_GATE_RANGE
 from envs.schema import Key
 from train import common
 
@@ -137,6 +138,8 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``residual-ppo`` decides its correction, s; :func:`agents.learned.hold_cycles`) and
 #: ``residual_penalty`` (its training reward's charge on the squared correction, ``ResidualEnv``) and
 #: ``residual_mirror`` (1: the correction is odd under the road's left-right mirror, :func:`mirror_policy`)
+#: and ``residual_gate`` (the curvature change, in units of the car's tightest, within the preview at
+#: which ``residual-ppo``'s bound is fully open: :func:`agents.learned.residual_gate`; absent, always open)
 #: and ``anneal_lr`` (1: the learning rate falls linearly from its value to 0 at the run's last step,
 #: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
 #: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
@@ -152,10 +155,11 @@ HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
     _hp("n_steps", 8, 65_536, "int"), _hp("batch_size", 2, 65_536, "int"), _hp("sde_sample_freq", -1, 65_536, "int"),
     _hp("log_std", -10.0, 2.0), _hp("residual_scale", 1e-3, 1.0), _hp("residual_period_s", 1e-3, 1.0),
     _hp("residual_penalty", 0.0, 1.0), _hp("residual_mirror", 0, 1, "int"), _hp("anneal_lr", 0, 1, "int"),
+    _hp("residual_gate", *RESIDUAL_GATE_RANGE),
     _hp("net_width", 4, 512, "int"),
 )}
 AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
-                     "anneal_lr", "net_width")
+                     "residual_gate", "anneal_lr", "net_width")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -181,13 +185,15 @@ def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Option
 
 
 def make_residual_env(env, residual_scale: float, residual_period_s: Optional[float] = None,
-                      residual_penalty: float = 0.0):
+                      residual_penalty: float = 0.0, residual_gate: Optional[float] = None):
     """``env`` with a residual action: see :class:`ResidualEnv` (built here so gymnasium loads lazily)."""
     import gymnasium as gym
     from gymnasium import spaces
 
     from agents import make_controller, reset_controller
-    from agents.learned import hold_cycles, residual_action, residual_observation
+    from agents.learned import check_residual_gate, hold_cycles, residual_action, residual_gate as gate_of
+    from agents.learned import residual_observation
+    from envs.lane_following import curvature_indices
 
     class ResidualEnv(gym.Wrapper):
         """The clothoid expert drives; the action (in [-1, 1]) adds ``residual_scale`` times itself.
@@ -196,7 +202,8 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
         held for ``k = hold_cycles(residual_period_s, 1 / policy_frequency)`` env steps; at each of
         them the expert acts on that step's observation and ``clip(expert + residual_scale * a, -1, 1)``
         reaches the env (:func:`agents.learned.residual_action`), as in
-        :class:`agents.learned.ResidualPPOController`. Reward: the mean of the k env rewards minus
+        :class:`agents.learned.ResidualPPOController`; with a ``residual_gate``, the bound is
+        ``residual_scale`` times :func:`agents.learned.residual_gate` of each step's observation. Reward: the mean of the k env rewards minus
         ``residual_penalty * clip(a, -1, 1)**2`` (a charge on the correction, so that it stays at zero
         where it does not pay), or the off-road penalty on the step that leaves the road; the episode
         ends at the env step that ends it.
@@ -210,7 +217,9 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
             self.scale = float(residual_scale)
             self.hold = hold_cycles(residual_period_s, 1.0 / env.unwrapped.config["policy_frequency"])
             self.penalty = float(residual_penalty)
-            self._expert_action = 0.0
+            self.gate = check_residual_gate(residual_gate)
+            self.curvature_idx = curvature_indices(n)
+            self._expert_action, self._gate = 0.0, 1.0
 
         def _expert(self, obs, info) -> float:
             """The expert's action on this env step (called once per step: the expert has a state)."""
@@ -220,18 +229,20 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
             obs, info = self.env.reset(seed=seed, options=options)
             reset_controller(self.expert, self.env)
             self._expert_action = self._expert(obs, info)
+            self._gate = gate_of(obs, self.curvature_idx, self.gate)
             return residual_observation(obs, self._expert_action), info
 
         def step(self, action):
             correction = float(np.asarray(action).reshape(-1)[0])
             rewards = []
             for _ in range(self.hold):
-                a = residual_action(self._expert_action, correction, self.scale)
+                a = residual_action(self._expert_action, correction, self.scale * self._gate)
                 obs, reward, terminated, truncated, info = self.env.step(np.array([a], dtype=np.float32))
                 rewards.append(reward)
                 if terminated or truncated:
                     break
                 self._expert_action = self._expert(obs, info)
+                self._gate = gate_of(obs, self.curvature_idx, self.gate)
             if not info["reward_terms"]["offroad"]:  # the off-road penalty is not diluted by the mean
                 c = min(1.0, max(-1.0, correction))
                 reward = float(np.mean(rewards)) - self.penalty * c * c
@@ -334,7 +345,7 @@ def make_vec_env(agent: str, seed: int, n_envs: int, settings: Mapping[str, Any]
             env = common.make_env(env_config)
             if agent == "residual-ppo":
                 return make_residual_env(env, settings["residual_scale"], settings.get("residual_period_s"),
-                                         settings.get("residual_penalty", 0.0))
+                                         settings.get("residual_penalty", 0.0), settings.get("residual_gate"))
             return env
         return make
 
@@ -722,6 +733,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     n_obs = model.observation_space.shape[0]
     env_shape = (n_obs - 1,) if agent == "residual-ppo" else (n_obs,)  # the residual's input adds the expert action
     residual = {"residual_scale": settings.get("residual_scale"), "residual_period_s": settings.get("residual_period_s")}
+    if settings.get("residual_gate") is not None:
+        residual["residual_gate"] = settings["residual_gate"]
     if agent == "residual-ppo" and settings.get("residual_mirror"):
         residual["observation_mirror"] = [int(m) for m in model.policy.mlp_extractor.mirror.tolist()]
     meta = common.policy_meta(agent, model, env_shape, seed=seed, **(residual if agent == "residual-ppo" else {}))
