@@ -37,6 +37,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import numbers
 import os
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
@@ -207,7 +208,10 @@ class LearnedController(Controller):
         state, meta = load_model(weights, sidecar)
         if meta.get("agent") != self.name:
             raise ValueError(f"{str(weights)!r} is a {meta.get('agent')!r} model, not {self.name!r}")
-        self._init(state, meta)
+        try:
+            self._init(state, meta)
+        except ValueError as exc:  # a bad sidecar value: say which model's
+            raise ValueError(f"{str(sidecar)!r}: {exc}") from None
         self.model_path = weights
 
     def _init(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None:
@@ -296,7 +300,9 @@ def residual_gate(observation: np.ndarray, curvature_idx: np.ndarray, gate: Opti
     """The fraction of the residual's bound open on this cycle, in [0, 1]: ``min(1, dk / gate)``, with
     ``dk = max_j |k_j - k_0|`` the largest change of the path curvature (in units of the car's
     tightest, kmax, as the observation holds it) between the projection (k_0) and the pose after the
-    delay and the previews ``curvature_idx`` names (:func:`envs.lane_following.curvature_indices`).
+    delay and the previews. ``observation``: the env's, shape (n,) (or the residual's (n + 1,));
+    ``curvature_idx``: the indices of its curvature entries, projection first
+    (:func:`envs.lane_following.curvature_indices`, shape (2 + n_preview,)).
 
     Closed (0) where the road ahead keeps its curvature, a straight or a steady arc, which the expert
     tracks to a fraction of a millimetre; fully open where the curvature changes by ``gate`` kmax or
@@ -319,7 +325,7 @@ def check_residual_gate(gate: Any) -> Optional[float]:
     if gate is None:
         return None
     lo, hi = RESIDUAL_GATE_RANGE
-    if isinstance(gate, bool) or not isinstance(gate, (int, float)) or not (math.isfinite(gate) and lo <= gate <= hi):
+    if isinstance(gate, bool) or not isinstance(gate, numbers.Real) or not (lo <= gate <= hi):  # NaN fails too
         raise ValueError(f"residual_gate must be a number in [{lo:g}, {hi:g}] (a curvature change in units of the "
                          f"car's tightest) or absent, got {gate!r}")
     return float(gate)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Tuple
 
 import gymnasium as gym
 import numpy as np
@@ -43,18 +43,32 @@ STEER_PREVIEW_S = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5)
 N_FIXED_OBS = 2 + len(STEER_PREVIEW_S) + 3 + 5 + 3
 
 
+def observation_names(preview_offsets_m) -> List[str]:
+    """Names of the observation entries, in order, for the preview offsets ``preview_offsets_m`` (m)."""
+    names = ["speed", "steering_wheel_angle"] + [f"steering_wheel_in_{t:g}s" for t in STEER_PREVIEW_S]
+    names += ["comm_delay", "steer_time_constant", "steering_rate_limit"]
+    names += ["lateral_error", "yaw_error", "curvature", "yaw_rate", "lateral_velocity"]
+    names += ["lateral_error_after_delay", "yaw_error_after_delay", "curvature_after_delay"]
+    for d in preview_offsets_m:
+        names += [f"preview_{d:g}m_{q}" for q in ("x", "y", "heading", "curvature")]
+    return names
+
+
 def curvature_indices(n_obs: int) -> np.ndarray:
-    """Indices of the path-curvature entries (each / kmax) in an observation of ``n_obs`` entries: at
-    the projection (17), after the delay (22), then each preview's (26 + 4j), in that order.
+    """Indices of the path-curvature entries (each / kmax) in an observation of ``n_obs`` entries, shape
+    ``(2 + n_preview,)`` of int: at the projection, after the delay, then each preview's, in that order
+    (the entries :func:`observation_names` calls ``curvature``, ``curvature_after_delay`` and
+    ``preview_*_curvature``).
 
     Raises:
-        ValueError: ``n_obs`` is not ``N_FIXED_OBS + 4 * len(preview_offsets_m)`` for some length.
+        ValueError: ``n_obs`` is not ``N_FIXED_OBS + 4 * n_preview`` for some ``n_preview`` >= 0.
     """
     n_preview, rest = divmod(int(n_obs) - N_FIXED_OBS, 4)
     if n_preview < 0 or rest:
         raise ValueError(f"an observation of {n_obs} entries is not this env's: it has {N_FIXED_OBS} + 4 per "
                          f"preview offset")
-    return np.array([N_FIXED_OBS - 6, N_FIXED_OBS - 1] + [N_FIXED_OBS + 4 * j + 3 for j in range(n_preview)])
+    names = observation_names(range(1, n_preview + 1))
+    return np.array([i for i, name in enumerate(names) if name.endswith("curvature") or name == "curvature_after_delay"])
 
 
 class LaneFollowingEnv(gym.Env):
@@ -301,14 +315,8 @@ class LaneFollowingEnv(gym.Env):
         return (N_FIXED_OBS + 4 * int(np.asarray(offsets, dtype=float).size),)
 
     def observation_layout(self) -> list:
-        """Names of the observation entries, in order."""
-        names = ["speed", "steering_wheel_angle"] + [f"steering_wheel_in_{t:g}s" for t in STEER_PREVIEW_S]
-        names += ["comm_delay", "steer_time_constant", "steering_rate_limit"]
-        names += ["lateral_error", "yaw_error", "curvature", "yaw_rate", "lateral_velocity"]
-        names += ["lateral_error_after_delay", "yaw_error_after_delay", "curvature_after_delay"]
-        for d in self._offsets:
-            names += [f"preview_{d:g}m_{q}" for q in ("x", "y", "heading", "curvature")]
-        return names
+        """Names of the observation entries, in order (:func:`observation_names`)."""
+        return observation_names(self._offsets)
 
     #: The observation entries that keep their sign when the road, the car and its steering are
     #: mirrored left-right (all others change sign: steering, errors, curvatures, lateral offsets).

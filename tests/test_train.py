@@ -223,6 +223,13 @@ def test_residual_ppo_starts_as_the_expert(tmp_path):
     assert side["settings"]["selection"] == "expert_ratio"
     assert len(side["expert_roads"]) == common.EXPERT_RATIO_ROADS
     assert side["curve"][0]["roads"] == side["expert_roads"]
+    assert "residual_gate" not in side  # the constant bound, as the shipped models have
+    # a bad gate in the sidecar is refused on load, naming the file and the key
+    for bad in (0.0, "0.02", True):
+        (tmp_path / "g.pt").write_bytes((tmp_path / "r.pt").read_bytes())
+        (tmp_path / "g.json").write_text(json.dumps({**side, "residual_gate": bad}))
+        with pytest.raises(ValueError, match=r"g\.json'?: residual_gate must be a number"):
+            make_controller("residual-ppo", model_path=str(tmp_path / "g.pt"))
 
 
 def test_a_mirror_odd_residual_steers_a_mirrored_road_with_the_opposite_correction(tmp_path):
@@ -454,6 +461,10 @@ def test_residual_gate_opens_with_the_curvature_change_ahead():
         ppo.apply_hyperparams("residual-ppo", ppo.AGENTS["residual-ppo"], {"residual_gate": 0.0})
     with pytest.raises(ValueError, match="not this env's"):
         curvature_indices(n + 1)
+    for offsets in ((5.0,), (1.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0), tuple(range(1, 33))):
+        names = common.make_env({"track": "paper", "preview_offsets_m": offsets}).unwrapped.observation_layout()
+        assert [names[i] for i in curvature_indices(len(names))] == \
+            ["curvature", "curvature_after_delay"] + [f"preview_{d:g}m_curvature" for d in offsets]
 
 
 @pytest.mark.parametrize("period_s, cycles, gate", [(0.05, 5, None), (None, 1, None), (0.05, 5, 0.05)])
@@ -499,8 +510,14 @@ def test_residual_training_env_and_controller_apply_the_same_held_correction(per
         rewards.append(reward)
     np.testing.assert_array_equal(np.array(got[:steps]), np.array(want, dtype=np.float32))
     assert decisions == list(range(0, steps, cycles))  # one decision per period
-    if gate is not None:  # the run saw the gate closed on the straight, then open at the bend
-        assert gates[0] == 0.0 and gates[-1] == 1.0
+    if gate is not None:  # closed on the straight: exactly the expert's commands; open at the bend: corrected
+        plain = []
+        rollout(common.make_env(config), make_controller("clothoid"), seed=0, max_steps=steps,
+                on_step=lambda s: plain.append(float(s.action[0])))
+        opens = gates.index(1.0)
+        assert 0 < opens and max(gates[:opens]) == 0.0
+        np.testing.assert_array_equal(np.array(want[:opens]), np.array(plain[:opens]))
+        assert np.abs(np.array(want[opens:]) - np.array(plain[opens:])).max() > 1e-3
     assert len(set(np.round(np.diff(want), 6))) > 2 and all(0.0 <= r <= 1.0 for r in rewards)
     # residual_penalty charges the squared correction, and changes nothing else
     charged = ppo.make_residual_env(common.make_env(config), 0.05, period_s, residual_penalty=0.5, residual_gate=gate)
@@ -705,6 +722,19 @@ def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(
               checkpoint_dir=str(ckpt), env_mix=[{"random_max_radius_m": 9.0}, {}], hyperparams=SHORT_ROLLOUT, **QUIET)
     with pytest.raises(ValueError, match=r"its run's env_mix was \[\{'random_max_radius_m': 9.0\}, \{\}\], this one's \[\]"):
         ppo.train("ppo", 0, timesteps=2, resume=str(next(ckpt.glob("*.pt"))), progress=False, env_mix=[], **QUIET)
+
+
+
+def test_resume_refuses_a_run_of_another_residual_gate():
+    settings = ppo.AGENTS["residual-ppo"]
+    best = {"validation_reward": common.validation_reward(), "selection": "expert_ratio",
+            "env_mix": list(settings["env_mix"]), "expert_roads": [{}] * common.EXPERT_RATIO_ROADS}
+    ppo.check_resume({"best": best}, "c.pt", "expert_ratio", settings)  # both the constant bound
+    with pytest.raises(ValueError, match=r"its run's residual_gate was None, this one's 0.02"):
+        ppo.check_resume({"best": best}, "c.pt", "expert_ratio", {**settings, "residual_gate": 0.02})
+    with pytest.raises(ValueError, match=r"its run's residual_gate was 0.05, this one's None"):
+        ppo.check_resume({"best": {**best, "residual_gate": 0.05}}, "c.pt", "expert_ratio", settings)
+    ppo.check_resume({"best": {**best, "residual_gate": 0.05}}, "c.pt", "expert_ratio", {**settings, "residual_gate": 0.05})
 
 
 # -- model files: weights only, hash-checked, shape-checked --------------------------------------------

@@ -24,9 +24,10 @@ One pass, top to bottom (:func:`train`):
      for ``critic_warmup`` steps while the critic learns the cloned policy's values (a random
      critic's advantages would otherwise push the clone off its line in the first updates).
    * ``residual-ppo``: the policy's output layer starts at zero, so the first policy *is* the
-     expert; its correction is bounded by ``residual_scale`` (action units). The env and the expert
-     run at 100 Hz; the correction is decided every ``residual_period_s`` (0.05 s) and held in
-     between. Critic warm-up as above.
+     expert; its correction is bounded by ``residual_scale`` (action units) times a gate that opens
+     where the road's curvature changes within the preview (``residual_gate``,
+     :func:`agents.learned.residual_gate`). The env and the expert run at 100 Hz; the correction is
+     decided every ``residual_period_s`` (0.05 s) and held in between. Critic warm-up as above.
 
 3. **Learning** with SB3's own logger (TensorBoard with ``--tensorboard-log``), progress bar and
    callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
@@ -144,8 +145,8 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
 #: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
 #: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers).
-def _hp(name: str, lo: float, hi: float, kind: str = "float") -> Key:
-    return Key(name, None, name, kind, lo, hi, label=f"hyperparameter {name}")
+def _hp(name: str, lo: float, hi: float, kind: str = "float", optional: bool = False) -> Key:
+    return Key(name, None, name, kind, lo, hi, optional=optional, label=f"hyperparameter {name}")
 
 
 HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
@@ -155,7 +156,7 @@ HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
     _hp("n_steps", 8, 65_536, "int"), _hp("batch_size", 2, 65_536, "int"), _hp("sde_sample_freq", -1, 65_536, "int"),
     _hp("log_std", -10.0, 2.0), _hp("residual_scale", 1e-3, 1.0), _hp("residual_period_s", 1e-3, 1.0),
     _hp("residual_penalty", 0.0, 1.0), _hp("residual_mirror", 0, 1, "int"), _hp("anneal_lr", 0, 1, "int"),
-    _hp("residual_gate", *RESIDUAL_GATE_RANGE),
+    _hp("residual_gate", *RESIDUAL_GATE_RANGE, optional=True),
     _hp("net_width", 4, 512, "int"),
 )}
 AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
@@ -205,7 +206,7 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
         :class:`agents.learned.ResidualPPOController`; with a ``residual_gate``, the bound is
         ``residual_scale`` times :func:`agents.learned.residual_gate` of each step's observation. Reward: the mean of the k env rewards minus
         ``residual_penalty * clip(a, -1, 1)**2`` (a charge on the correction, so that it stays at zero
-        where it does not pay), or the off-road penalty on the step that leaves the road; the episode
+        where it does not pay; on the policy's output, whatever the gate lets through), or the off-road penalty on the step that leaves the road; the episode
         ends at the env step that ends it.
         """
 
@@ -218,7 +219,7 @@ def make_residual_env(env, residual_scale: float, residual_period_s: Optional[fl
             self.hold = hold_cycles(residual_period_s, 1.0 / env.unwrapped.config["policy_frequency"])
             self.penalty = float(residual_penalty)
             self.gate = check_residual_gate(residual_gate)
-            self.curvature_idx = curvature_indices(n)
+            self.curvature_idx = None if self.gate is None else curvature_indices(n)
             self._expert_action, self._gate = 0.0, 1.0
 
         def _expert(self, obs, info) -> float:
@@ -644,7 +645,7 @@ def load_checkpoint(model, checkpoint: Mapping[str, Any], path: Path) -> None:
 
 def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, settings: Mapping[str, Any]) -> None:
     """``ValueError`` if the run of ``checkpoint`` cannot be continued by this one: its curve's rewards,
-    its checkpoint rule, its env mix or its expert roads differ (start a new run instead)."""
+    its checkpoint rule, its env mix, its residual gate or its expert roads differ (start a new run instead)."""
     best = checkpoint["best"]
     if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
         raise ValueError(f"cannot resume from {path!r}: its curve's rewards were measured under "
@@ -658,6 +659,10 @@ def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, setti
     if best.get("env_mix", []) != list(settings.get("env_mix") or []):  # none before the mix was stored
         raise ValueError(f"cannot resume from {path!r}: its run's env_mix was {best.get('env_mix', [])}, this "
                          f"one's {list(settings.get('env_mix') or [])} (--env-mix); start a new run")
+    theirs = best.get("residual_gate")  # none before the gate existed: the constant bound
+    if theirs != settings.get("residual_gate"):
+        raise ValueError(f"cannot resume from {path!r}: its run's residual_gate was {theirs}, this one's "
+                         f"{settings.get('residual_gate')} (--hyperparams residual_gate=...); start a new run")
     if selection in SELECTIONS and len(best.get("expert_roads", ())) != SELECTIONS[selection][2]:
         raise ValueError(f"cannot resume from {path!r}: its ratio to the expert was measured on "
                          f"{len(best.get('expert_roads', ()))} roads, this run's {selection!r} takes it on "
@@ -743,6 +748,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     selection = settings.get("selection", "rms")
     best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection,
                             "env_mix": list(settings.get("env_mix") or [])}
+    if settings.get("residual_gate") is not None:  # check_resume compares it (absent: the constant bound)
+        best["residual_gate"] = settings["residual_gate"]
     if checkpoint is not None:
         load_checkpoint(model, checkpoint, Path(resume))
         curve, best = checkpoint["curve"], checkpoint["best"]
