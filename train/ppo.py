@@ -30,7 +30,8 @@ One pass, top to bottom (:func:`train`):
      decided every ``residual_period_s`` (0.05 s) and held in between. Critic warm-up as above.
 
 3. **Learning** with SB3's own logger (TensorBoard with ``--tensorboard-log``), progress bar and
-   callbacks: every ``eval_freq`` steps the deterministic policy drives the validation roads
+   callbacks: every ``eval_freq`` steps (none during the critic warm-up, when the actor is frozen and
+   the policy is step 0's) the deterministic policy drives the validation roads
    (:func:`train.common.validate`) and the tracking metrics are logged (``validation/*``); for
    ``bc-ppo`` the checkpoint with the lowest validation RMS lateral error (among those that complete
    every road) is kept as the model. ``ppo`` keeps the checkpoint with the lowest
@@ -99,7 +100,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
     # 125 k steps, not as many as 20 minutes buy: the cap, not the machine's speed, ends the run (on the slowest
     # machine it was trained on, one seed at a time with --subproc, a run would reach it just inside the budget;
     # past 75 k the expert ratio rose on every seed: docs/learning.md)
-    "residual-ppo": {"timesteps": 125_000, "max_wall_s": 20 * 60, "eval_freq": 25_000, "critic_warmup": 50_000,
+    # validated every 12.5 k steps once the actor learns (the expert ratio moved by up to 0.35 between checkpoints
+    # 2 k steps apart; every 25 k steps until the twenty-fourth session: docs/learning.md)
+    "residual-ppo": {"timesteps": 125_000, "max_wall_s": 20 * 60, "eval_freq": 12_500, "critic_warmup": 50_000,
                      "ppo": {"learning_rate": 1e-4, "gamma": 0.98, "gae_lambda": 0.9},
                      # the starting exploration noise: with gSDE the action noise is |phi(s)| exp(log_std),
                      # several times exp(log_std); at -2.5 the training return measured mostly the
@@ -564,7 +567,8 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 self.frozen = False
             if self.num_timesteps >= self.next_eval + settings["eval_freq"]:
                 self.next_eval += settings["eval_freq"]
-                self._validate()
+                if self.num_timesteps > settings["critic_warmup"]:  # until then the actor is frozen: step 0's policy
+                    self._validate()
             if time.perf_counter() - self.t0 + best["wall_before"] > max_wall_s:
                 log(f"      wall-time budget of {max_wall_s:.0f} s reached at {self.num_timesteps} steps")
                 best["stopped_by_budget"] = True
