@@ -69,6 +69,7 @@ def plot_curves(curves: Dict[str, Dict[int, Dict[str, Any]]], path: Path,
             ax.axhline(expert_rms_m, color="k", ls="--", lw=1, label="clothoid expert")
         ax.set_title(agent if agent != "bc" else "bc (after cloning)")
         ax.set_xlabel("env steps")
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(0, 0))  # 1e5 or 1e6 beside the axis, not 6-digit labels
         ax.set_ylabel("validation RMS lateral error (m)")
         ax.set_yscale("log")
         ax.grid(alpha=0.3)
