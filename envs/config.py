@@ -14,7 +14,7 @@ from envs.actuator import delay_steps
 from dataclasses import replace
 
 from envs.schema import Key, Schema
-from envs.tracks import RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M
+from envs.tracks import MAX_SURVEY_NOISE_M, RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M, SURVEY_SPACING_M
 from envs.vehicle import vehicle_keys
 
 #: The speed limits the env accepts (km/h): below the lower one a lap takes hours of steps.
@@ -139,6 +139,11 @@ ENV_CONFIG = Schema([
         lo_open=True),
     Key("random_bends", True, "the 'random' track also draws S-bends (R 15-60 m) and lane changes; False: "
                               "straights and arcs only, as a circuit is made", "bool"),
+    Key("random_survey_noise_m", 0.0, f"the 'random' track as surveyed: its centre line sampled every "
+                                      f"{SURVEY_SPACING_M:g} m, each point moved by Gaussian noise of this std "
+                                      "and smoothed by the waypoint spline, as a circuit's file is, so its "
+                                      "curvature varies everywhere as a measured road's does (m); 0: the "
+                                      "designed road, exactly", lo=0.0, hi=MAX_SURVEY_NOISE_M),
     Key("randomize", None, "domain randomization: {key: (lo, hi)} drawn uniformly at each reset, for keys "
                            f"in {RANDOMIZABLE_KEYS} (comm_delay_s rounded to whole simulation steps); None: off",
         "any", optional=True),

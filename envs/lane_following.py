@@ -350,7 +350,8 @@ class LaneFollowingEnv(gym.Env):
         if self._redrawn is not None:
             self.path = self._redrawn.build(int(self.np_random.integers(2 ** 31 - 1)),
                                             min_radius_m=c["random_min_radius_m"],
-                                            max_radius_m=c["random_max_radius_m"], bends=c["random_bends"])
+                                            max_radius_m=c["random_max_radius_m"], bends=c["random_bends"],
+                                            survey_noise_m=c["random_survey_noise_m"])
             profile = None
         else:
             self.path = self._fixed_path

@@ -17,7 +17,10 @@
     200-300 m, different for each ``seed`` (the env draws a new seed at each reset). Its arcs have
     radii drawn uniformly from [``min_radius_m``, ``max_radius_m``] (default 8-60 m; the env's
     ``random_min_radius_m`` / ``random_max_radius_m``); with ``bends=False`` (the env's
-    ``random_bends``) only straights and arcs.
+    ``random_bends``) only straights and arcs. With ``survey_noise_m`` > 0 (the env's
+    ``random_survey_noise_m``) the road is the one a survey would give: its centre line sampled every
+    :data:`SURVEY_SPACING_M`, each point moved by Gaussian noise of that standard deviation, and the
+    points smoothed by the waypoint spline, as a circuit's file is (:func:`random_track`).
   - ``"Norisring"``, ``"BrandsHatch"``, ``"Zandvoort"``: real circuits, one closed lap each, shipped
     as package data in ``envs/data/tracks`` (TUMFTM racetrack database, LGPL-3.0; see its README).
 
@@ -155,14 +158,31 @@ def straight_track(length_m: float = 300.0) -> ReferencePath:
 #: Default radius range (m) of the ``"random"`` road's arcs.
 RANDOM_MIN_RADIUS_M = 8.0
 RANDOM_MAX_RADIUS_M = 60.0
+#: Point spacing (m) of a surveyed ``"random"`` road (``survey_noise_m`` > 0): 1 m keeps 10 degrees of
+#: heading between points on the car's tightest (5.6 m) arcs, where the circuits' 5 m would cut them.
+SURVEY_SPACING_M = 1.0
+#: The largest survey noise (m, standard deviation per coordinate): ten times a survey-grade (RTK GNSS)
+#: 1-2 cm; beyond it the smoothing, not the road, would decide the curvature.
+MAX_SURVEY_NOISE_M = 0.1
 
 
 def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
                  min_radius_m: float = RANDOM_MIN_RADIUS_M, max_radius_m: float = RANDOM_MAX_RADIUS_M,
-                 bends: bool = True) -> ReferencePath:
+                 bends: bool = True, survey_noise_m: float = 0.0) -> ReferencePath:
     """A procedural road from ``seed``: straights, arcs (R uniform in [min_radius_m, max_radius_m]), S-bends
     (R 15-60 m) and lane changes. The defaults give the same road for a seed as before the radius arguments.
-    ``bends=False`` draws straights and arcs only (a circuit's make-up: no S-bends or lane changes)."""
+    ``bends=False`` draws straights and arcs only (a circuit's make-up: no S-bends or lane changes).
+
+    ``survey_noise_m`` > 0 gives the road as measured, not as designed: the exact road of ``seed`` is
+    sampled every :data:`SURVEY_SPACING_M` of arc length, each point's x and y move by independent
+    N(0, survey_noise_m^2) draws (from the same seeded stream, after the road's), and
+    :meth:`ReferencePath.from_waypoints` smooths the points with its GCV-chosen spline, the way
+    the circuits' measured centre lines are read. Its curvature then varies by small amounts
+    everywhere, as a measured road's does, where the designed road's is piecewise: constant on each
+    arc and straight (docs/design.md). 0 (default): the designed road, exactly.
+    """
+    if not 0.0 <= survey_noise_m <= MAX_SURVEY_NOISE_M:
+        raise ValueError(f"random track survey_noise_m must be in [0, {MAX_SURVEY_NOISE_M:g}] m, got {survey_noise_m!r}")
     if not 0.0 < min_radius_m <= max_radius_m:
         raise ValueError(f"random track radii must satisfy 0 < min_radius_m <= max_radius_m, "
                          f"got {min_radius_m!r}, {max_radius_m!r}")
@@ -189,7 +209,15 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
         segs += new
         total += sum(seg[0][-1] for seg in new)
     segs.append(_arc(30.0, 0.0))
-    return _compose(segs, name=f"random-{seed}" if seed is not None else "random")
+    name = f"random-{seed}" if seed is not None else "random"
+    road = _compose(segs, name=name)
+    if survey_noise_m == 0.0:
+        return road
+    n = max(2, int(math.ceil(road.length / SURVEY_SPACING_M)) + 1)
+    s = np.linspace(0.0, road.length, n)
+    points = np.column_stack([np.interp(s, road.s, road.x), np.interp(s, road.s, road.y)])
+    points += rng.normal(0.0, survey_noise_m, points.shape)
+    return ReferencePath.from_waypoints(points, name=f"{name}-surveyed")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -303,8 +331,9 @@ class TrackEntry:
     """A named track: how to build it, one line of doc, and whether the env redraws it each reset.
 
     ``build(seed, **options)`` returns the :class:`ReferencePath`; a ``redrawn`` track's builder is
-    called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m`` / ``bends``
-    (from ``random_min_radius_m`` / ``random_max_radius_m`` / ``random_bends``); the others are built once, ``seed=None``.
+    called at every reset with the reset's seed and the env's ``min_radius_m`` / ``max_radius_m`` / ``bends`` /
+    ``survey_noise_m`` (from ``random_min_radius_m`` / ``random_max_radius_m`` / ``random_bends`` /
+    ``random_survey_noise_m``); the others are built once, ``seed=None``.
     ``source``: the CSV file of a waypoint track (the circuits), which ``make_track(name,
     smoothing=...)`` smooths as asked; None for a track built exactly.
     """
@@ -419,6 +448,7 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M", "RANDOM_MAX_RADIUS_M", "TrackEntry",
+__all__ = ["MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M",
+           "RANDOM_MAX_RADIUS_M", "SURVEY_SPACING_M", "TrackEntry",
            "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",
            "random_track", "read_track_csv", "register_track", "track_entry", "tracks_help"]

@@ -542,6 +542,36 @@ def test_random_track_without_bends_draws_straights_and_arcs_only():
         make({"random_bends": "no"})
 
 
+def test_random_track_as_surveyed():
+    """``random_survey_noise_m``: the same designed road, sampled, moved by the noise and smoothed: within a
+    few noise stds of it, with a curvature that varies on every arc where the designed one is constant;
+    the same seed gives the same road, 0 the designed road itself, and a value out of bounds is refused."""
+    from envs.tracks import MAX_SURVEY_NOISE_M, random_track
+
+    cfg = {"track": "random", "random_min_radius_m": 150.0, "random_max_radius_m": 600.0, "random_bends": False}
+    exact, surveyed, again = make(cfg), make({**cfg, "random_survey_noise_m": 0.02}), make({**cfg, "random_survey_noise_m": 0.02})
+    for seed in range(3):
+        exact.reset(seed=seed), surveyed.reset(seed=seed), again.reset(seed=seed)
+        a, b = exact.unwrapped.path, surveyed.unwrapped.path
+        assert b.name.endswith("-surveyed") and abs(b.length - a.length) < 0.5
+        np.testing.assert_array_equal(b.curvature, again.unwrapped.path.curvature)
+        off = np.hypot(b.x - np.interp(b.s, a.s, a.x), b.y - np.interp(b.s, a.s, a.y))
+        assert 0.0 < np.max(off) < 0.1  # the road moved, by centimetres
+        # on the designed road a station's curvature equals the one 2 m ahead almost everywhere (steady
+        # arcs and straights); on the surveyed one almost nowhere
+        def steady(p):
+            k = np.interp(np.arange(0.0, p.length - 2.0, 0.25), p.s, p.curvature)
+            k2 = np.interp(np.arange(2.0, p.length, 0.25), p.s, p.curvature)
+            return np.mean(np.abs(k2 - k) < 1e-5)
+        assert steady(a) > 0.8 and steady(b) < 0.2
+    np.testing.assert_array_equal(random_track(7, survey_noise_m=0.0).curvature, random_track(7).curvature)
+    for bad in (-0.01, MAX_SURVEY_NOISE_M * 1.5, float("nan")):
+        with pytest.raises(ValueError, match="random_survey_noise_m"):
+            make({"track": "random", "random_survey_noise_m": bad})
+    with pytest.raises(ValueError, match="survey_noise_m"):
+        random_track(1, survey_noise_m=1.0)
+
+
 # ---------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("config, key", [
     ({"speed_limit_kph": -5}, "speed_limit_kph"),
