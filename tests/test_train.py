@@ -540,7 +540,7 @@ def test_subproc_training_gives_the_same_model(tmp_path):
 
 def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_alone(tmp_path):
     kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, critic_warmup=10_000,
-              hyperparams=SHORT_ROLLOUT, **QUIET)
+              hyperparams={**SHORT_ROLLOUT, "tight_turn_required": 0}, **QUIET)
     side = ppo.train("residual-ppo", 0, out=str(tmp_path / "t.pt"), tight_turn_check=True, **kw)
     plain = ppo.train("residual-ppo", 0, out=str(tmp_path / "p.pt"), **kw)
     for row in side["curve"]:
@@ -554,6 +554,47 @@ def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_
     want = common.validate(ctrl, common.TIGHT_TURN_CONFIG, speeds_kph=(20.0,) * 4, max_steps=20)
     assert common.validate_tight(ctrl, max_steps=20) == want
     assert side["curve"][0]["tight_rms_lateral_m"] == want["rms_lateral_m"]  # the step-0 policy is the expert
+
+
+def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkeypatch):
+    """tight_turn_required (residual-ppo's default): the tight-turn check is driven for each checkpoint
+    the rule would keep, and one that leaves any of its roads is refused."""
+    assert ppo.AGENTS["residual-ppo"]["tight_turn_required"] == 1
+    assert "tight_turn_required" not in ppo.AGENTS["ppo"]  # its turn_ratio already needs the check completed
+    # smoke episodes are cut short, and a cut episode is not completed: count them as completed here, so
+    # that checkpoints become candidates, and let the check's roads be completed or not
+    real_validate, real_tight = common.validate, common.validate_tight
+    monkeypatch.setattr(common, "validate", lambda *a, **k: {**real_validate(*a, **k), "completed": 1.0})
+    calls, completed = [], []
+
+    def tight(controller, max_steps=None, workers=1):
+        calls.append(1)
+        return {**real_tight(controller, max_steps=max_steps, workers=workers), "completed": completed[0]}
+
+    monkeypatch.setattr(common, "validate_tight", tight)
+    kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, selection="rms",
+              hyperparams={**SHORT_ROLLOUT, "tight_turn_required": 1})
+    runs = {}
+    for share in (1.0, 0.75):
+        completed[:], calls[:], lines = [share], [], []
+        runs[share] = ppo.train("ppo", 0, out=str(tmp_path / f"{share}.pt"), log=lines.append, **kw)
+        checked = [row for row in runs[share]["curve"] if "tight_completed" in row]
+        assert len(checked) == len(calls) >= 1 and all(row["tight_completed"] == share for row in checked)
+        assert runs[share]["curve"][0] in checked  # step 0's policy was the first candidate
+        assert any("refused: it left 25% of the tight-turn check's roads" in line for line in lines) == (share < 1)
+    plain = ppo.train("ppo", 0, out=str(tmp_path / "plain.pt"), **{**kw, "hyperparams": SHORT_ROLLOUT}, **QUIET)
+    assert runs[1.0]["kept"] == plain["kept"] and plain["kept"]["timesteps"] is not None  # completed: as without
+    assert runs[0.75]["kept"]["timesteps"] is None  # left: no checkpoint passes
+    assert not any("tight_completed" in row for row in plain["curve"])
+    # a run of one rule is not resumed under the other
+    ckpt = tmp_path / "ck"
+    ppo.train("ppo", 0, out=str(tmp_path / "c.pt"), checkpoint_dir=str(ckpt), **{**kw, "hyperparams": SHORT_ROLLOUT},
+              **QUIET)
+    with pytest.raises(ValueError, match="tight_turn_required was 0, this one's 1"):
+        ppo.train("ppo", 0, out=str(tmp_path / "c2.pt"), resume=str(ckpt / "ppo_seed0_last.pt"), **kw, **QUIET)
+    for bad in (2, -1, 0.5, float("nan")):
+        with pytest.raises(ValueError, match="tight_turn_required"):
+            ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"tight_turn_required": bad})
 
 
 def test_training_refuses_bad_settings(tmp_path, monkeypatch):

@@ -39,7 +39,10 @@ One pass, top to bottom (:func:`train`):
    ``residual-ppo`` keeps the checkpoint with the lowest
    :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
    validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
-   that beats the expert on every road, and else the expert itself (its step 0, ratio 1).
+   that beats the expert on every road, and else the expert itself (its step 0, ratio 1); and
+   (``tight_turn_required``) only a checkpoint that also completes every road of the tight-turn check
+   (:func:`train.common.validate_tight`: near-limit turns at 20 km/h and a 0.2 s delay), driven for
+   each checkpoint that would be kept.
    ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``rms`` for ``ppo``.
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
    and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
@@ -120,6 +123,11 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # gentle roads included (train.common.expert_ratio), not the lowest pooled RMS: the
                      # pooled RMS is the tight roads', and hid a correction that lost on the circuits
                      "selection": "expert_ratio",
+                     # and only a checkpoint that completes the tight-turn check (arcs of 5.8-8 m at 20 km/h and
+                     # 0.2 s, train.common.validate_tight): seed 4 of this recipe kept a correction at 0.81 that
+                     # left one of its roads, and left `paper` at 0.2 s; the shipped seeds complete it
+                     # (docs/learning.md)
+                     "tight_turn_required": 1,
                      # the correction odd under the road's left-right mirror (mirror_policy): the plant and
                      # the task are symmetric, and a plain MLP's even part was a steady offset that lost
                      # where the expert's error is sub-millimetre (docs/learning.md)
@@ -147,7 +155,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: and ``anneal_lr`` (1: the learning rate falls linearly from its value to 0 at the run's last step,
 #: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
 #: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
-#: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers).
+#: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers)
+#: and ``tight_turn_required`` (1: a checkpoint is kept only if it also completes every road of the
+#: tight-turn check, :func:`train.common.validate_tight`, driven only for a checkpoint that the rule
+#: would keep; ``residual-ppo``'s default).
 def _hp(name: str, lo: float, hi: float, kind: str = "float", optional: bool = False) -> Key:
     return Key(name, None, name, kind, lo, hi, optional=optional, label=f"hyperparameter {name}")
 
@@ -160,10 +171,10 @@ HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
     _hp("log_std", -10.0, 2.0), _hp("residual_scale", 1e-3, 1.0), _hp("residual_period_s", 1e-3, 1.0),
     _hp("residual_penalty", 0.0, 1.0), _hp("residual_mirror", 0, 1, "int"), _hp("anneal_lr", 0, 1, "int"),
     _hp("residual_gate", *RESIDUAL_GATE_RANGE, optional=True),
-    _hp("net_width", 4, 512, "int"),
+    _hp("net_width", 4, 512, "int"), _hp("tight_turn_required", 0, 1, "int"),
 )}
 AGENT_HYPERPARAMS = ("log_std", "residual_scale", "residual_period_s", "residual_penalty", "residual_mirror",
-                     "residual_gate", "anneal_lr", "net_width")
+                     "residual_gate", "anneal_lr", "net_width", "tight_turn_required")
 
 
 def apply_hyperparams(agent: str, settings: Mapping[str, Any], overrides: Optional[Mapping[str, Any]]) -> Dict[str, Any]:
@@ -539,17 +550,26 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 row[selection] = ratio
                 row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
                 self.logger.record(f"validation/{selection}", ratio)
-            if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
-                tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
+            row_tight = None
+            if settings.get("tight_turn_check"):  # logged beside the validation (tight_turn_required uses it)
+                tight = row_tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
                 for k in ("rms_lateral_m", "max_lateral_m", "completed"):
                     row[f"tight_{k}"] = tight[k]
                     self.logger.record(f"validation_tight/{k}", tight[k])
                 log(f"      {self.num_timesteps:>9d} steps  tight-turn check RMS lateral {tight['rms_lateral_m']:.4f} m, "
                     f"max {tight['max_lateral_m']:.3f} m, completed {tight['completed']:.0%}")
+            improved = score < best.get("score", np.inf)
+            if improved and settings.get("tight_turn_required"):  # a candidate must also complete the 0.2 s check
+                tight = row_tight if row_tight is not None else common.validate_tight(
+                    controller, max_steps=max_steps, workers=workers)
+                row["tight_completed"] = tight["completed"]
+                if tight["completed"] < 1.0:
+                    improved = False
+                    log(f"      {self.num_timesteps:>9d} steps  refused: it left "
+                        f"{1.0 - tight['completed']:.0%} of the tight-turn check's roads (20 km/h, 0.2 s)")
             curve.append(row)
             for k in ("rms_lateral_m", "max_lateral_m", "mean_step_reward", "completed"):
                 self.logger.record(f"validation/{k}", val[k])
-            improved = score < best.get("score", np.inf)
             if improved:
                 best.update(score=score, rms_lateral_m=val["rms_lateral_m"], timesteps=int(self.num_timesteps))
                 best["state"] = {k: v.detach().clone() for k, v in self.model.policy.state_dict().items()}
@@ -663,6 +683,11 @@ def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, setti
     if best.get("env_mix", []) != list(settings.get("env_mix") or []):  # none before the mix was stored
         raise ValueError(f"cannot resume from {path!r}: its run's env_mix was {best.get('env_mix', [])}, this "
                          f"one's {list(settings.get('env_mix') or [])} (--env-mix); start a new run")
+    theirs = int(best.get("tight_turn_required", 0))  # none before the requirement existed: not required
+    if theirs != int(settings.get("tight_turn_required", 0)):
+        raise ValueError(f"cannot resume from {path!r}: its run's tight_turn_required was {theirs}, this one's "
+                         f"{int(settings.get('tight_turn_required', 0))} (--hyperparams tight_turn_required=...); "
+                         f"start a new run")
     theirs = best.get("residual_gate")  # none before the gate existed: the constant bound
     if theirs != settings.get("residual_gate"):
         raise ValueError(f"cannot resume from {path!r}: its run's residual_gate was {theirs}, this one's "
@@ -752,6 +777,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     selection = settings.get("selection", "rms")
     best: Dict[str, Any] = {"wall_before": 0.0, "validation_reward": common.validation_reward(), "selection": selection,
                             "env_mix": list(settings.get("env_mix") or [])}
+    if settings.get("tight_turn_required"):  # check_resume compares it (absent: not required)
+        best["tight_turn_required"] = int(settings["tight_turn_required"])
     if settings.get("residual_gate") is not None:  # check_resume compares it (absent: the constant bound)
         best["residual_gate"] = settings["residual_gate"]
     if checkpoint is not None:
@@ -813,7 +840,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tight-turn-check", action="store_true",
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
-                             "not used to keep the model")
+                             "it keeps the model only where tight_turn_required is set (residual-ppo's default)")
     parser.add_argument("--selection", default=None, choices=SELECTION_NAMES,
                         help="how the checkpoint to keep is chosen (default: the agent's; train.ppo.SELECTIONS): rms, "
                              "the lowest validation RMS; expert_ratio, the worst ratio to the expert over the "
