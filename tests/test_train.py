@@ -556,42 +556,69 @@ def test_tight_turn_check_is_logged_beside_the_validation_and_leaves_the_choice_
     assert side["curve"][0]["tight_rms_lateral_m"] == want["rms_lateral_m"]  # the step-0 policy is the expert
 
 
+def test_tight_turns_left_counts_the_roads_the_expert_completes_and_the_policy_leaves():
+    on, off = {"completed": True}, {"completed": False}
+    assert common.tight_turns_left([on, off, off, on], [on, on, off, off]) == 1  # the expert's own loss is no loss
+    assert common.tight_turns_left([on, on], [on, on]) == 0
+    with pytest.raises(ValueError, match="3 tight-turn roads against the expert's 2"):
+        common.tight_turns_left([on] * 3, [on] * 2)
+    # the validation seeds come first, then seeds no other road and no training env draws
+    seeds = common.TIGHT_TURN_SEEDS
+    assert seeds[:len(common.VALIDATION_SEEDS)] == common.VALIDATION_SEEDS and len(set(seeds)) == len(seeds) == 12
+    others = {*common.GENTLE_SEEDS, *common.CIRCUIT_LIKE_SEEDS, *common.STRAIGHT_ARC_SEEDS}
+    assert not others & set(seeds) and min(seeds) >= 1_000_000
+
+
 def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkeypatch):
-    """tight_turn_required (residual-ppo's default): the tight-turn check is driven for each checkpoint
-    the rule would keep, and one that leaves any of its roads is refused."""
+    """tight_turn_required (residual-ppo's default): the expert's 0.2 s tight-turn roads are driven once
+    per run, a policy's for each checkpoint the rule would keep, and one that leaves a road the expert
+    completes is refused."""
     assert ppo.AGENTS["residual-ppo"]["tight_turn_required"] == 1
     assert "tight_turn_required" not in ppo.AGENTS["ppo"]  # its turn_ratio already needs the check completed
-    # smoke episodes are cut short, and a cut episode is not completed: count them as completed here, so
-    # that checkpoints become candidates, and let the check's roads be completed or not
-    real_validate, real_tight = common.validate, common.validate_tight
+    # smoke episodes are cut short, and a cut episode is not completed: count the validation's as
+    # completed, so that checkpoints become candidates, and choose which tight-turn roads are completed
+    real_validate, real_roads = common.validate, common.validate_tight_roads
     monkeypatch.setattr(common, "validate", lambda *a, **k: {**real_validate(*a, **k), "completed": 1.0})
-    calls, completed = [], []
+    calls, policy_leaves = [], []
 
-    def tight(controller, max_steps=None, workers=1):
+    def roads(controller, max_steps=None, workers=1):
+        got = real_roads(controller, max_steps=max_steps, workers=workers)
+        assert len(got) == len(common.TIGHT_TURN_SEEDS)
+        first = not calls
         calls.append(1)
-        return {**real_tight(controller, max_steps=max_steps, workers=workers), "completed": completed[0]}
+        return [{**r, "completed": first or i >= policy_leaves[0]} for i, r in enumerate(got)]  # the expert's first
 
-    monkeypatch.setattr(common, "validate_tight", tight)
+    monkeypatch.setattr(common, "validate_tight_roads", roads)
     kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, selection="rms",
               hyperparams={**SHORT_ROLLOUT, "tight_turn_required": 1})
     runs = {}
-    for share in (1.0, 0.75):
-        completed[:], calls[:], lines = [share], [], []
-        runs[share] = ppo.train("ppo", 0, out=str(tmp_path / f"{share}.pt"), log=lines.append, **kw)
-        checked = [row for row in runs[share]["curve"] if "tight_completed" in row]
-        assert len(checked) == len(calls) >= 1 and all(row["tight_completed"] == share for row in checked)
-        assert runs[share]["curve"][0] in checked  # step 0's policy was the first candidate
-        assert any("refused: it left 25% of the tight-turn check's roads" in line for line in lines) == (share < 1)
+    for left in (0, 2):
+        policy_leaves[:], calls[:], lines = [left], [], []
+        runs[left] = ppo.train("ppo", 0, out=str(tmp_path / f"{left}.pt"), log=lines.append, **kw)
+        checked = [row for row in runs[left]["curve"] if "tight_left" in row]
+        assert len(checked) == len(calls) - 1 >= 1 and all(row["tight_left"] == left for row in checked)
+        assert runs[left]["curve"][0] in checked  # step 0's policy was the first candidate
+        assert any("refused: it left 2 of the 12 tight-turn roads" in line for line in lines) == (left > 0)
     plain = ppo.train("ppo", 0, out=str(tmp_path / "plain.pt"), **{**kw, "hyperparams": SHORT_ROLLOUT}, **QUIET)
-    assert runs[1.0]["kept"] == plain["kept"] and plain["kept"]["timesteps"] is not None  # completed: as without
-    assert runs[0.75]["kept"]["timesteps"] is None  # left: no checkpoint passes
-    assert not any("tight_completed" in row for row in plain["curve"])
-    # a run of one rule is not resumed under the other
+    assert runs[0]["kept"] == plain["kept"] and plain["kept"]["timesteps"] is not None  # none left: as without
+    assert runs[2]["kept"]["timesteps"] is None  # left: no checkpoint passes
+    assert not any("tight_left" in row for row in plain["curve"])
+    # a run of one rule is not resumed under the other, nor one whose requirement took other roads
     ckpt = tmp_path / "ck"
     ppo.train("ppo", 0, out=str(tmp_path / "c.pt"), checkpoint_dir=str(ckpt), **{**kw, "hyperparams": SHORT_ROLLOUT},
               **QUIET)
     with pytest.raises(ValueError, match="tight_turn_required was 0, this one's 1"):
         ppo.train("ppo", 0, out=str(tmp_path / "c2.pt"), resume=str(ckpt / "ppo_seed0_last.pt"), **kw, **QUIET)
+    policy_leaves[:] = [0]
+    ppo.train("ppo", 0, out=str(tmp_path / "d.pt"), checkpoint_dir=str(tmp_path / "ck2"), **kw, **QUIET)
+    import torch
+    payload = torch.load(tmp_path / "ck2" / "ppo_seed0_last.pt", weights_only=True)
+    best = json.loads(payload["best_json"])
+    assert best["tight_turn_required"] == 1 and len(best["expert_tight"]) == 12
+    payload["best_json"] = json.dumps({**best, "expert_tight": best["expert_tight"][:4]})
+    torch.save(payload, tmp_path / "four.pt")
+    with pytest.raises(ValueError, match="took 4 roads, this run's 12"):
+        ppo.train("ppo", 0, out=str(tmp_path / "d2.pt"), resume=str(tmp_path / "four.pt"), **kw, **QUIET)
     for bad in (2, -1, 0.5, float("nan")):
         with pytest.raises(ValueError, match="tight_turn_required"):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"tight_turn_required": bad})

@@ -8,7 +8,8 @@
   circuits) are never trained on.
 * **Validation** (:func:`validate`): deterministic episodes on :data:`VALIDATION_SEEDS` random
   roads (seeds no training env draws) at the default plant; the tracking metrics, not only the return.
-  :func:`validate_tight` drives the same seeds with near-limit turns at 20 km/h and 0.2 s.
+  :func:`validate_tight` drives the same seeds with near-limit turns at 20 km/h and 0.2 s, and
+  :func:`validate_tight_roads` those and 8 more seeds (``residual-ppo``'s requirement).
 * **Saving** (:func:`save_model`): the policy's ``state_dict`` as a weights-only ``.pt`` and a JSON
   sidecar holding its SHA-256 (:mod:`agents.learned`), each written atomically; the sidecar is
   written last, so a reader can always tell whether the two match.
@@ -43,6 +44,11 @@ SEED_STRIDE = 1000
 #: correction learned on gentler roads made `residual-ppo` leave `paper` (docs/learning.md).
 TIGHT_TURN_CONFIG = {"comm_delay_s": 0.2, "random_min_radius_m": 5.8, "random_max_radius_m": 8.0}
 TIGHT_TURN_SPEED_KPH = 20.0
+#: The roads of ``residual-ppo``'s tight-turn requirement (:func:`validate_tight_roads`,
+#: :func:`tight_turns_left`): the tight-turn check's plant and speed on the validation seeds and the 8
+#: seeds that follow the straight-and-arc ones (no training env draws them). Four roads were too few:
+#: a correction that completed them left `paper` at 0.2 s, and left 2 of these 12 (docs/learning.md).
+TIGHT_TURN_SEEDS = VALIDATION_SEEDS + tuple(range(1_000_031, 1_000_039))
 #: The gentle roads of the expert-relative choice (:func:`validate_roads`): arcs of 60-250 m, towards
 #: the long curves of the circuits (median radius 360-2100 m), where the expert's own error is a few
 #: millimetres and a correction learned on tight roads can add more than it removes (docs/learning.md).
@@ -290,6 +296,23 @@ def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1
     :data:`TIGHT_TURN_SPEED_KPH`); the same metrics."""
     return validate(controller, TIGHT_TURN_CONFIG, speeds_kph=(TIGHT_TURN_SPEED_KPH,) * len(VALIDATION_SEEDS),
                     max_steps=max_steps, workers=workers)
+
+
+def validate_tight_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
+    """Per road, as :func:`validate_roads`: :data:`TIGHT_TURN_CONFIG` at :data:`TIGHT_TURN_SPEED_KPH` on
+    each of :data:`TIGHT_TURN_SEEDS`. The input of :func:`tight_turns_left`."""
+    return _drive(controller, [(TIGHT_TURN_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in TIGHT_TURN_SEEDS],
+                  max_steps, workers)
+
+
+def tight_turns_left(roads: Sequence[Mapping[str, Any]], expert: Sequence[Mapping[str, Any]]) -> int:
+    """How many of :func:`validate_tight_roads`' roads the expert completes and ``roads`` do not. At a
+    0.2 s delay in turns near the car's limit the expert itself leaves some roads (one of the 12), which
+    no policy is asked to complete; a road a correction leaves where the expert stays on is the
+    failure the requirement refuses."""
+    if len(roads) != len(expert):
+        raise ValueError(f"{len(roads)} tight-turn roads against the expert's {len(expert)}")
+    return sum(1 for r, e in zip(roads, expert) if e["completed"] and not r["completed"])
 
 
 def machine() -> Dict[str, Any]:

@@ -40,9 +40,9 @@ One pass, top to bottom (:func:`train`):
    :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
    validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
    that beats the expert on every road, and else the expert itself (its step 0, ratio 1); and
-   (``tight_turn_required``) only a checkpoint that also completes every road of the tight-turn check
-   (:func:`train.common.validate_tight`: near-limit turns at 20 km/h and a 0.2 s delay), driven for
-   each checkpoint that would be kept.
+   (``tight_turn_required``) only a checkpoint that leaves none of the 12 tight-turn roads the expert
+   completes (:func:`train.common.tight_turns_left`: near-limit turns at 20 km/h and a 0.2 s delay),
+   driven for each checkpoint that would be kept.
    ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``rms`` for ``ppo``.
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
    and logs them (``validation_tight/*``). A weights-only checkpoint (policy, optimizer, step count, curve) is written
@@ -123,10 +123,10 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # gentle roads included (train.common.expert_ratio), not the lowest pooled RMS: the
                      # pooled RMS is the tight roads', and hid a correction that lost on the circuits
                      "selection": "expert_ratio",
-                     # and only a checkpoint that completes the tight-turn check (arcs of 5.8-8 m at 20 km/h and
-                     # 0.2 s, train.common.validate_tight): seed 4 of this recipe kept a correction at 0.81 that
-                     # left one of its roads, and left `paper` at 0.2 s; the shipped seeds complete it
-                     # (docs/learning.md)
+                     # and only a checkpoint that leaves none of the 12 tight-turn roads the expert completes
+                     # (arcs of 5.8-8 m at 20 km/h and 0.2 s, train.common.tight_turns_left): seed 4 of this
+                     # recipe kept corrections at 0.81 and 0.89 that left 3 and 2 of them, and left `paper` at
+                     # 0.2 s; the shipped seeds' leave none (docs/learning.md)
                      "tight_turn_required": 1,
                      # the correction odd under the road's left-right mirror (mirror_policy): the plant and
                      # the task are symmetric, and a plain MLP's even part was a steady offset that lost
@@ -156,9 +156,9 @@ AGENTS: Dict[str, Dict[str, Any]] = {
 #: ``timesteps``, as rl-zoo3's ``lin_`` schedules do; CleanRL's PPO anneals by default; 0 by default)
 #: and ``net_width`` (the units of each of the two hidden layers, of the actor and of the critic alike,
 #: in place of the YAML's 64; ``ppo`` and ``residual-ppo`` only: ``bc-ppo`` takes its clone's layers)
-#: and ``tight_turn_required`` (1: a checkpoint is kept only if it also completes every road of the
-#: tight-turn check, :func:`train.common.validate_tight`, driven only for a checkpoint that the rule
-#: would keep; ``residual-ppo``'s default).
+#: and ``tight_turn_required`` (1: a checkpoint is kept only if it leaves none of the 0.2 s tight-turn
+#: roads that the expert completes, :func:`train.common.tight_turns_left`, driven only for a checkpoint
+#: that the rule would keep; ``residual-ppo``'s default).
 def _hp(name: str, lo: float, hi: float, kind: str = "float", optional: bool = False) -> Key:
     return Key(name, None, name, kind, lo, hi, optional=optional, label=f"hyperparameter {name}")
 
@@ -530,6 +530,9 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
             if by_ratio and "expert_roads" not in best:  # the expert's figures the ratio is taken to, once per run
                 best["expert_roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")}
                                         for r in expert_roads(selection, max_steps, workers)]
+            if settings.get("tight_turn_required") and "expert_tight" not in best:  # which roads the expert completes
+                best["expert_tight"] = [{"completed": r["completed"]} for r in common.validate_tight_roads(
+                    make_controller("clothoid"), max_steps, workers)]
             if not curve:
                 self._validate()
 
@@ -550,23 +553,22 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 row[selection] = ratio
                 row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
                 self.logger.record(f"validation/{selection}", ratio)
-            row_tight = None
-            if settings.get("tight_turn_check"):  # logged beside the validation (tight_turn_required uses it)
-                tight = row_tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
+            if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
+                tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
                 for k in ("rms_lateral_m", "max_lateral_m", "completed"):
                     row[f"tight_{k}"] = tight[k]
                     self.logger.record(f"validation_tight/{k}", tight[k])
                 log(f"      {self.num_timesteps:>9d} steps  tight-turn check RMS lateral {tight['rms_lateral_m']:.4f} m, "
                     f"max {tight['max_lateral_m']:.3f} m, completed {tight['completed']:.0%}")
             improved = score < best.get("score", np.inf)
-            if improved and settings.get("tight_turn_required"):  # a candidate must also complete the 0.2 s check
-                tight = row_tight if row_tight is not None else common.validate_tight(
-                    controller, max_steps=max_steps, workers=workers)
-                row["tight_completed"] = tight["completed"]
-                if tight["completed"] < 1.0:
+            if improved and settings.get("tight_turn_required"):  # a candidate must also stay on the 0.2 s roads
+                left = common.tight_turns_left(common.validate_tight_roads(controller, max_steps, workers),
+                                               best["expert_tight"])
+                row["tight_left"] = left
+                if left:
                     improved = False
-                    log(f"      {self.num_timesteps:>9d} steps  refused: it left "
-                        f"{1.0 - tight['completed']:.0%} of the tight-turn check's roads (20 km/h, 0.2 s)")
+                    log(f"      {self.num_timesteps:>9d} steps  refused: it left {left} of the "
+                        f"{len(common.TIGHT_TURN_SEEDS)} tight-turn roads (20 km/h, 0.2 s) that the expert completes")
             curve.append(row)
             for k in ("rms_lateral_m", "max_lateral_m", "mean_step_reward", "completed"):
                 self.logger.record(f"validation/{k}", val[k])
@@ -688,6 +690,10 @@ def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, setti
         raise ValueError(f"cannot resume from {path!r}: its run's tight_turn_required was {theirs}, this one's "
                          f"{int(settings.get('tight_turn_required', 0))} (--hyperparams tight_turn_required=...); "
                          f"start a new run")
+    if theirs and len(best.get("expert_tight", ())) != len(common.TIGHT_TURN_SEEDS):
+        raise ValueError(f"cannot resume from {path!r}: its tight-turn requirement took "
+                         f"{len(best.get('expert_tight', ()))} roads, this run's {len(common.TIGHT_TURN_SEEDS)} "
+                         f"(train.common.TIGHT_TURN_SEEDS); start a new run")
     theirs = best.get("residual_gate")  # none before the gate existed: the constant bound
     if theirs != settings.get("residual_gate"):
         raise ValueError(f"cannot resume from {path!r}: its run's residual_gate was {theirs}, this one's "
@@ -840,7 +846,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tight-turn-check", action="store_true",
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
-                             "it keeps the model only where tight_turn_required is set (residual-ppo's default)")
+                             "not used to keep the model (residual-ppo's tight_turn_required drives 12 such roads "
+                             "for each checkpoint it would keep)")
     parser.add_argument("--selection", default=None, choices=SELECTION_NAMES,
                         help="how the checkpoint to keep is chosen (default: the agent's; train.ppo.SELECTIONS): rms, "
                              "the lowest validation RMS; expert_ratio, the worst ratio to the expert over the "
