@@ -796,7 +796,8 @@ def test_an_env_mix_gives_each_training_env_its_entry_is_validated_and_recorded(
 def test_resume_refuses_a_run_of_another_residual_gate():
     settings = ppo.AGENTS["residual-ppo"]
     best = {"validation_reward": common.validation_reward(), "selection": "expert_ratio",
-            "env_mix": list(settings["env_mix"]), "expert_roads": [{}] * common.EXPERT_RATIO_ROADS}
+            "env_mix": list(settings["env_mix"]), "expert_roads": [{}] * common.EXPERT_RATIO_ROADS,
+            "tight_turn_required": 1, "expert_tight": [{}] * len(common.TIGHT_TURN_SEEDS)}
     ppo.check_resume({"best": best}, "c.pt", "expert_ratio", settings)  # both the constant bound
     with pytest.raises(ValueError, match=r"its run's residual_gate was None, this one's 0.02"):
         ppo.check_resume({"best": best}, "c.pt", "expert_ratio", {**settings, "residual_gate": 0.02})
