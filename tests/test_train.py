@@ -572,44 +572,61 @@ def test_tight_turns_left_counts_the_roads_the_expert_completes_and_the_policy_l
 def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkeypatch):
     """tight_turn_required (residual-ppo's default): the expert's 0.2 s tight-turn roads are driven once
     per run, a policy's for each checkpoint the rule would keep, and one that leaves a road the expert
-    completes is refused."""
+    completes is refused, so the checkpoint before it stays kept."""
     assert ppo.AGENTS["residual-ppo"]["tight_turn_required"] == 1
-    assert "tight_turn_required" not in ppo.AGENTS["ppo"]  # its turn_ratio already needs the check completed
-    # smoke episodes are cut short, and a cut episode is not completed: count the validation's as
-    # completed, so that checkpoints become candidates, and choose which tight-turn roads are completed
+    assert "tight_turn_required" not in ppo.AGENTS["ppo"]  # its turn ratio has its own 0.2 s rule (4 roads)
+    # smoke episodes are cut short, and a cut episode is not completed: here the validation's count as
+    # completed, each with a lower RMS than the one before (so every checkpoint is a candidate), and the
+    # tight-turn roads are completed by the expert and left, 2 of them, by the policies of `leaves`
     real_validate, real_roads = common.validate, common.validate_tight_roads
-    monkeypatch.setattr(common, "validate", lambda *a, **k: {**real_validate(*a, **k), "completed": 1.0})
-    calls, policy_leaves = [], []
+    rms = iter(np.linspace(1.0, 0.1, 50))
+    monkeypatch.setattr(common, "validate", lambda *a, **k: {**real_validate(*a, **k), "completed": 1.0,
+                                                             "rms_lateral_m": float(next(rms))})
+    calls, leaves = [], []
 
     def roads(controller, max_steps=None, workers=1):
         got = real_roads(controller, max_steps=max_steps, workers=workers)
         assert len(got) == len(common.TIGHT_TURN_SEEDS)
-        first = not calls
-        calls.append(1)
-        return [{**r, "completed": first or i >= policy_leaves[0]} for i, r in enumerate(got)]  # the expert's first
+        if not isinstance(controller, learned.LearnedController):
+            return [{**r, "completed": True} for r in got]  # the expert's, once per run
+        left = leaves[len(calls)]
+        calls.append(left)
+        return [{**r, "completed": i >= left} for i, r in enumerate(got)]
 
     monkeypatch.setattr(common, "validate_tight_roads", roads)
     kw = dict(timesteps=1, eval_freq=10_000, validation_max_steps=20, progress=False, selection="rms",
               hyperparams={**SHORT_ROLLOUT, "tight_turn_required": 1})
     runs = {}
-    for left in (0, 2):
-        policy_leaves[:], calls[:], lines = [left], [], []
-        runs[left] = ppo.train("ppo", 0, out=str(tmp_path / f"{left}.pt"), log=lines.append, **kw)
-        checked = [row for row in runs[left]["curve"] if "tight_left" in row]
-        assert len(checked) == len(calls) - 1 >= 1 and all(row["tight_left"] == left for row in checked)
-        assert runs[left]["curve"][0] in checked  # step 0's policy was the first candidate
-        assert any("refused: it left 2 of the 12 tight-turn roads" in line for line in lines) == (left > 0)
+    for name, pattern in (("none left", [0, 0]), ("the last left", [0, 2]), ("all left", [2, 2])):
+        leaves[:], calls[:], lines = pattern, [], []
+        runs[name] = side = ppo.train("ppo", 0, out=str(tmp_path / f"{len(runs)}.pt"), log=lines.append, **kw)
+        assert [row["tight_left"] for row in side["curve"]] == pattern == calls  # step 0, then the last policy
+        assert side["expert_tight"] == [{"completed": True}] * 12
+        refused = [line for line in lines if "refused: it left 2 of the 12 tight-turn roads" in line]
+        assert len(refused) == pattern.count(2)
+        final = [line for line in lines if f"{side['trained_timesteps']:>9d} steps  validation" in line]
+        assert final and final[-1].endswith("(best)") == (pattern[-1] == 0)
+    assert runs["none left"]["kept"]["timesteps"] == runs["none left"]["trained_timesteps"]  # the lowest RMS
+    assert runs["the last left"]["kept"]["timesteps"] == 0  # the checkpoint before the refused one
+    assert runs["all left"]["kept"]["timesteps"] is None  # no checkpoint passes
     plain = ppo.train("ppo", 0, out=str(tmp_path / "plain.pt"), **{**kw, "hyperparams": SHORT_ROLLOUT}, **QUIET)
-    assert runs[0]["kept"] == plain["kept"] and plain["kept"]["timesteps"] is not None  # none left: as without
-    assert runs[2]["kept"]["timesteps"] is None  # left: no checkpoint passes
-    assert not any("tight_left" in row for row in plain["curve"])
+    assert not any("tight_left" in row for row in plain["curve"]) and "expert_tight" not in plain
+    # residual-ppo's default, by its own rule: its step-0 policy (the expert) is a candidate and stays on
+    real_expert_roads = common.validate_roads
+    monkeypatch.setattr(common, "validate_roads",
+                        lambda *a, **k: [{**r, "completed": True} for r in real_expert_roads(*a, **k)])
+    leaves[:], calls[:] = [0, 0], []
+    side = ppo.train("residual-ppo", 0, out=str(tmp_path / "r.pt"), **{**kw, "selection": None,
+                     "hyperparams": SHORT_ROLLOUT, "critic_warmup": 10_000}, **QUIET)
+    assert side["settings"]["tight_turn_required"] == 1 and side["curve"][0]["expert_ratio"] == 1.0
+    assert side["curve"][0]["tight_left"] == 0 and side["kept"]["timesteps"] is not None
     # a run of one rule is not resumed under the other, nor one whose requirement took other roads
     ckpt = tmp_path / "ck"
     ppo.train("ppo", 0, out=str(tmp_path / "c.pt"), checkpoint_dir=str(ckpt), **{**kw, "hyperparams": SHORT_ROLLOUT},
               **QUIET)
     with pytest.raises(ValueError, match="tight_turn_required was 0, this one's 1"):
         ppo.train("ppo", 0, out=str(tmp_path / "c2.pt"), resume=str(ckpt / "ppo_seed0_last.pt"), **kw, **QUIET)
-    policy_leaves[:] = [0]
+    leaves[:], calls[:] = [0, 0], []
     ppo.train("ppo", 0, out=str(tmp_path / "d.pt"), checkpoint_dir=str(tmp_path / "ck2"), **kw, **QUIET)
     import torch
     payload = torch.load(tmp_path / "ck2" / "ppo_seed0_last.pt", weights_only=True)
@@ -622,6 +639,13 @@ def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkey
     for bad in (2, -1, 0.5, float("nan")):
         with pytest.raises(ValueError, match="tight_turn_required"):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"tight_turn_required": bad})
+
+
+def test_the_tight_turn_check_is_the_first_four_of_the_requirements_roads():
+    ctrl = make_controller("clothoid")
+    roads = common.validate_tight_roads(ctrl, max_steps=15)
+    assert common.pool(roads[:len(common.VALIDATION_SEEDS)]) == common.validate_tight(ctrl, max_steps=15)
+    assert all(r["completed"] is False for r in roads)  # cut episodes are not completed
 
 
 def test_training_refuses_bad_settings(tmp_path, monkeypatch):

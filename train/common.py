@@ -45,9 +45,10 @@ SEED_STRIDE = 1000
 TIGHT_TURN_CONFIG = {"comm_delay_s": 0.2, "random_min_radius_m": 5.8, "random_max_radius_m": 8.0}
 TIGHT_TURN_SPEED_KPH = 20.0
 #: The roads of ``residual-ppo``'s tight-turn requirement (:func:`validate_tight_roads`,
-#: :func:`tight_turns_left`): the tight-turn check's plant and speed on the validation seeds and the 8
-#: seeds that follow the straight-and-arc ones (no training env draws them). Four roads were too few:
-#: a correction that completed them left `paper` at 0.2 s, and left 2 of these 12 (docs/learning.md).
+#: :func:`tight_turns_left`): the tight-turn check's plant and speed on the validation seeds, then on
+#: 1,000,031-8 (the next decade after the straight-and-arc seeds; no training env draws them). Four
+#: roads were too few: a correction that completed them left `paper` at 0.2 s, and left 2 of these
+#: 12 (docs/design.md).
 TIGHT_TURN_SEEDS = VALIDATION_SEEDS + tuple(range(1_000_031, 1_000_039))
 #: The gentle roads of the expert-relative choice (:func:`validate_roads`): arcs of 60-250 m, towards
 #: the long curves of the circuits (median radius 360-2100 m), where the expert's own error is a few
@@ -262,7 +263,7 @@ def validate_turns(controller, max_steps: Optional[int] = None, workers: int = 1
     0.2 s delay (:func:`validate_tight`'s). The input of :func:`turn_ratio`."""
     roads = ([(None, seed, speed) for seed, speed in zip(VALIDATION_SEEDS, VALIDATION_SPEEDS_KPH)]
              + [(TURN_CONFIG, seed, speed) for speed in TURN_SPEEDS_KPH for seed in VALIDATION_SEEDS]
-             + ([(TIGHT_TURN_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in VALIDATION_SEEDS] if check else []))
+             + (_tight_roads(VALIDATION_SEEDS) if check else []))
     return _drive(controller, roads, max_steps, workers)
 
 
@@ -294,15 +295,20 @@ def turn_ratio(roads: Sequence[Mapping[str, float]], expert: Sequence[Mapping[st
 def validate_tight(controller, max_steps: Optional[int] = None, workers: int = 1) -> Dict[str, float]:
     """:func:`validate` on the tight-turn roads (:data:`TIGHT_TURN_CONFIG`, the validation seeds, all at
     :data:`TIGHT_TURN_SPEED_KPH`); the same metrics."""
-    return validate(controller, TIGHT_TURN_CONFIG, speeds_kph=(TIGHT_TURN_SPEED_KPH,) * len(VALIDATION_SEEDS),
-                    max_steps=max_steps, workers=workers)
+    return pool(_drive(controller, _tight_roads(VALIDATION_SEEDS), max_steps, workers))
+
+
+def _tight_roads(seeds: Sequence[int]) -> List[tuple]:
+    """The tight-turn plant's roads (:data:`TIGHT_TURN_CONFIG` at :data:`TIGHT_TURN_SPEED_KPH`) on ``seeds``."""
+    return [(TIGHT_TURN_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in seeds]
 
 
 def validate_tight_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
-    """Per road, as :func:`validate_roads`: :data:`TIGHT_TURN_CONFIG` at :data:`TIGHT_TURN_SPEED_KPH` on
-    each of :data:`TIGHT_TURN_SEEDS`. The input of :func:`tight_turns_left`."""
-    return _drive(controller, [(TIGHT_TURN_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in TIGHT_TURN_SEEDS],
-                  max_steps, workers)
+    """Per road (``rms_lateral_m``, ``max_lateral_m``, ``completed`` and the sums :func:`pool` needs): the
+    tight-turn plant on each of :data:`TIGHT_TURN_SEEDS`, the validation seeds first, so that
+    ``pool(roads[:len(VALIDATION_SEEDS)])`` is :func:`validate_tight`'s figure. The input of
+    :func:`tight_turns_left`."""
+    return _drive(controller, _tight_roads(TIGHT_TURN_SEEDS), max_steps, workers)
 
 
 def tight_turns_left(roads: Sequence[Mapping[str, Any]], expert: Sequence[Mapping[str, Any]]) -> int:

@@ -533,6 +533,9 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
             if settings.get("tight_turn_required") and "expert_tight" not in best:  # which roads the expert completes
                 best["expert_tight"] = [{"completed": r["completed"]} for r in common.validate_tight_roads(
                     make_controller("clothoid"), max_steps, workers)]
+                if not any(r["completed"] for r in best["expert_tight"]):  # e.g. validation_max_steps cuts them
+                    log(f"      the expert completes none of the {len(best['expert_tight'])} tight-turn roads, "
+                        f"so tight_turn_required refuses no checkpoint in this run")
             if not curve:
                 self._validate()
 
@@ -553,8 +556,13 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 row[selection] = ratio
                 row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
                 self.logger.record(f"validation/{selection}", ratio)
+            tight_roads = None  # the requirement's 12 roads, driven at most once per validation
             if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
-                tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
+                if settings.get("tight_turn_required"):  # its first 4 roads are the check's
+                    tight_roads = common.validate_tight_roads(controller, max_steps, workers)
+                    tight = common.pool(tight_roads[:len(common.VALIDATION_SEEDS)])
+                else:
+                    tight = common.validate_tight(controller, max_steps=max_steps, workers=workers)
                 for k in ("rms_lateral_m", "max_lateral_m", "completed"):
                     row[f"tight_{k}"] = tight[k]
                     self.logger.record(f"validation_tight/{k}", tight[k])
@@ -562,8 +570,9 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                     f"max {tight['max_lateral_m']:.3f} m, completed {tight['completed']:.0%}")
             improved = score < best.get("score", np.inf)
             if improved and settings.get("tight_turn_required"):  # a candidate must also stay on the 0.2 s roads
-                left = common.tight_turns_left(common.validate_tight_roads(controller, max_steps, workers),
-                                               best["expert_tight"])
+                if tight_roads is None:
+                    tight_roads = common.validate_tight_roads(controller, max_steps, workers)
+                left = common.tight_turns_left(tight_roads, best["expert_tight"])
                 row["tight_left"] = left
                 if left:
                     improved = False
@@ -671,7 +680,9 @@ def load_checkpoint(model, checkpoint: Mapping[str, Any], path: Path) -> None:
 
 def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, settings: Mapping[str, Any]) -> None:
     """``ValueError`` if the run of ``checkpoint`` cannot be continued by this one: its curve's rewards,
-    its checkpoint rule, its env mix, its residual gate or its expert roads differ (start a new run instead)."""
+    its checkpoint rule, its env mix, its tight-turn requirement (or that requirement's road count),
+    its residual gate or its expert roads differ (start a new run instead). A checkpoint written
+    before ``tight_turn_required`` existed continues only with ``--hyperparams tight_turn_required=0``."""
     best = checkpoint["best"]
     if best.get("validation_reward", common.validation_reward()) != common.validation_reward():
         raise ValueError(f"cannot resume from {path!r}: its curve's rewards were measured under "
@@ -818,13 +829,17 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
                 kept={"timesteps": best.get("timesteps"), "rms_lateral_m": best.get("rms_lateral_m"),
                       **({selection: best.get("score")} if "expert_roads" in best else {})},
                 **({"expert_roads": best["expert_roads"]} if "expert_roads" in best else {}),
+                **({"expert_tight": best["expert_tight"]} if "expert_tight" in best else {}),
                 trained_timesteps=int(model.num_timesteps), stopped_by_budget=bool(best.get("stopped_by_budget")),
                 times={"wall_s": times["wall_s"] + best["wall_before"], "cpu_s": times["cpu_s"]})
     sidecar = common.save_model(model.policy, weights, meta)
     if best.get("timesteps") is None:  # no checkpoint passed the rule (e.g. none completed every road)
-        log(f"[4/4] saved {weights}: no checkpoint passed the {selection} rule (none completed every validation "
-            f"road it needs), so this is the last policy, of {int(model.num_timesteps)} steps; the sidecar's "
-            f"kept.timesteps is null. {meta['times']['wall_s']:.0f} s")
+        why = "none completed every validation road it needs"
+        if settings.get("tight_turn_required"):
+            why += ", or each left a tight-turn road that the expert completes"
+        log(f"[4/4] saved {weights}: no checkpoint passed the {selection} rule ({why}), so this is the last "
+            f"policy, of {int(model.num_timesteps)} steps; the sidecar's kept.timesteps is null. "
+            f"{meta['times']['wall_s']:.0f} s")
     else:
         log(f"[4/4] saved {weights}: kept the policy of {best['timesteps']} steps "
             f"(validation RMS lateral {best['rms_lateral_m']:.4f} m), {meta['times']['wall_s']:.0f} s")
@@ -845,7 +860,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--tight-turn-check", action="store_true",
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
-                             "and log them (validation_tight/*, the curve's tight_* columns; its time counts in the budget); "
+                             "and log them (validation_tight/*, the curve's tight_rms_lateral_m, tight_max_lateral_m "
+                             "and tight_completed; its time counts in the budget); "
                              "not used to keep the model (residual-ppo's tight_turn_required drives 12 such roads "
                              "for each checkpoint it would keep)")
     parser.add_argument("--selection", default=None, choices=SELECTION_NAMES,
