@@ -49,6 +49,12 @@ def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, An
     if not folders:
         raise ValueError("no comparison folders given")
     outputs.check_out_dir(out)
+    target = Path(out).resolve()
+    for folder in folders:
+        source = Path(folder).resolve()
+        if source == target or target in source.parents:
+            raise ValueError(f"--out {os.fspath(out)!r} is (or holds) the folder {os.fspath(folder)!r} being merged, "
+                             f"which the output would replace; choose another folder")
     rows: List[Dict[str, Any]] = []
     seen: Dict[Tuple, Dict[str, Any]] = {}
     meta: Dict[str, Any] = {}

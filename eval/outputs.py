@@ -24,10 +24,13 @@ import shutil
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
 
-from eval.io import check_writable_folder, process_alive, remove_stale_temporaries, write_csv, write_json, write_rows_csv, write_text
+from eval.io import (check_writable_folder, process_alive, read_json, remove_stale_temporaries, write_csv, write_json,
+                     write_rows_csv, write_text)
 
-#: Files whose presence marks a folder as a comparison's (so it may be replaced as a whole).
+#: The file whose presence marks a folder as a comparison's (so it may be replaced as a whole).
 MARKER = "results.json"
+#: What a comparison's folder holds (``check_out_dir`` replaces only a folder that holds nothing else).
+OUTPUT_NAMES = frozenset({MARKER, "results.csv", "table.md", "traces", "figures"})
 
 
 def slug(text: str) -> str:
@@ -52,19 +55,40 @@ def reference_name(track_label: str) -> str:
     return f"{slug(track_label)}_reference.csv"
 
 
-def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's") -> Path:
+def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's",
+                  names: Optional[frozenset] = OUTPUT_NAMES) -> Path:
     """``out`` as a :class:`Path` if a comparison may write it; ``ValueError`` saying why not.
 
     It may be a new folder (whose parent is, or can be made, a writable folder), an empty folder or
-    a previous output (it holds ``marker``, default ``results.json``: a comparison's), which is
-    replaced as a whole; ``what`` names such an output in the message.
+    a previous output, which is replaced as a whole: it holds ``marker`` (default ``results.json``,
+    a comparison's), a JSON object, and nothing but the entries in ``names`` (None: anything).
+    ``what`` names such an output in the message. The working folder, or a folder that holds it,
+    is refused: it cannot be swapped out from under the process.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / marker).exists():
-        raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
-                         f"(no {marker}); choose a new or empty folder")
+    resolved, cwd = out.resolve(), Path.cwd().resolve()
+    if cwd == resolved or resolved in cwd.parents:
+        raise ValueError(f"--out {str(out)!r} is (or holds) the working folder, which the output replaces as a "
+                         f"whole; choose a new folder")
+    if out.is_dir() and any(out.iterdir()):
+        if not (out / marker).is_file():
+            raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
+                             f"(no {marker}); choose a new or empty folder")
+        others = sorted(p.name for p in out.iterdir() if names is not None and p.name not in names)
+        if others:
+            raise ValueError(f"--out {str(out)!r} holds {', '.join(map(repr, others[:5]))}"
+                             f"{' and more' if len(others) > 5 else ''}, which {what} outputs do not; it would be "
+                             f"deleted with the folder: choose a new or empty folder")
+        try:
+            doc = read_json(out / marker)
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"--out {str(out)!r}: its {marker} is not {what} ({exc}); choose a new or empty "
+                             f"folder") from None
+        if not isinstance(doc, dict):
+            raise ValueError(f"--out {str(out)!r}: its {marker} is not {what} (not a JSON object); choose a new "
+                             f"or empty folder")
     check_writable_folder(out.resolve().parent, "--out", out)  # the output is staged beside it
     return out
 
@@ -73,11 +97,12 @@ class OutputFolder:
     """A staging folder beside ``out`` that replaces ``out`` as a whole on :meth:`commit`.
 
     Use as a context manager: on an exception the staging folder is removed and ``out`` is left
-    as it was. ``marker`` and ``what`` are those of :func:`check_out_dir`. Stale staging folders of processes that no longer run are removed on entry.
+    as it was. ``marker``, ``what`` and ``names`` are those of :func:`check_out_dir`. Stale staging folders of processes that no longer run are removed on entry.
     """
 
-    def __init__(self, out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's") -> None:
-        self.out = check_out_dir(out, marker, what)
+    def __init__(self, out: Union[str, os.PathLike], marker: str = MARKER, what: str = "a comparison's",
+                 names: Optional[frozenset] = OUTPUT_NAMES) -> None:
+        self.out = check_out_dir(out, marker, what, names)
         self.parent = self.out.resolve().parent
         self.staging = self.parent / f".{self.out.name}.staging-{os.getpid()}"
 

@@ -65,6 +65,8 @@ FAILED_DIR = "failed"
 REPORT_DIR = "report"
 #: The file that marks ``report/`` as a sweep's report.
 REPORT_MARKER = "sweep.json"
+#: What ``report/`` holds (a folder holding anything else is not replaced).
+REPORT_NAMES = frozenset({REPORT_MARKER, "runs.csv", "runs.parquet", "figures"})
 #: The metrics drawn against each swept key (every metric is in runs.csv).
 FIGURE_METRICS: Tuple[str, ...] = ("max_lateral_m", "rms_lateral_m", "max_yaw_rad", "rms_yaw_rad")
 #: At most this many runs per sweep (tracks x speeds x grid points x controller settings x seeds),
@@ -476,7 +478,7 @@ def check_sweep_dir(out: Union[str, os.PathLike]) -> Path:
     if out.is_dir() and any(out.iterdir()) and not (out / RUNS_DIR).is_dir():
         raise ValueError(f"--out {str(out)!r} holds files that are not a sweep's (no {RUNS_DIR}/); "
                          "choose a new or empty folder, or a previous sweep's")
-    outputs.check_out_dir(out / REPORT_DIR, REPORT_MARKER, "a sweep report's")
+    outputs.check_out_dir(out / REPORT_DIR, REPORT_MARKER, "a sweep report's", REPORT_NAMES)
     return out
 
 
@@ -652,7 +654,7 @@ def write_report(plan: SweepPlan, rows: Sequence[Mapping[str, Any]], out: Path,
         "timing_fields": [*metrics.TIMING_METRICS, "run_s", "cpu_s"], "figure_metrics": list(FIGURE_METRICS),
     }
     figures_s = 0.0
-    with outputs.OutputFolder(out / REPORT_DIR, REPORT_MARKER, "a sweep report's") as folder:
+    with outputs.OutputFolder(out / REPORT_DIR, REPORT_MARKER, "a sweep report's", REPORT_NAMES) as folder:
         io.write_rows_csv(folder.path("runs.csv"), rows, cols)
         blob = _parquet_bytes(rows, cols)
         if blob is not None:

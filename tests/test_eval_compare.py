@@ -296,6 +296,47 @@ def test_out_folders_that_cannot_be_written_are_refused_before_running(tmp_path)
                                    progress=False)
 
 
+def test_a_folder_is_replaced_only_if_it_holds_a_comparison_and_nothing_else(tmp_path, monkeypatch):
+    from eval.outputs import check_out_dir
+
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "results.json").write_text('{"mine": 1}')
+    (user / "thesis.tex").write_text("precious")
+    with pytest.raises(ValueError, match=r"holds 'thesis.tex', which a comparison's outputs do not"):
+        check_out_dir(user)
+    (user / "thesis.tex").unlink()
+    (user / "results.json").write_text("[1, 2]")
+    with pytest.raises(ValueError, match="its results.json is not a comparison's"):
+        check_out_dir(user)
+    (user / "results.json").write_text("{half")
+    with pytest.raises(ValueError, match="its results.json is not a comparison's"):
+        check_out_dir(user)
+    (user / "results.json").write_text('{"rows": [], "meta": {}}')
+    assert check_out_dir(user) == user
+    monkeypatch.chdir(user)
+    for out in (".", "..", str(tmp_path)):
+        with pytest.raises(ValueError, match="is \\(or holds\\) the working folder"):
+            check_out_dir(out)
+
+
+def test_merge_refuses_to_write_over_a_folder_it_reads(tmp_path):
+    from eval.compare import run_comparison
+    from eval.merge import merge
+
+    kw = dict(tracks=["double-lane-change"], speeds_kph=[20], figures=False, progress=False)
+    run_comparison(controllers=["stanley"], out_dir=tmp_path / "runs" / "a", **kw)
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    for out in (tmp_path / "runs" / "a", tmp_path / "runs" / "a" / ".." / "a"):
+        with pytest.raises(ValueError, match="being merged"):
+            merge([tmp_path / "runs" / "a"], out)
+    (tmp_path / "runs" / "results.json").write_text('{"rows": [], "meta": {}}')  # so that runs/ looks replaceable
+    with pytest.raises(ValueError, match="holds 'a'|being merged"):
+        merge([tmp_path / "runs" / "a"], tmp_path / "runs")
+    (tmp_path / "runs" / "results.json").unlink()
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+
+
 def test_tracks_whose_files_would_collide_are_refused(tmp_path):
     a, b = tmp_path / "a b.csv", tmp_path / "a-b.csv"
     for p in (a, b):
