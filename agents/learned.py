@@ -121,7 +121,23 @@ def load_model(weights: PathLike, sidecar: Optional[PathLike] = None) -> Tuple[D
         raise ValueError(f"cannot load the weights {str(weights)!r} weights-only: {type(exc).__name__}: {exc}") from None
     if not isinstance(state, Mapping) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise ValueError(f"weights {str(weights)!r} are not a dict of tensors")
+    for name, value in state.items():
+        if not value.is_floating_point():
+            raise ValueError(f"weights {str(weights)!r}: {name} is a {value.dtype} tensor, not a real floating-point one")
+        if not bool(torch.isfinite(value).all()):
+            raise ValueError(f"weights {str(weights)!r}: {name} holds a NaN or infinite value")
     return {k: v.detach().double().numpy() for k, v in state.items()}, meta
+
+
+def _shape(meta: Mapping[str, Any], key: str, default: Any = None) -> Tuple[int, ...]:
+    """A sidecar's observation shape ``key``: a list of one positive integer (``ValueError`` naming it)."""
+    value = meta.get(key, default)
+    if value is None:
+        raise ValueError(f"the sidecar lacks {key!r}")
+    if (not isinstance(value, (list, tuple)) or len(value) != 1
+            or not all(isinstance(n, int) and not isinstance(n, bool) and 0 < n <= 100_000 for n in value)):
+        raise ValueError(f"the sidecar's {key} must be a list of one positive integer, got {value!r:.80}")
+    return tuple(value)
 
 
 def check_mirror(mirror: Any, shape: Tuple[int, ...]) -> Optional[np.ndarray]:
@@ -160,6 +176,15 @@ class MLPActor:
             self.head = (state["action_net.weight"], state["action_net.bias"])
         except KeyError as exc:
             raise ValueError(f"the weights lack {exc.args[0]!r}: not an SB3 MlpPolicy state_dict") from None
+        width = None
+        for name, (w, b) in [*((f"mlp_extractor.policy_net.{i}", layer) for i, layer in zip(idx, self.layers)),
+                             ("action_net", self.head)]:
+            if w.ndim != 2 or b.shape != (w.shape[0],) or (width is not None and w.shape[1] != width):
+                raise ValueError(f"the weights' {name} has weight {w.shape} and bias {b.shape}, after a layer of "
+                                 f"{width} units: not the layers of an MLP")
+            width = w.shape[0]
+        if self.head[0].shape[0] != 1:
+            raise ValueError(f"the weights' action_net gives {self.head[0].shape[0]} actions; the env takes 1")
         self.activation = np.tanh if activation == "tanh" else (lambda z: np.maximum(z, 0.0))
         self.input_dim = int((self.layers[0][0] if self.layers else self.head[0]).shape[1])
         self.mirror = None if mirror is None else np.asarray(mirror, dtype=np.float64)
@@ -195,9 +220,13 @@ class LearnedController(Controller):
     name = "learned"
     #: The env config values the observation layout covers (the sweep refuses grids beyond).
     config_range = {"comm_delay_s": (0.0, MAX_COMM_DELAY_S)}
+    #: Inputs the policy reads beyond the env's observation.
+    EXTRA_INPUTS = 0
 
     def __init__(self, seed: int = 0, model_path: Optional[PathLike] = None) -> None:
         super().__init__()
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2 ** 32:
+            raise ValueError(f"seed must be an integer in [0, 2**32 - 1] (a training seed), got {seed!r}")
         if model_path is None:
             weights, sidecar = model_paths(self.name, seed)
             if not weights.is_file():
@@ -216,14 +245,19 @@ class LearnedController(Controller):
 
     def _init(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None:
         self.meta = dict(meta)
-        self.observation_shape = tuple(int(n) for n in meta["observation_shape"])
+        self.observation_shape = _shape(meta, "observation_shape")
         self.actor = MLPActor(state, meta.get("activation", "tanh"),
                               check_mirror(meta.get("observation_mirror"), self.observation_shape))
         #: the env observation this model reads (the residual's input adds the expert action)
-        self.env_observation_shape = tuple(int(n) for n in meta.get("env_observation_shape", self.observation_shape))
+        self.env_observation_shape = _shape(meta, "env_observation_shape", meta["observation_shape"])
         if self.actor.input_dim != self.observation_shape[0]:
             raise ValueError(f"the weights take {self.actor.input_dim} inputs, the sidecar says "
                              f"{self.observation_shape}")
+        extra = self.observation_shape[0] - self.env_observation_shape[0]
+        if extra != self.EXTRA_INPUTS:
+            raise ValueError(f"the sidecar's observation_shape {self.observation_shape} and env_observation_shape "
+                             f"{self.env_observation_shape} differ by {extra} entries; a {self.name!r} model's "
+                             f"differ by {self.EXTRA_INPUTS}")
 
     @classmethod
     def ready(cls) -> bool:
@@ -316,6 +350,19 @@ def residual_gate(observation: np.ndarray, curvature_idx: np.ndarray, gate: Opti
     return min(1.0, change / gate)
 
 
+#: The bounds of ``residual_scale``, the correction's largest size (a fraction of full steering).
+RESIDUAL_SCALE_RANGE = (1e-3, 1.0)
+
+
+def check_residual_scale(scale: Any) -> float:
+    """``scale`` as a float in :data:`RESIDUAL_SCALE_RANGE`; ``ValueError`` naming it otherwise (NaN, a string, absent)."""
+    lo, hi = RESIDUAL_SCALE_RANGE
+    if isinstance(scale, bool) or not isinstance(scale, numbers.Real) or not (lo <= scale <= hi):
+        raise ValueError(f"residual_scale must be a number in [{lo:g}, {hi:g}] (a fraction of full steering), "
+                         f"got {scale!r}")
+    return float(scale)
+
+
 #: The bounds of ``residual_gate`` (kmax): below, the gate is a switch; above, it opens only in the tightest turns.
 RESIDUAL_GATE_RANGE = (1e-3, 2.0)
 
@@ -367,12 +414,13 @@ class ResidualPPOController(LearnedController):
     """
 
     name = "residual-ppo"
+    EXTRA_INPUTS = 1  # the expert's action (residual_observation)
 
     def _init(self, state, meta) -> None:
         super()._init(state, meta)
         from agents.clothoid_tracking import ClothoidTrackingController
 
-        self.residual_scale = float(meta["residual_scale"])
+        self.residual_scale = check_residual_scale(meta.get("residual_scale"))
         period = meta.get("residual_period_s")
         self.residual_period_s = None if period is None else float(period)
         hold_cycles(self.residual_period_s, 0.01)  # a bad sidecar value fails on load

@@ -92,6 +92,50 @@ def test_demos_are_deterministic_and_written_whole(tmp_path):
     assert demos.check_dataset_id("ns/sub/name_2-v12") == "ns/sub/name_2-v12"
 
 
+def test_a_partial_or_corrupt_dataset_is_refused_and_left_as_it_is(dataset_dir, tmp_path):
+    import shutil
+
+    import h5py
+
+    def copy(name):
+        root = tmp_path / name
+        shutil.copytree(dataset_dir, root)
+        return root, root / demos.DATASET_ID / "data"
+
+    cases = []
+    root, data = copy("badmeta")
+    (data / "metadata.json").write_text('{"dataset_id": ')
+    cases.append(root)
+    root, data = copy("nohdf5")
+    (data / "main_data.hdf5").unlink()
+    cases.append(root)
+    root, data = copy("nodata")
+    shutil.rmtree(data)
+    cases.append(root)
+    for root in cases:
+        before = sorted((p.relative_to(root), p.stat().st_size) for p in root.rglob("*"))
+        with pytest.raises(ValueError, match="is not a Minari dataset that can be read") as err:
+            demos.load_demos(root)
+        assert not isinstance(err.value, demos.DemosMissing)
+        with pytest.raises(ValueError, match="is not a Minari dataset that can be read"):  # bc does not write over it
+            bc.train(seed=0, epochs=1, demos_dir=str(root), out=str(tmp_path / "m.pt"), **QUIET)
+        assert sorted((p.relative_to(root), p.stat().st_size) for p in root.rglob("*")) == before
+    assert not (tmp_path / "m.pt").exists()
+    # readable, but its numbers are not a demonstration's
+    root, data = copy("nan")
+    with h5py.File(data / "main_data.hdf5", "r+") as f:
+        f["episode_0/observations"][3, 5] = np.nan
+    with pytest.raises(ValueError, match="episode 0: a NaN or infinite value"):
+        demos.dataset_arrays(demos.load_demos(root))
+    root, data = copy("big")
+    with h5py.File(data / "main_data.hdf5", "r+") as f:
+        f["episode_1/actions"][7] = 5.0
+    with pytest.raises(ValueError, match=r"episode 1: an action outside the action space \[-1, 1\]"):
+        demos.dataset_arrays(demos.load_demos(root))
+    with pytest.raises(ValueError, match=r"expected \(T \+ 1, 31\) and \(T, 1\)"):
+        demos.dataset_arrays(demos.load_demos(dataset_dir), (31,))
+
+
 def test_behaviour_cloning_lowers_its_loss(dataset_dir):
     ds = demos.load_demos(dataset_dir)
     data = demos.dataset_arrays(ds)
@@ -698,7 +742,14 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
                        (["ppo", "--env-mix", '[{"random_max_radius_m": 0}, {}]'], "env_mix entry 0"),
                        (["ppo", "--env-mix", "null"], "env_mix must be a list"),
                        (["ppo", "--env-mix", "[{}", ], "is not JSON"),
-                       (["ppo", "--env-mix", "[]", "--env-mix", "[]"], "--env-mix given twice")):
+                       (["ppo", "--env-mix", "[]", "--env-mix", "[]"], "--env-mix given twice"),
+                       (["ppo", "--env-set", "preview_offsets_m=[1, 2]"], "the validation roads' env (the defaults)"),
+                       (["bc", "--seed", "-1"], "--seed must be an integer"),
+                       (["bc", "--out", str(tmp_path)], "--out must name a .pt file"),
+                       (["bc", "--out", "/proc/x/b.pt"], "is not a writable folder"),
+                       (["export-sb3", "--agent", "residual-ppo", "--out", "r.zip"], "invalid choice: 'residual-ppo'"),
+                       (["export-sb3", "--agent", "ppo", "--out", str(tmp_path)], "must name a .zip file"),
+                       (["export-sb3", "--agent", "ppo", "--out", "/proc/x/p.zip"], "is not a writable folder")):
         with pytest.raises(SystemExit) as e:
             main(argv)
         assert e.value.code == 2
@@ -862,6 +913,56 @@ def test_a_model_beside_a_sidecar_of_another_run_is_refused(model_dir, tmp_path)
         load_model(weights)
     with pytest.raises(ValueError, match="not found"):
         load_model(tmp_path / "missing.pt")
+
+
+def test_a_model_whose_weights_or_sidecar_values_are_bad_is_refused_on_load(model_dir, tmp_path):
+    """Forged copies of a model with a matching SHA-256: every bad value is named when it loads, not at
+    the first step (a NaN weight, an int tensor, a wrong layer, a bound out of range, a fractional shape)."""
+    import hashlib
+
+    import torch
+
+    from agents.learned import BCController, ResidualPPOController
+
+    state = torch.load(model_dir / "bc" / "seed0.pt", weights_only=True)
+    meta = json.loads((model_dir / "bc" / "seed0.json").read_text())
+
+    def forge(name, new_state=None, agent="bc", **changes):
+        weights = tmp_path / name / "m.pt"
+        weights.parent.mkdir()
+        torch.save(new_state if new_state is not None else state, weights)
+        m = {**meta, "agent": agent, **changes, "sha256": hashlib.sha256(weights.read_bytes()).hexdigest()}
+        weights.with_suffix(".json").write_text(json.dumps({k: v for k, v in m.items() if v is not None}))
+        return weights
+
+    head = "action_net.weight"
+    nan = {**state, head: state[head].clone().fill_(float("nan"))}
+    cases = [
+        (forge("nan", nan), BCController, "action_net.weight holds a NaN or infinite value"),
+        (forge("inf", {**state, "action_net.bias": torch.tensor([float("inf")])}), BCController, "NaN or infinite"),
+        (forge("int", {**state, head: state[head].long()}), BCController, "is a torch.int64 tensor"),
+        (forge("two", {**state, head: torch.zeros(2, state[head].shape[1]), "action_net.bias": torch.zeros(2)}),
+         BCController, "gives 2 actions; the env takes 1"),
+        (forge("wide", {**state, head: torch.zeros(1, 7)}), BCController, "not the layers of an MLP"),
+        (forge("frac", observation_shape=[59.9]), BCController, "observation_shape must be a list of one positive integer"),
+        (forge("noshape", observation_shape=None), BCController, "lacks 'observation_shape'"),
+        (forge("envshape", env_observation_shape=[60]), BCController, "differ by -1 entries"),
+    ]
+    res_meta = json.loads(model_paths("residual-ppo", 0)[1].read_text())
+    res_state = torch.load(model_paths("residual-ppo", 0)[0], weights_only=True)
+    for value, says in ((1e9, "residual_scale must be a number in"), (-0.5, "in \\[0.001, 1\\]"),
+                        ("0.1", "got '0.1'"), (float("nan"), "got nan"), (None, "got None")):
+        keys = {k: res_meta[k] for k in ("observation_shape", "env_observation_shape", "net_arch", "observation_mirror",
+                                         "residual_period_s", "residual_gate") if k in res_meta}
+        w = forge(f"scale{len(cases)}", res_state, agent="residual-ppo", **keys, residual_scale=value)
+        cases.append((w, ResidualPPOController, says))
+    for weights, cls, says in cases:
+        with pytest.raises(ValueError, match=says) as err:
+            cls(model_path=weights)
+        assert "m.pt" in str(err.value) or "m.json" in str(err.value)
+    for seed in (0.5, "0", True, -1, 2 ** 40):
+        with pytest.raises(ValueError, match="seed must be an integer"):
+            make_controller("bc", seed=seed)
 
 
 class _Payload:

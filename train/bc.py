@@ -86,23 +86,25 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.learned import BCController, model_paths
+    from agents.learned import BCController
 
+    if not (isinstance(seed, int) and 0 <= seed < 2 ** 32):
+        raise ValueError(f"--seed must be an integer in [0, 2**32 - 1], got {seed!r}")
+    weights = common.weights_path(AGENT, seed, out, log)  # a bad --out fails here, before the demonstrations
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
     try:
         dataset = demos.load_demos(demos_dir)
-    except ValueError:
+    except demos.DemosMissing:  # only a missing dataset is written; a corrupt one is an error (load_demos)
         log(f"[1/4] no demonstrations in {demos_dir}: writing {episodes} expert episodes")
         dataset = None
     if dataset is None:
         demos.write_dataset(demos.collect_episodes(episodes, seed=0, progress=True), demos_dir)
         dataset = demos.load_demos(demos_dir)
-    data = demos.dataset_arrays(dataset)
-    log(f"[1/4] {dataset.total_episodes} episodes, {len(data['actions'])} steps from {demos_dir}")
     model = build_ppo(seed)
-    common.check_shapes(data["observations"].shape[1:], model.env)
+    data = demos.dataset_arrays(dataset, model.observation_space.shape)  # the env's shape, or a named error
+    log(f"[1/4] {dataset.total_episodes} episodes, {len(data['actions'])} steps from {demos_dir}")
     log(f"[3/4] behaviour cloning: {epochs} epochs")
     losses = fit(model.policy, data["observations"], data["actions"], epochs=epochs, seed=seed)
     if tensorboard_log:
@@ -114,7 +116,6 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     val = common.validate(BCController.from_policy(model.policy, meta), max_steps=validation_max_steps)
     log(f"[4/4] validation: RMS lateral {val['rms_lateral_m']:.4f} m, max {val['max_lateral_m']:.3f} m, "
         f"completed {val['completed']:.0%}")
-    weights = Path(out) if out else model_paths(AGENT, seed)[0]
     meta.update(command=command, versions=common.versions(), machine=common.machine(), bc_losses=losses, validation=val,
                 curve=[{"timesteps": 0, **val}], validation_reward=common.validation_reward(),
                 demos={"dir": str(demos_dir), "dataset_id": demos.DATASET_ID, "episodes": dataset.total_episodes,
@@ -139,6 +140,12 @@ def main(args: argparse.Namespace) -> int:
         args.parser.error(f"--epochs must be in [1, 10000], got {args.epochs}")
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
-    train(args.seed, args.epochs, args.demos, args.out, tensorboard_log=args.tensorboard_log,
-          command="python -m train " + shlex.join(sys.argv[1:]))
+    try:
+        train(args.seed, args.epochs, args.demos, args.out, tensorboard_log=args.tensorboard_log,
+              command="python -m train " + shlex.join(sys.argv[1:]))
+    except ValueError as exc:
+        args.parser.error(str(exc))
+    except OSError as exc:  # e.g. a disk that filled up during the run: no traceback, a nonzero status
+        print(f"python -m train bc: error: {exc}", file=sys.stderr)
+        return 1
     return 0

@@ -133,6 +133,22 @@ def check_shapes(model_shape: Sequence[int], env) -> None:
         raise ValueError(f"the model reads observations of shape {tuple(model_shape)}, the env gives {shape}")
 
 
+def weights_path(agent: str, seed: int, out: Optional[os.PathLike] = None, log=print) -> Path:
+    """Where a training run writes its weights: ``out``, or the shipped model's path of ``agent`` and
+    ``seed`` (``agents/models/<agent>/seed<seed>.pt``, logged when it would replace a model there).
+    ``ValueError`` naming ``--out`` before any work if it is a folder or cannot be written."""
+    from agents.learned import model_paths
+    from eval.io import check_writable_folder
+
+    weights = Path(out) if out else model_paths(agent, seed)[0]
+    if weights.is_dir():
+        raise ValueError(f"--out {str(weights)!r} is a folder; name a .pt file")
+    check_writable_folder(weights.parent, "--out", weights)
+    if not out and weights.exists():
+        log(f"writes {weights}, replacing the shipped {agent} model of seed {seed} (give --out FILE.pt to keep it)")
+    return weights
+
+
 #: Processes that drive the validation roads at once (each road's figures do not depend on it).
 VALIDATION_WORKERS = max(1, min(os.cpu_count() or 1, 8))
 #: The roads of the validation now being driven by forked workers: (controller, config, seed, speed, max_steps).

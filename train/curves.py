@@ -160,9 +160,10 @@ def main(args: argparse.Namespace) -> int:
 def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     from agents.learned import AGENTS
 
-    parser.add_argument("--agent", required=True, choices=AGENTS)
+    # residual-ppo's SB3 policy is a correction to the clothoid expert and does not drive the env alone
+    parser.add_argument("--agent", required=True, choices=[a for a in AGENTS if a != "residual-ppo"])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", required=True, metavar="FILE.zip")
+    parser.add_argument("--out", required=True, metavar="FILE.zip", help="an SB3 .zip (a cloudpickle file)")
     parser.set_defaults(func=export_main)
 
 
@@ -170,14 +171,16 @@ def export_main(args: argparse.Namespace) -> int:
     from agents.learned import model_paths, to_sb3
     from eval.io import atomic_write
 
-    if args.agent == "residual-ppo":
-        args.parser.error("residual-ppo's action is a correction to the clothoid expert: its SB3 policy alone does "
-                          "not drive the env (use make_controller('residual-ppo'))")
-    weights, _ = model_paths(args.agent, args.seed)
+    from eval.io import check_writable_folder
+
+    out = Path(args.out)
     try:
-        model = to_sb3(weights)
+        if not out.name.endswith(".zip") or out.is_dir():
+            raise ValueError(f"--out must name a .zip file (SB3's format), got {args.out!r}")
+        check_writable_folder(out.parent, "--out", out)
+        model = to_sb3(model_paths(args.agent, args.seed)[0])
     except ValueError as exc:
         args.parser.error(str(exc))
-    atomic_write(Path(args.out), lambda fh: model.save(fh), binary=True)
+    atomic_write(out, lambda fh: model.save(fh), binary=True)
     print(f"wrote {args.out}")
     return 0

@@ -184,24 +184,63 @@ def write_dataset(episodes: List[Dict[str, Any]], out: os.PathLike = DEFAULT_OUT
     return final
 
 
+class DemosMissing(ValueError):
+    """No dataset of that id under the root folder (not even a partial one): ``python -m train bc``
+    writes one then; any other failure to read a dataset is a plain ``ValueError``."""
+
+
 def load_demos(out: os.PathLike = DEFAULT_OUT, dataset_id: str = DATASET_ID):
-    """The Minari dataset ``dataset_id`` under ``out`` (``ValueError`` naming the command if it is missing)."""
+    """The Minari dataset ``dataset_id`` under ``out``.
+
+    :class:`DemosMissing` (a ``ValueError`` naming the command that writes it) if ``out`` holds no
+    folder of that id; ``ValueError`` naming the folder if it holds one that Minari cannot read (a
+    partial or corrupt dataset is never taken for a missing one, so nothing overwrites it).
+    """
     import minari
 
     check_dataset_id(dataset_id)
-    if not (Path(out) / dataset_id / "data").is_dir():
-        raise ValueError(f"no Minari dataset {dataset_id!r} in {os.fspath(out)!r}; write it with "
-                         f"`python -m train demos --out {os.fspath(out)}`")
-    with _minari_root(out):
-        return minari.load_dataset(dataset_id)
+    folder = Path(out) / dataset_id
+    if not folder.exists():
+        raise DemosMissing(f"no Minari dataset {dataset_id!r} in {os.fspath(out)!r}; write it with "
+                           f"`python -m train demos --out {os.fspath(out)}`")
+    try:
+        with _minari_root(out):
+            return minari.load_dataset(dataset_id)
+    except Exception as exc:  # Minari's and h5py's errors: ValueError, OSError, KeyError, JSON errors
+        raise ValueError(f"{os.fspath(folder)!r} is not a Minari dataset that can be read ({type(exc).__name__}: "
+                         f"{exc}); write it anew with `python -m train demos --out {os.fspath(out)}` or move it "
+                         f"away") from None
 
 
-def dataset_arrays(dataset) -> Dict[str, np.ndarray]:
-    """All steps of a dataset as ``observations`` (N, D) and ``actions`` (N, 1) (the final observations dropped)."""
+def dataset_arrays(dataset, observation_shape: Optional[tuple] = None) -> Dict[str, np.ndarray]:
+    """All steps of a dataset as ``observations`` (N, D) and ``actions`` (N, 1) (the final observations dropped).
+
+    ``ValueError`` naming the dataset and episode if an episode's arrays are not of those shapes
+    (``observation_shape``, when given, is the (D,) expected), hold a non-finite number, or hold an
+    action outside the dataset's own action space.
+    """
+    name = getattr(getattr(dataset, "spec", None), "dataset_id", "the dataset")
+    space = getattr(dataset, "action_space", None)
+    lo, hi = (np.asarray(space.low), np.asarray(space.high)) if space is not None and hasattr(space, "low") else (-1.0, 1.0)
     obs, act = [], []
     for ep in dataset.iterate_episodes():
-        obs.append(np.asarray(ep.observations)[:-1])
-        act.append(np.asarray(ep.actions).reshape(-1, 1))
+        o, a = np.asarray(ep.observations), np.asarray(ep.actions)
+        where = f"dataset {name!r}, episode {ep.id}"
+        if o.ndim != 2 or a.size != len(o) - 1 or (observation_shape is not None and o.shape[1:] != tuple(observation_shape)):
+            want = f"(T + 1, {', '.join(map(str, observation_shape))})" if observation_shape is not None else "(T + 1, D)"
+            raise ValueError(f"{where}: observations of shape {o.shape} and actions of shape {a.shape}; "
+                             f"expected {want} and (T, 1)")
+        if not (np.issubdtype(o.dtype, np.number) and np.issubdtype(a.dtype, np.number)):
+            raise ValueError(f"{where}: observations and actions must be numbers, got {o.dtype} and {a.dtype}")
+        if not (np.all(np.isfinite(o)) and np.all(np.isfinite(a))):
+            raise ValueError(f"{where}: a NaN or infinite value in its observations or actions")
+        if np.any(a < lo) or np.any(a > hi):
+            raise ValueError(f"{where}: an action outside the action space [{np.min(lo):g}, {np.max(hi):g}] "
+                             f"(from {a.min():g} to {a.max():g})")
+        obs.append(o[:-1])
+        act.append(a.reshape(-1, 1))
+    if not obs:
+        raise ValueError(f"dataset {name!r} has no episode")
     return {"observations": np.concatenate(obs).astype(np.float32), "actions": np.concatenate(act).astype(np.float32)}
 
 

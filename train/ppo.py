@@ -67,7 +67,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from agents.learned import RESIDUAL_GATE_RANGE
+from agents.learned import RESIDUAL_GATE_RANGE, RESIDUAL_SCALE_RANGE
 from envs.schema import Key
 from train import common
 
@@ -168,7 +168,7 @@ HYPERPARAM_BOUNDS: Dict[str, Key] = {k.name: k for k in (
     _hp("clip_range", 1e-3, 1.0), _hp("ent_coef", 0.0, 1.0), _hp("vf_coef", 0.0, 10.0),
     _hp("max_grad_norm", 1e-3, 100.0), _hp("target_kl", 1e-4, 10.0), _hp("n_epochs", 1, 100, "int"),
     _hp("n_steps", 8, 65_536, "int"), _hp("batch_size", 2, 65_536, "int"), _hp("sde_sample_freq", -1, 65_536, "int"),
-    _hp("log_std", -10.0, 2.0), _hp("residual_scale", 1e-3, 1.0), _hp("residual_period_s", 1e-3, 1.0),
+    _hp("log_std", -10.0, 2.0), _hp("residual_scale", *RESIDUAL_SCALE_RANGE), _hp("residual_period_s", 1e-3, 1.0),
     _hp("residual_penalty", 0.0, 1.0), _hp("residual_mirror", 0, 1, "int"), _hp("anneal_lr", 0, 1, "int"),
     _hp("residual_gate", *RESIDUAL_GATE_RANGE, optional=True),
     _hp("net_width", 4, 512, "int"), _hp("tight_turn_required", 0, 1, "int"),
@@ -329,6 +329,11 @@ def check_train_envs(agent: str, settings: Mapping[str, Any], config: Optional[M
         shared = spaces(agent_env_config(settings, config))
     except (TypeError, KeyError, OSError) as exc:
         raise ValueError(f"the training env (--env-set): {exc}") from None
+    validation = spaces({"track": "random"})  # the validation roads' env: the defaults (train.common.validate)
+    if shared != validation:
+        raise ValueError(f"the training env (--env-set) gives observations of shape {shared[0]} and actions of shape "
+                         f"{shared[1]}; the validation roads' env (the defaults) {validation[0]} and {validation[1]}: "
+                         f"a model trained on it could not be validated or compared")
     mix = settings.get("env_mix") or ()
     if not mix:
         return
@@ -732,8 +737,6 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.learned import model_paths
-
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}; PPO agents: {', '.join(AGENTS)}")
     settings = apply_hyperparams(agent, AGENTS[agent], hyperparams)
@@ -767,10 +770,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     check_train_envs(agent, settings, config)  # a bad env key, value or track fails here, before anything is built
     from eval.io import check_writable_folder
 
-    weights_out = Path(out) if out else model_paths(agent, seed)[0]
-    if weights_out.is_dir():
-        raise ValueError(f"--out {str(weights_out)!r} is a folder; name a .pt file")
-    check_writable_folder(weights_out.parent, "--out", weights_out)
+    weights_out = common.weights_path(agent, seed, out, log)
     for option, folder in (("--checkpoint-dir", checkpoint_dir), ("--tensorboard-log", tensorboard_log)):
         if folder:
             check_writable_folder(folder, option)
