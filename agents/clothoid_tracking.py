@@ -47,6 +47,10 @@ from envs.vehicle import VehicleParams, VehicleState
 
 #: At most this many candidates per scan, whatever the speed (bounds the cycle's time and memory).
 MAX_CANDIDATES = 400
+#: Upper bounds of the parameters (a delay of 1e300 s overflows the prediction, Eqs. 8-9).
+PARAM_MAX = {"t1": 5.0, "t2": 5.0, "s_init": 1000.0, "interval_time": 60.0, "max_interval_turn": 2.0 * math.pi,
+             "candidate_spacing": 100.0, "lateral_accel": 100.0, "v_slow": 50.0, "experienced_value": 1000.0,
+             "recovery_threshold": 1000.0, "recovery_reach": 1000.0, "recovery_yaw_threshold": 1000.0}
 
 
 def predict_after_delay(x: float, y: float, heading: float, speed: float, kappa: float, t1: float):
@@ -188,10 +192,14 @@ class ClothoidTrackingController(Controller):
                                max_interval_turn=max_interval_turn, candidate_spacing=candidate_spacing,
                                lateral_accel=lateral_accel, v_slow=v_slow,
                                experienced_value=experienced_value).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value)) or value < 0:
-                raise ValueError(f"clothoid controller parameter {key} must be a finite number >= 0, got {value!r}")
-        if t1 is not None and (not math.isfinite(t1) or t1 < 0):
-            raise ValueError(f"clothoid controller parameter t1 must be >= 0 or None, got {t1!r}")
+            if (isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value)) or value < 0
+                    or value > PARAM_MAX[key]):
+                raise ValueError(f"clothoid controller parameter {key} must be a finite number in "
+                                 f"[0, {PARAM_MAX[key]:g}], got {value!r}")
+        if t1 is not None and (isinstance(t1, bool) or not isinstance(t1, (int, float)) or not math.isfinite(t1)
+                               or not 0 <= t1 <= PARAM_MAX["t1"]):
+            raise ValueError(f"clothoid controller parameter t1 must be in [0, {PARAM_MAX['t1']:g}] s or None, "
+                             f"got {t1!r}")
         if candidate_spacing <= 0 or lateral_accel <= 0:
             raise ValueError("candidate_spacing and lateral_accel must be > 0")
         if preview not in ("curvature", "steering_rate"):
@@ -209,8 +217,10 @@ class ClothoidTrackingController(Controller):
         self.cap_curvature_at_steering_limit = bool(cap_curvature_at_steering_limit)
         for key, value in dict(recovery_threshold=recovery_threshold, recovery_reach=recovery_reach,
                                recovery_yaw_threshold=recovery_yaw_threshold).items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"clothoid controller parameter {key} must be a finite number > 0, got {value!r}")
+            if (isinstance(value, bool) or not (isinstance(value, (int, float)) and math.isfinite(value))
+                    or not 0 < value <= PARAM_MAX[key]):
+                raise ValueError(f"clothoid controller parameter {key} must be a finite number in "
+                                 f"(0, {PARAM_MAX[key]:g}], got {value!r}")
         self.recovery_threshold = float(recovery_threshold)
         self.recovery_reach = float(recovery_reach)
         self.recovery_yaw_threshold = float(recovery_yaw_threshold)

@@ -100,6 +100,12 @@ from envs.vehicle import VehicleParams, VehicleState
 
 #: Scales of the cost (m, rad): one centimetre of lateral error, one centiradian of heading error.
 LATERAL_SCALE_M = 0.01
+#: Upper bounds of the parameters (so that no value makes one cycle's QP unbounded in size or time).
+PARAM_MAX = {"horizon_s": 10.0, "coarse_step_s": 1.0, "q_yaw": 1e6, "r_rate": 1e6, "terminal_s": 100.0,
+             "time_limit_s": 10.0, "eps": 1.0, "recovery_threshold": 1000.0, "recovery_yaw_threshold": 1000.0,
+             "recovery_reach": 1000.0, "t1": 5.0, "fine_steps": 1000, "max_iter": 100_000}
+#: The most model steps in the horizon (fine_steps plus the coarse steps to horizon_s), checked at reset.
+MAX_MODEL_STEPS = 1000
 YAW_SCALE_RAD = 0.01
 
 
@@ -179,16 +185,17 @@ class MPCController(Controller):
                                terminal_s=terminal_s, time_limit_s=time_limit_s, eps=eps,
                                recovery_threshold=recovery_threshold, recovery_yaw_threshold=recovery_yaw_threshold,
                                recovery_reach=recovery_reach).items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"mpc parameter {key} must be a finite number >= 0, got {value!r}")
+            if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0
+                    or value > PARAM_MAX[key]):
+                raise ValueError(f"mpc parameter {key} must be a finite number in [0, {PARAM_MAX[key]:g}], got {value!r}")
         if horizon_s <= 0 or coarse_step_s <= 0 or eps <= 0:
             raise ValueError("mpc parameters horizon_s, coarse_step_s and eps must be > 0")
         for key, value, lo in (("fine_steps", fine_steps, 0), ("max_iter", max_iter, 1)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-                raise ValueError(f"mpc parameter {key} must be an integer >= {lo}, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= PARAM_MAX[key]:
+                raise ValueError(f"mpc parameter {key} must be an integer in [{lo}, {PARAM_MAX[key]:,}], got {value!r}")
         if t1 is not None and (isinstance(t1, bool) or not isinstance(t1, (int, float)) or not math.isfinite(t1)
-                               or t1 < 0):
-            raise ValueError(f"mpc parameter t1 must be a finite number >= 0 or None, got {t1!r}")
+                               or not 0 <= t1 <= PARAM_MAX["t1"]):
+            raise ValueError(f"mpc parameter t1 must be a finite number in [0, {PARAM_MAX['t1']:g}] or None, got {t1!r}")
         self.t1_param = t1
         self.horizon_s = float(horizon_s)
         self.fine_steps = int(fine_steps)
@@ -237,6 +244,10 @@ class MPCController(Controller):
         # Model steps h_k = m_k dt (step 2).
         m_coarse = max(1, int(round(self.coarse_step_s / self.dt)))
         n_coarse = max(1, int(math.ceil((self.horizon_s - self.fine_steps * self.dt) / (m_coarse * self.dt) - 1e-9)))
+        if self.fine_steps + n_coarse > MAX_MODEL_STEPS:
+            raise ValueError(f"mpc parameters fine_steps={self.fine_steps}, coarse_step_s={self.coarse_step_s:g} and "
+                             f"horizon_s={self.horizon_s:g} make {self.fine_steps + n_coarse:,} model steps at a "
+                             f"{self.dt:g} s control period, over MAX_MODEL_STEPS ({MAX_MODEL_STEPS:,})")
         m = np.r_[np.ones(self.fine_steps), np.full(n_coarse, m_coarse)]
         h = m * self.dt
         self._n = n = h.size

@@ -190,6 +190,11 @@ def test_registry_and_bad_parameters():
         make_controller("pure-pursuit", lookahead=3.0)
     with pytest.raises(ValueError, match="t2"):
         make_controller("clothoid", t2=float("nan"))
+    for bad, says in ((dict(t1=1e300), r"t1 must be in \[0, 5\] s"), (dict(t2=True), "t2 must be a finite number"),
+                      (dict(s_init=1e9), r"s_init must be a finite number in \[0, 1000\]"),
+                      (dict(recovery_reach=1e9), r"recovery_reach must be a finite number in \(0, 1000\]")):
+        with pytest.raises(ValueError, match=says):
+            make_controller("clothoid", **bad)
     with pytest.raises(ValueError, match="preview"):
         make_controller("clothoid", preview="eq99")
     with pytest.raises(ValueError, match="gain"):

@@ -49,6 +49,15 @@ def test_registered_and_delay_parameter_follows_vehicle():
                 dict(fine_steps=1.5)):
         with pytest.raises(ValueError):
             make_controller("mpc", **bad)
+    # every parameter has an upper bound, so that no value makes a cycle's QP unbounded
+    for bad, says in ((dict(horizon_s=400.0), r"horizon_s must be a finite number in \[0, 10\]"),
+                      (dict(fine_steps=20_000), r"fine_steps must be an integer in \[0, 1,000\]"),
+                      (dict(max_iter=10 ** 12), "max_iter must be an integer in"), (dict(t1=1e300), "t1 must be")):
+        with pytest.raises(ValueError, match=says):
+            make_controller("mpc", **bad)
+    fine = make_controller("mpc", coarse_step_s=0.001, horizon_s=5.0)  # each bound holds; together 500 steps...
+    with pytest.raises(ValueError, match="make 5,000 model steps at a 0.001 s control period, over MAX_MODEL_STEPS"):
+        drive(fine, _env(simulation_frequency=1000, policy_frequency=1000), max_steps=1)  # ...or 5,000 at 1 kHz
 
 
 def test_delay_prediction_is_exact():
