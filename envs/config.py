@@ -8,11 +8,12 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, Dict
 
-from envs.actuator import delay_steps
-from dataclasses import replace
+import numpy as np
 
+from envs.actuator import delay_steps
 from envs.schema import Key, Schema
 from envs.tracks import MAX_SURVEY_NOISE_M, RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M, SURVEY_SPACING_M
 from envs.vehicle import vehicle_keys
@@ -21,6 +22,10 @@ from envs.vehicle import vehicle_keys
 MIN_SPEED_KPH = 2.0
 MAX_SPEED_KPH = 150.0
 MAX_FREQUENCY_HZ = 1000
+#: The most physics steps an episode's time limit may allow (about 10 minutes on this project's machine;
+#: the longest episode of the comparison, Zandvoort at 10 km/h, is allowed about 230,000): a speed profile
+#: that hardly moves, or a very long track, gets a ``ValueError`` at reset, not an episode without end.
+MAX_EPISODE_PHYSICS_STEPS = 10_000_000
 
 
 #: The config keys ``randomize`` may draw per episode: the plant's actuation, the speed limit, and the
@@ -42,7 +47,7 @@ def _check_randomize(c: Dict[str, Any]) -> None:
     for name, rng in spec.items():
         if name not in RANDOMIZABLE_KEYS:
             raise ValueError(f"config['randomize'] cannot draw {name!r}; it draws {', '.join(RANDOMIZABLE_KEYS)}")
-        if isinstance(rng, (str, bytes)) or not hasattr(rng, "__len__") or len(rng) != 2:
+        if not isinstance(rng, (list, tuple, np.ndarray)) or len(rng) != 2:  # a set has no order, a dict no pair
             raise ValueError(f"config['randomize'][{name!r}] must be a pair (lo, hi), got {rng!r}")
         key = replace(keys[name], label=f"config['randomize'][{name!r}]")
         lo, hi = key.check(rng[0]), key.check(rng[1])

@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from clothoid import wrap_angle
 from envs.actuator import SteeringActuator
-from envs.config import ENV_CONFIG, PLANT_KEYS
+from envs.config import ENV_CONFIG, MAX_EPISODE_PHYSICS_STEPS, PLANT_KEYS
 from envs.dynamics import make_dynamics
 from envs.path import ReferencePath
 from envs.speed_profile import SpeedProfile
@@ -144,7 +144,7 @@ class LaneFollowingEnv(gym.Env):
     off the path, for learning to come back).
 
     **Termination**: ``completed`` when the projection reaches the end of the path; off-road when
-    |e| > ``max_lateral_error_m``. **Truncation**: after ``time_limit_factor`` times the time the
+    |e| > ``max_lateral_error_m``, or when the car is more than that behind the path's start. **Truncation**: after ``time_limit_factor`` times the time the
     speed profile needs for the whole path.
 
     **Reset**: ``reset(seed=...)`` draws the road (``random`` track), the plant and the noise from
@@ -223,7 +223,14 @@ class LaneFollowingEnv(gym.Env):
         merged = dict(self.config)
         merged.update(copy.deepcopy({k: v for k, v in config.items() if k != "track"}))
         if "track" in config:
-            merged["track"] = config["track"]
+            track = config["track"]
+            if isinstance(track, (np.ndarray, list, tuple)):  # the env's own read-only copy of waypoints, so that
+                try:                                          # changing the caller's array does not move the road
+                    track = np.array(track, copy=True)
+                except ValueError as exc:  # a ragged list
+                    raise ValueError(f"config['track']: the waypoints are not an (N, 2) array: {exc}") from None
+                track.setflags(write=False)
+            merged["track"] = track
         validated = ENV_CONFIG.validate(merged)  # a bad value fails here, with nothing changed
         previous, self.config = self.config, validated
         self._needs_reset = True
@@ -364,6 +371,12 @@ class LaneFollowingEnv(gym.Env):
                 self._fixed_profile = profile
         self.speed_profile = profile
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
+        if self.time_limit_steps * self._frames > MAX_EPISODE_PHYSICS_STEPS:
+            raise ValueError(f"this episode's time limit is {self.time_limit_steps * self._frames:,} physics steps "
+                             f"({self.time_limit_steps * self._dt_policy:,.0f} s), over MAX_EPISODE_PHYSICS_STEPS "
+                             f"({MAX_EPISODE_PHYSICS_STEPS:,}): the {self.path.length:,.0f} m path at this speed "
+                             f"profile (speed_limit_kph, max_accel_mps2, initial_speed_kph) and time_limit_factor "
+                             f"would take that long")
         x0, y0, h0, _ = self.path.interpolate(0.0)
         off, yaw_off = self._start_offset
         self.dynamics.reset(x0 - off * math.sin(h0), y0 + off * math.cos(h0), h0 + yaw_off)
@@ -419,8 +432,8 @@ class LaneFollowingEnv(gym.Env):
                 self._completed = True
                 break
             e = proj.lateral_error
-            if e > emax or e < -emax:
-                self._off_road = True
+            if e > emax or e < -emax or proj.s < -emax:  # or behind the path's start, where the projection
+                self._off_road = True                      # extends its first tangent
                 break
         self._proj = proj
         self.steps += 1

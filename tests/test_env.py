@@ -414,6 +414,47 @@ def test_termination_off_road_and_truncation():
     assert trunc and not term
 
 
+def test_driving_backwards_from_the_start_leaves_the_road():
+    """Behind the path's start the projection extends the first tangent, so the lateral error there is
+    zero: a car started facing backwards is off the road once it is max_lateral_error_m behind the start."""
+    env = make({"track": STRAIGHT, "initial_yaw_offset_rad": math.pi})
+    env.reset(seed=0)
+    for steps in range(1, 2000):
+        _, r, term, trunc, info = env.step(np.zeros(1))
+        if term or trunc:
+            break
+    assert term and info["off_road"] and r == -1.0 and not trunc
+    assert env.unwrapped.dynamics.x < -2.0 and steps < 200
+
+
+def test_the_env_keeps_its_own_copy_of_a_waypoint_array():
+    pts = np.c_[np.linspace(0.0, 200.0, 50), np.zeros(50)]
+    env = make({"track": pts})
+    pts[:, 1] = np.linspace(0.0, 353.0, 50)  # the caller changes its array afterwards
+    env.unwrapped.configure({"speed_limit_kph": 10.0})  # a rebuild
+    env.reset(seed=0)
+    assert np.abs(env.unwrapped.path.y).max() == 0.0
+    with pytest.raises(ValueError, match=r"config\['track'\]: the waypoints are not an \(N, 2\) array"):
+        make({"track": [[0.0, 0.0], [1.0]]})
+
+
+def test_a_randomize_range_must_be_an_ordered_pair():
+    for rng in ({0.05, 0.2}, {"a": 0.05, "b": 0.2}, "ab", 0.1):
+        with pytest.raises(ValueError, match=r"config\['randomize'\]\['comm_delay_s'\] must be a pair \(lo, hi\)"):
+            make({"randomize": {"comm_delay_s": rng}})
+    assert make({"randomize": {"comm_delay_s": np.array([0.05, 0.2])}}).unwrapped.config["randomize"] == {
+        "comm_delay_s": (0.05, 0.2)}
+
+
+def test_an_episode_that_would_not_end_is_refused_at_reset():
+    from envs.config import MAX_EPISODE_PHYSICS_STEPS
+
+    with pytest.raises(ValueError, match="over MAX_EPISODE_PHYSICS_STEPS.*max_accel_mps2"):
+        make({"max_accel_mps2": 1e-300, "initial_speed_kph": 0.0})
+    env = make({"track": "Zandvoort", "speed_limit_kph": 10.0})  # the comparison's longest episode
+    assert 100_000 < env.unwrapped.time_limit_steps < MAX_EPISODE_PHYSICS_STEPS / 10
+
+
 def test_reward_penalises_error_and_steering_rate():
     env = make({"track": STRAIGHT})
     env.reset(seed=0)
