@@ -10,6 +10,7 @@ output, comparisons of different env configs, and two rows for the same run that
 from __future__ import annotations
 
 import argparse
+import math
 import os
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
@@ -41,6 +42,17 @@ def _check_results(doc: Any, path: Path) -> Dict[str, Any]:
         lacks = [k for k in need if k not in row] if isinstance(row, dict) else ["every field"]
         if lacks:
             raise ValueError(f"{where} (row {i} lacks {', '.join(lacks)})")
+        for k in metrics.METRIC_NAMES:  # a run's figure, or None where it has none
+            v = row[k]
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ValueError(f"{where} (row {i}: {k} is {v!r}, not a finite number or null)")
+        if not (isinstance(row["speed_kph"], (int, float)) and not isinstance(row["speed_kph"], bool)):
+            raise ValueError(f"{where} (row {i}: speed_kph is {row['speed_kph']!r}, not a number)")
+        if row["model_seed"] is not None and (isinstance(row["model_seed"], bool) or not isinstance(row["model_seed"], int)):
+            raise ValueError(f"{where} (row {i}: model_seed is {row['model_seed']!r}, not an integer or null)")
+        trace = row.get("trace")
+        if trace is not None and (not isinstance(trace, str) or Path(trace).is_absolute() or ".." in Path(trace).parts):
+            raise ValueError(f"{where} (row {i}: trace {trace!r} is not a path inside its folder)")
     return doc
 
 

@@ -369,7 +369,13 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
         merge([tmp_path / "bad"], tmp_path / "m4")
     for text, says in (("{half", "is not JSON"), ("[1, 2]", "no 'rows' list"), ('{"rows": []}', "no 'rows' list"),
                        ('{"rows": [{"track": "paper"}], "meta": {}}', "row 0 lacks controller, model_seed, speed_kph"),
-                       ('{"rows": [1]}', "row 0 lacks every field"), ("[" * 100_000 + "]" * 100_000, "nested too deeply")):
+                       ('{"rows": [1]}', "row 0 lacks every field"), ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+                       (json.dumps({**good, "rows": [{**good["rows"][0], "rms_lateral_m": float("nan")}]}),
+                        "rms_lateral_m is nan, not a finite number or null"),
+                       (json.dumps({**good, "rows": [{**good["rows"][0], "model_seed": "0"}]}), "model_seed is '0'"),
+                       (json.dumps({**good, "rows": [{**good["rows"][0], "speed_kph": "20"}]}), "speed_kph is '20'"),
+                       (json.dumps({**good, "rows": [{**good["rows"][0], "trace": "/etc/passwd"}]}),
+                        "trace '/etc/passwd' is not a path inside its folder")):
         (tmp_path / "bad" / "results.json").write_text(text)
         with pytest.raises(ValueError, match=says):
             merge([tmp_path / "a", tmp_path / "bad"], tmp_path / "m4")

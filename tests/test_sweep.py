@@ -134,6 +134,9 @@ def test_bad_grids_exit_2_before_anything_runs(tmp_path, capsys, grid, message):
     (["--grid", "comm_delay_s=0,0.1", "--seeds", "0"], "--seeds must be in [1, 100000], got 0"),
     (["--grid", "comm_delay_s=0,0.1", "--jobs", "100000"], "--jobs 100000: at most"),
     (["--grid", "comm_delay_s=0,0.1", "--jobs", "100000", "--executor", "ray"], "--jobs 100000: at most"),
+    (["--grid", "comm_delay_s=0,0.1", "--executor", "ray", "--connect-timeout", "nan"], "--connect-timeout must be in (0, 3600]"),
+    (["--grid", "comm_delay_s=0,0.1", "--executor", "ray", "--connect-timeout", "inf"], "--connect-timeout must be in"),
+    (["--grid", "comm_delay_s=0,0.1", "--executor", "ray", "--connect-timeout", "-5"], "got -5.0"),
 ])
 def test_a_sweep_too_large_to_list_exits_2_at_once(tmp_path, capsys, argv, message):
     out = tmp_path / "sweep"
