@@ -1161,7 +1161,9 @@ def test_load_curves_reads_seed_sidecars_only_and_names_a_bad_one(tmp_path, caps
     (models / "ppo" / "seed0.json").write_text(json.dumps({"curve": [{"timesteps": 0, "rms_lateral_m": 0.5}]}))
     (models / "ppo" / "seedx.json").write_text("not a sidecar")  # not seed<k>.json: left alone
     assert list(curves.load_curves(models)) == ["ppo"] and list(curves.load_curves(models)["ppo"]) == [0]
-    for text in ("{half", json.dumps({"curve": [{"timesteps": 0}]}), json.dumps([1])):
+    for text in ("{half", json.dumps({"curve": [{"timesteps": 0}]}), json.dumps([1]),
+                 json.dumps({"curve": [{"timesteps": "0", "rms_lateral_m": 0.5}]}),
+                 json.dumps({"curve": [{"timesteps": 0, "rms_lateral_m": float("nan")}]})):
         (models / "ppo" / "seed1.json").write_text(text)
         with pytest.raises(ValueError, match="seed1.json"):
             curves.load_curves(models)

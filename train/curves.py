@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence
 
@@ -24,6 +25,11 @@ import numpy as np
 from train import common
 
 CLASSICAL = ("clothoid", "pure-pursuit", "stanley", "mpc")
+
+
+def _number(value: Any) -> bool:
+    """A finite int or float (not a bool, a string or NaN)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def load_curves(models: Optional[Path] = None) -> Dict[str, Dict[int, Dict[str, Any]]]:
@@ -42,9 +48,10 @@ def load_curves(models: Optional[Path] = None) -> Dict[str, Dict[int, Dict[str, 
                 continue
             doc = read_json(side)
             curve = doc.get("curve", []) if isinstance(doc, dict) else None
-            if not isinstance(curve, list) or not all(isinstance(r, dict) and "timesteps" in r and "rms_lateral_m" in r
-                                                      for r in curve):
-                raise ValueError(f"{str(side)!r} is not a model sidecar with a learning curve")
+            if not isinstance(curve, list) or not all(isinstance(r, dict) and _number(r.get("timesteps"))
+                                                      and _number(r.get("rms_lateral_m")) for r in curve):
+                raise ValueError(f"{str(side)!r} is not a model sidecar with a learning curve (a list of rows, "
+                                 f"each with a number of timesteps and an rms_lateral_m)")
             out.setdefault(agent, {})[int(side.stem[4:])] = doc
     return out
 
