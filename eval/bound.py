@@ -834,8 +834,8 @@ def multiples_table(results: Mapping[str, Any], objective: str = "rms", director
     bounds: Dict[Tuple[str, float], Optional[Dict[str, Any]]] = {}
     lines = [f"Lateral error as a multiple of the `{objective}` bound (`python -m eval bound`), "
              f"env overrides: {json.dumps(overrides) if overrides else 'none'}", "",
-             "| track | speed limit (km/h) | controller | seed | max lateral (m) | bound max (m) | x bound | "
-             "RMS lateral (m) | bound RMS (m) | x bound |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "| track | speed limit (km/h) | controller | model seed | seed | max lateral (m) | bound max (m) | x bound | "
+             "RMS lateral (m) | bound RMS (m) | x bound |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         key = (str(r["track"]), float(r["speed_kph"]))
         if key not in bounds:
@@ -851,7 +851,12 @@ def multiples_table(results: Mapping[str, Any], objective: str = "rms", director
 
         bmax = None if b is None else b["figures"]["max_lateral_m"]
         brms = None if b is None else b["figures"]["rms_lateral_m"]
-        lines.append(f"| {key[0]} | {key[1]:g} | {r['controller']} | {r.get('seed', 0)} | {r['max_lateral_m']:.4f} | "
+        model_seed = "–" if r.get("model_seed") is None else r["model_seed"]
+        if r["max_lateral_m"] is None or r["rms_lateral_m"] is None:  # a run without figures
+            lines.append(f"| {key[0]} | {key[1]:g} | {r['controller']} | {model_seed} | {r.get('seed', 0)} | – | "
+                         f"{cell(bmax, 5)} | – | – | {cell(brms, 6)} | – |")
+            continue
+        lines.append(f"| {key[0]} | {key[1]:g} | {r['controller']} | {model_seed} | {r.get('seed', 0)} | {r['max_lateral_m']:.4f} | "
                      f"{cell(bmax, 5)} | {cell(bound_multiple(r['max_lateral_m'], b, 'max_lateral_m'), 2)} | "
                      f"{r['rms_lateral_m']:.5f} | {cell(brms, 6)} | "
                      f"{cell(bound_multiple(r['rms_lateral_m'], b, 'rms_lateral_m'), 2)} |")
@@ -862,10 +867,10 @@ def _main(args: argparse.Namespace) -> int:
     from eval.plan import check_env_config, check_overrides, check_speeds, parse_overrides, resolve_track
     parser: argparse.ArgumentParser = args._bound_parser
     if args.multiples:
+        from eval.merge import check_results
+
         try:
-            results = io.read_json(args.multiples)
-            if not isinstance(results, dict) or not isinstance(results.get("rows"), list):
-                raise ValueError("it has no 'rows' list")
+            results = check_results(io.read_json(args.multiples), Path(args.multiples))
         except (OSError, ValueError) as exc:
             parser.error(f"--multiples {args.multiples!r}: not a readable results.json ({exc})")
         print(multiples_table(results, args.objective, Path(args.cache_dir) if args.cache_dir else None))

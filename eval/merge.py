@@ -22,7 +22,7 @@ from eval.table import format_table
 _RUN_KEY = ("controller", "model_seed", "track", "speed_kph", "seed")
 
 
-def _check_results(doc: Any, path: Path) -> Dict[str, Any]:
+def check_results(doc: Any, path: Path) -> Dict[str, Any]:
     """``doc`` if it has the shape of a comparison's ``results.json``, else ``ValueError`` naming what
     it lacks: a ``rows`` list of at least one row, each a dict with the run's fields and every metric,
     and a ``meta`` dict whose lists are lists."""
@@ -74,7 +74,7 @@ def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, An
         path = Path(folder) / "results.json"
         if not path.is_file():
             raise ValueError(f"{os.fspath(folder)!r} is not a comparison's output (no results.json)")
-        doc = _check_results(io.read_json(path), path)
+        doc = check_results(io.read_json(path), path)
         m = doc.get("meta", {})
         if not meta:
             meta = {**m, "merged_from": []}

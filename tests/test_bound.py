@@ -132,6 +132,25 @@ def test_bad_arguments_exit_2_before_solving(argv, monkeypatch, capsys):
     assert "error" in capsys.readouterr().err
 
 
+def test_multiples_checks_its_results_file_and_names_each_model_seed(tmp_path, capsys):
+    from eval import metrics
+
+    row = {"controller": "bc", "model_seed": 1, "track": "paper", "speed_kph": 10.0, "seed": 0, "completed": True,
+           "outcome": "completed", **{m: 0.01 for m in metrics.METRIC_NAMES}}
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps({"rows": [row, {**row, "model_seed": 2, "max_lateral_m": None}], "meta": {}}))
+    eval_main(["bound", "--multiples", str(good)])
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| paper")]
+    assert [line.split(" | ")[3] for line in lines] == ["1", "2"] and lines[1].split(" | ")[5] == "–"
+    for bad_row, says in (({**row, "rms_lateral_m": float("nan")}, "rms_lateral_m is nan"),
+                          ({**row, "speed_kph": "10"}, "speed_kph is '10'"), ("x", "row 0 lacks every field")):
+        bad = tmp_path / "bad.json"
+        bad.write_text(json.dumps({"rows": [bad_row], "meta": {}}))
+        with pytest.raises(SystemExit) as exc:
+            eval_main(["bound", "--multiples", str(bad)])
+        assert exc.value.code == 2 and says in capsys.readouterr().err
+
+
 def test_the_solver_limits_are_bounded_and_named():
     bound.check_solver_limits(50, 100_000, 3600.0)
     bound.check_solver_limits(np.int64(6), np.int32(300), np.float32(120.0))
