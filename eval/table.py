@@ -120,6 +120,10 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
     bounded = format_bound_multiples(rows, controllers)
     if bounded:
         lines += bounded.splitlines() + [""]
+    else:
+        lines += ["No physical bound is cached for these tracks, speeds and env config, so there is no "
+                  "'Against the bound' table: `python -m eval bound` with the same --track, --speeds and --set "
+                  "computes it (docs/mpc-and-bound.md).", ""]
     if any_incomplete:
         lines += ["† at least one run did not complete the track (left the road or hit the time limit); "
                   "its figures are over the samples up to the end of the run.", ""]

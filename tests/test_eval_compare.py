@@ -163,6 +163,11 @@ def test_cli_writes_outputs_and_prints_the_table(tmp_path, capsys):
     assert (tmp_path / "table.md").read_text().strip() == printed.strip()
     assert (tmp_path / "traces" / "double-lane-change_20kph_test-proportional_seed0.csv.gz").is_file()
     assert (tmp_path / "figures" / "double-lane-change_20kph.png").is_file()
+    assert "## Against the bound" in printed and "No physical bound is cached" not in printed
+    rc = main(["compare", "--track", "double-lane-change", "--speeds", "20", "--controllers", "test-proportional",
+               "--set", "comm_delay_s=0.05", "--out", str(tmp_path / "other"), "--no-progress", "--no-figures"])
+    printed = capsys.readouterr().out
+    assert rc == 0 and "## Against the bound" not in printed and "No physical bound is cached" in printed
 
 
 @pytest.mark.parametrize("argv, expected", [
