@@ -50,9 +50,9 @@ def check_results(doc: Any, path: Path) -> Dict[str, Any]:
             raise ValueError(f"{where} (row {i}: speed_kph is {row['speed_kph']!r}, not a number)")
         if row["model_seed"] is not None and (isinstance(row["model_seed"], bool) or not isinstance(row["model_seed"], int)):
             raise ValueError(f"{where} (row {i}: model_seed is {row['model_seed']!r}, not an integer or null)")
-        trace = row.get("trace")
-        if trace is not None and (not isinstance(trace, str) or Path(trace).is_absolute() or ".." in Path(trace).parts):
-            raise ValueError(f"{where} (row {i}: trace {trace!r} is not a path inside its folder)")
+        trace = row.get("trace")  # relative to its folder (a merged folder's reach into the folders it merged)
+        if trace is not None and (not isinstance(trace, str) or Path(trace).is_absolute()):
+            raise ValueError(f"{where} (row {i}: trace {trace!r} is not a path relative to its folder)")
     return doc
 
 

@@ -362,6 +362,8 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
     assert rows[0]["rms_lateral_m"] == a[0]["rms_lateral_m"] and rows[1]["rms_lateral_m"] == b[0]["rms_lateral_m"]
     assert "stanley" in (tmp_path / "m" / "table.md").read_text()
     assert (tmp_path / "m" / rows[0]["trace"]).resolve().is_file()
+    again = merge([tmp_path / "m"], tmp_path / "mm")  # a merged folder merges again; its traces still resolve
+    assert rows[0]["trace"].startswith("../") and (tmp_path / "mm" / again[0]["trace"]).resolve().is_file()
     run_comparison(controllers=["stanley"], out_dir=tmp_path / "c", overrides={"comm_delay_s": 0.2}, **kw)
     with pytest.raises(ValueError, match="same env config"):
         merge([tmp_path / "a", tmp_path / "c"], tmp_path / "m2")
@@ -380,7 +382,7 @@ def test_merge_gathers_comparisons_of_the_same_config(tmp_path):
                        (json.dumps({**good, "rows": [{**good["rows"][0], "model_seed": "0"}]}), "model_seed is '0'"),
                        (json.dumps({**good, "rows": [{**good["rows"][0], "speed_kph": "20"}]}), "speed_kph is '20'"),
                        (json.dumps({**good, "rows": [{**good["rows"][0], "trace": "/etc/passwd"}]}),
-                        "trace '/etc/passwd' is not a path inside its folder")):
+                        "trace '/etc/passwd' is not a path relative to its folder")):
         (tmp_path / "bad" / "results.json").write_text(text)
         with pytest.raises(ValueError, match=says):
             merge([tmp_path / "a", tmp_path / "bad"], tmp_path / "m4")
