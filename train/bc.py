@@ -105,6 +105,7 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     model = build_ppo(seed)
     data = demos.dataset_arrays(dataset, model.observation_space.shape)  # the env's shape, or a named error
     log(f"[1/4] {dataset.total_episodes} episodes, {len(data['actions'])} steps from {demos_dir}")
+    log(f"[2/4] the PPO MlpPolicy, {sum(p.numel() for p in model.policy.parameters()):,} parameters")
     log(f"[3/4] behaviour cloning: {epochs} epochs")
     losses = fit(model.policy, data["observations"], data["actions"], epochs=epochs, seed=seed)
     if tensorboard_log:

@@ -780,7 +780,10 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
+    log(f"[1/4] {n_envs} training envs ({'SubprocVecEnv' if settings.get('subproc') else 'DummyVecEnv'})"
+        f"{', an env mix of ' + str(len(settings['env_mix'])) if settings.get('env_mix') else ''}")
     model = build_model(agent, seed, settings, tensorboard_log, config)
+    log(f"[2/4] PPO, {model.policy.__class__.__name__}, {sum(p.numel() for p in model.policy.parameters()):,} parameters")
     n_obs = model.observation_space.shape[0]
     env_shape = (n_obs - 1,) if agent == "residual-ppo" else (n_obs,)  # the residual's input adds the expert action
     residual = {"residual_scale": settings.get("residual_scale"), "residual_period_s": settings.get("residual_period_s")}
@@ -806,7 +809,8 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
     ckpt = Path(checkpoint_dir) if checkpoint_dir else None
     callback = _callbacks(agent, seed, settings, Path(out or "."), ckpt, meta, curve, best,
                           float(settings["max_wall_s"]), log)
-    log(f"[3/4] {agent} seed {seed}: {settings['timesteps']} steps (budget {settings['max_wall_s']:.0f} s)")
+    log(f"[3/4] {agent} seed {seed}: {settings['timesteps']} steps (budget {settings['max_wall_s']:.0f} s); each "
+        f"validation drives its roads for a while, with no output")
     remaining = int(settings["timesteps"]) - int(model.num_timesteps)
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callback, progress_bar=progress,
