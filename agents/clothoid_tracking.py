@@ -34,6 +34,7 @@ frame is x forward, y left (the ISO convention the env uses). The geometry is th
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from dataclasses import dataclass
 from typing import Optional
@@ -47,6 +48,8 @@ from envs.vehicle import VehicleParams, VehicleState
 
 #: At most this many candidates per scan, whatever the speed (bounds the cycle's time and memory).
 MAX_CANDIDATES = 400
+#: The longest moving average over steering-wheel targets (samples; 10 s at 100 Hz).
+MAX_FILTER_WINDOW = 1000
 #: Upper bounds of the parameters (a delay of 1e300 s overflows the prediction, Eqs. 8-9).
 PARAM_MAX = {"t1": 5.0, "t2": 5.0, "s_init": 1000.0, "interval_time": 60.0, "max_interval_turn": 2.0 * math.pi,
              "candidate_spacing": 100.0, "lateral_accel": 100.0, "v_slow": 50.0, "experienced_value": 1000.0,
@@ -119,8 +122,9 @@ class MovingAverage:
     """Mean of the last ``window`` values (Algorithm 1's final smoothing step)."""
 
     def __init__(self, window: int) -> None:
-        if int(window) < 1:
-            raise ValueError(f"moving-average window must be >= 1, got {window!r}")
+        if isinstance(window, bool) or not isinstance(window, numbers.Integral) or not 1 <= window <= MAX_FILTER_WINDOW:
+            raise ValueError(f"moving-average window (filter_window) must be an integer in [1, {MAX_FILTER_WINDOW}], "
+                             f"got {window!r}")
         self.window = int(window)
         self._values: deque = deque(maxlen=self.window)
 

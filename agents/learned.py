@@ -124,8 +124,6 @@ def load_model(weights: PathLike, sidecar: Optional[PathLike] = None) -> Tuple[D
     for name, value in state.items():
         if not value.is_floating_point():
             raise ValueError(f"weights {str(weights)!r}: {name} is a {value.dtype} tensor, not a real floating-point one")
-        if not bool(torch.isfinite(value).all()):
-            raise ValueError(f"weights {str(weights)!r}: {name} holds a NaN or infinite value")
     return {k: v.detach().double().numpy() for k, v in state.items()}, meta
 
 
@@ -177,6 +175,9 @@ class MLPActor:
         except KeyError as exc:
             raise ValueError(f"the weights lack {exc.args[0]!r}: not an SB3 MlpPolicy state_dict") from None
         width = None
+        for name, value in state.items():
+            if not np.all(np.isfinite(value)):  # here, so that every source is checked (a file, a policy, a zip)
+                raise ValueError(f"the weights' {name} holds a NaN or infinite value")
         for name, (w, b) in [*((f"mlp_extractor.policy_net.{i}", layer) for i, layer in zip(idx, self.layers)),
                              ("action_net", self.head)]:
             if w.ndim != 2 or b.shape != (w.shape[0],) or (width is not None and w.shape[1] != width):
@@ -225,8 +226,7 @@ class LearnedController(Controller):
 
     def __init__(self, seed: int = 0, model_path: Optional[PathLike] = None) -> None:
         super().__init__()
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2 ** 32:
-            raise ValueError(f"seed must be an integer in [0, 2**32 - 1] (a training seed), got {seed!r}")
+        check_seed(seed)
         if model_path is None:
             weights, sidecar = model_paths(self.name, seed)
             if not weights.is_file():
@@ -348,6 +348,14 @@ def residual_gate(observation: np.ndarray, curvature_idx: np.ndarray, gate: Opti
     k = np.asarray(observation, dtype=np.float64).reshape(-1)[curvature_idx]
     change = float(np.max(np.abs(k[1:] - k[0])))
     return min(1.0, change / gate)
+
+
+def check_seed(seed: Any, what: str = "seed") -> int:
+    """``seed`` if it is a training seed, an integer in [0, 2**32 - 1] (not a bool or a float), else
+    ``ValueError`` naming ``what``."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2 ** 32:
+        raise ValueError(f"{what} must be an integer in [0, 2**32 - 1] (a training seed), got {seed!r}")
+    return int(seed)
 
 
 #: The bounds of ``residual_scale``, the correction's largest size (a fraction of full steering).

@@ -372,6 +372,7 @@ class LaneFollowingEnv(gym.Env):
         self.speed_profile = profile
         self.time_limit_steps = int(math.ceil(float(c["time_limit_factor"]) * profile.nominal_time() / self._dt_policy))
         if self.time_limit_steps * self._frames > MAX_EPISODE_PHYSICS_STEPS:
+            self._needs_reset = True  # step() refuses to run an episode that was never set up
             raise ValueError(f"this episode's time limit is {self.time_limit_steps * self._frames:,} physics steps "
                              f"({self.time_limit_steps * self._dt_policy:,.0f} s), over MAX_EPISODE_PHYSICS_STEPS "
                              f"({MAX_EPISODE_PHYSICS_STEPS:,}): the {self.path.length:,.0f} m path at this speed "
@@ -400,7 +401,7 @@ class LaneFollowingEnv(gym.Env):
 
     def step(self, action):
         if self._needs_reset:
-            raise RuntimeError("configure() rebuilt the env: call reset() before step()")
+            raise RuntimeError("call reset() before step(): configure() rebuilt the env, or the last reset() failed")
         raw = np.asarray(action)
         if raw.dtype.kind not in "fiu":  # refuse strings, bools, complex and objects rather than convert them
             raise ValueError(f"action must be a real number (a steering fraction), got {action!r} "

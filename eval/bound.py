@@ -867,10 +867,11 @@ def _main(args: argparse.Namespace) -> int:
     from eval.plan import check_env_config, check_overrides, check_speeds, parse_overrides, resolve_track
     parser: argparse.ArgumentParser = args._bound_parser
     if args.multiples:
-        from eval.merge import check_results
+        from eval.outputs import check_results
 
-        try:
-            results = check_results(io.read_json(args.multiples), Path(args.multiples))
+        try:  # the fields the table reads
+            results = check_results(io.read_json(args.multiples), Path(args.multiples),
+                                    ("controller", "track", "speed_kph", "max_lateral_m", "rms_lateral_m"))
         except (OSError, ValueError) as exc:
             parser.error(f"--multiples {args.multiples!r}: not a readable results.json ({exc})")
         print(multiples_table(results, args.objective, Path(args.cache_dir) if args.cache_dir else None))

@@ -31,7 +31,7 @@ from eval.plan import (DEFAULT_SPEEDS_KPH, DEFAULT_TRACKS, MAX_SEEDS, Plan, RunS
 from eval.runner import TRACE_COLUMNS, EpisodeResult, row_fields
 from eval.table import format_table
 
-DEFAULT_OUT_DIR = "results"
+DEFAULT_OUT_DIR = "results/compare"
 
 
 def run_comparison(tracks: Sequence[TrackSpec] = DEFAULT_TRACKS,
@@ -153,7 +153,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="worker processes (0: one per CPU); results do not depend on it; default: 1")
     parser.add_argument("--out", default=DEFAULT_OUT_DIR, metavar="DIR",
                         help="output folder (new, empty, or a previous comparison's, which is replaced); "
-                             "default: results/")
+                             "default: results/compare/ (beside the other commands' outputs in results/)")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="env config override, value parsed as JSON when possible (repeatable)")
     parser.add_argument("--start-method", choices=("fork", "spawn", "forkserver"),

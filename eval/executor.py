@@ -137,6 +137,10 @@ def _gcs_address(address: str) -> Optional[Tuple[str, int]]:
     return host.strip("[]") or "127.0.0.1", int(port)
 
 
+#: The longest a sweep waits to join a Ray cluster (s; ``--connect-timeout``).
+MAX_CONNECT_TIMEOUT_S = 3600.0
+
+
 def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
                 timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
     """Import Ray and connect to it; returns the ``ray`` module.
@@ -154,6 +158,9 @@ def connect_ray(address: Optional[str] = None, num_cpus: Optional[int] = None,
         ValueError: Ray is not installed, or the cluster cannot be reached (the message says which
             address and why).
     """
+    if (isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float))
+            or not 0 < timeout_s <= MAX_CONNECT_TIMEOUT_S):  # NaN fails too
+        raise ValueError(f"the Ray connect timeout must be in (0, {MAX_CONNECT_TIMEOUT_S:g}] s, got {timeout_s!r}")
     try:
         import ray
     except ImportError:

@@ -10,50 +10,15 @@ output, comparisons of different env configs, and two rows for the same run that
 from __future__ import annotations
 
 import argparse
-import math
 import os
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
 
-from eval import io, metrics, outputs
-from eval.runner import RUN_FIELDS, row_fields
+from eval import io, outputs
+from eval.runner import row_fields
 from eval.table import format_table
 
 _RUN_KEY = ("controller", "model_seed", "track", "speed_kph", "seed")
-
-
-def check_results(doc: Any, path: Path) -> Dict[str, Any]:
-    """``doc`` if it has the shape of a comparison's ``results.json``, else ``ValueError`` naming what
-    it lacks: a ``rows`` list of at least one row, each a dict with the run's fields and every metric,
-    and a ``meta`` dict whose lists are lists."""
-    where = f"{os.fspath(path)!r} is not a comparison's results"
-    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list) or not doc["rows"]:
-        raise ValueError(f"{where} (no 'rows' list with a row)")
-    meta = doc.get("meta", {})
-    if not isinstance(meta, dict):
-        raise ValueError(f"{where} ('meta' is not a dict)")
-    for name in ("tracks", "speeds_kph", "controllers", "seeds"):
-        if not isinstance(meta.get(name, []), list):
-            raise ValueError(f"{where} (meta {name!r} is not a list)")
-    if not isinstance(meta.get("model_seeds", {}), dict):
-        raise ValueError(f"{where} (meta 'model_seeds' is not a dict)")
-    need = (*RUN_FIELDS, *metrics.METRIC_NAMES)
-    for i, row in enumerate(doc["rows"]):
-        lacks = [k for k in need if k not in row] if isinstance(row, dict) else ["every field"]
-        if lacks:
-            raise ValueError(f"{where} (row {i} lacks {', '.join(lacks)})")
-        for k in metrics.METRIC_NAMES:  # a run's figure, or None where it has none
-            v = row[k]
-            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
-                raise ValueError(f"{where} (row {i}: {k} is {v!r}, not a finite number or null)")
-        if not (isinstance(row["speed_kph"], (int, float)) and not isinstance(row["speed_kph"], bool)):
-            raise ValueError(f"{where} (row {i}: speed_kph is {row['speed_kph']!r}, not a number)")
-        if row["model_seed"] is not None and (isinstance(row["model_seed"], bool) or not isinstance(row["model_seed"], int)):
-            raise ValueError(f"{where} (row {i}: model_seed is {row['model_seed']!r}, not an integer or null)")
-        trace = row.get("trace")  # relative to its folder (a merged folder's reach into the folders it merged)
-        if trace is not None and (not isinstance(trace, str) or Path(trace).is_absolute()):
-            raise ValueError(f"{where} (row {i}: trace {trace!r} is not a path relative to its folder)")
-    return doc
 
 
 def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, Any]]:
@@ -74,7 +39,7 @@ def merge(folders: Sequence[os.PathLike], out: os.PathLike) -> List[Dict[str, An
         path = Path(folder) / "results.json"
         if not path.is_file():
             raise ValueError(f"{os.fspath(folder)!r} is not a comparison's output (no results.json)")
-        doc = check_results(io.read_json(path), path)
+        doc = outputs.check_results(io.read_json(path), path)
         m = doc.get("meta", {})
         if not meta:
             meta = {**m, "merged_from": []}

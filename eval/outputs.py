@@ -18,6 +18,7 @@ an interrupted comparison leaves the previous ``DIR`` as it was.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -31,6 +32,10 @@ from eval.io import (check_writable_folder, process_alive, read_json, remove_sta
 MARKER = "results.json"
 #: What a comparison's folder holds (``check_out_dir`` replaces only a folder that holds nothing else).
 OUTPUT_NAMES = frozenset({MARKER, "results.csv", "table.md", "traces", "figures"})
+#: The keys a marker file's JSON object has (a comparison's results.json, a sweep report's sweep.json).
+MARKER_KEYS = {MARKER: ("rows", "meta"), "sweep.json": ("format", "grid")}
+#: What the folders of an output hold: file-name endings.
+SUBFOLDER_FILES = {"traces": (".csv.gz", ".csv"), "figures": (".png",)}
 
 
 def slug(text: str) -> str:
@@ -61,7 +66,8 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
 
     It may be a new folder (whose parent is, or can be made, a writable folder), an empty folder or
     a previous output, which is replaced as a whole: it holds ``marker`` (default ``results.json``,
-    a comparison's), a JSON object, and nothing but the entries in ``names`` (None: anything).
+    a comparison's), a JSON object with the :data:`MARKER_KEYS` of its name, and nothing but the
+    entries in ``names`` (None: anything), whose :data:`SUBFOLDER_FILES` hold only their kind of file.
     ``what`` names such an output in the message. The working folder, or a folder that holds it,
     is refused: it cannot be swapped out from under the process.
     """
@@ -77,6 +83,10 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
             raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
                              f"(no {marker}); choose a new or empty folder")
         others = sorted(p.name for p in out.iterdir() if names is not None and p.name not in names)
+        for sub, endings in SUBFOLDER_FILES.items():  # a user's file dropped into traces/ or figures/
+            if names is not None and sub in names and (out / sub).is_dir():
+                others += sorted(f"{sub}/{p.name}" for p in (out / sub).iterdir()
+                                 if not (p.is_file() and p.name.endswith(endings)))
         if others:
             raise ValueError(f"--out {str(out)!r} holds {', '.join(map(repr, others[:5]))}"
                              f"{' and more' if len(others) > 5 else ''}, which {what} outputs do not; it would be "
@@ -86,11 +96,50 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
         except (OSError, ValueError) as exc:
             raise ValueError(f"--out {str(out)!r}: its {marker} is not {what} ({exc}); choose a new or empty "
                              f"folder") from None
-        if not isinstance(doc, dict):
-            raise ValueError(f"--out {str(out)!r}: its {marker} is not {what} (not a JSON object); choose a new "
-                             f"or empty folder")
+        keys = MARKER_KEYS.get(marker, ())
+        if not isinstance(doc, dict) or not all(k in doc for k in keys):
+            raise ValueError(f"--out {str(out)!r}: its {marker} is not {what} (not a JSON object with "
+                             f"{', '.join(map(repr, keys)) or 'keys'}); choose a new or empty folder")
     check_writable_folder(out.resolve().parent, "--out", out)  # the output is staged beside it
     return out
+
+
+def check_results(doc: Any, path: Path, need: Optional[Sequence[str]] = None) -> Dict[str, Any]:
+    """``doc`` if it has the shape of a comparison's ``results.json``, else ``ValueError`` naming what
+    it lacks: a ``rows`` list of at least one row, each a dict with the fields ``need`` (default: the
+    run's fields and every metric; a metric is a finite number or None, a model seed an integer or
+    None, a trace a relative path), and a ``meta`` dict whose lists are lists."""
+    from eval import metrics
+    from eval.runner import RUN_FIELDS
+
+    where = f"{os.fspath(path)!r} is not a comparison's results"
+    if not isinstance(doc, dict) or not isinstance(doc.get("rows"), list) or not doc["rows"]:
+        raise ValueError(f"{where} (no 'rows' list with a row)")
+    meta = doc.get("meta", {})
+    if not isinstance(meta, dict):
+        raise ValueError(f"{where} ('meta' is not a dict)")
+    for name in ("tracks", "speeds_kph", "controllers", "seeds"):
+        if not isinstance(meta.get(name, []), list):
+            raise ValueError(f"{where} (meta {name!r} is not a list)")
+    if not isinstance(meta.get("model_seeds", {}), dict):
+        raise ValueError(f"{where} (meta 'model_seeds' is not a dict)")
+    need = (*RUN_FIELDS, *metrics.METRIC_NAMES) if need is None else tuple(need)
+    for i, row in enumerate(doc["rows"]):
+        lacks = [k for k in need if k not in row] if isinstance(row, dict) else ["every field"]
+        if lacks:
+            raise ValueError(f"{where} (row {i} lacks {', '.join(lacks)})")
+        for k in (k for k in metrics.METRIC_NAMES if k in row):  # a run's figure, or None where it has none
+            v = row[k]
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise ValueError(f"{where} (row {i}: {k} is {v!r}, not a finite number or null)")
+        if not (isinstance(row["speed_kph"], (int, float)) and not isinstance(row["speed_kph"], bool)):
+            raise ValueError(f"{where} (row {i}: speed_kph is {row['speed_kph']!r}, not a number)")
+        if row.get("model_seed") is not None and (isinstance(row["model_seed"], bool) or not isinstance(row["model_seed"], int)):
+            raise ValueError(f"{where} (row {i}: model_seed is {row['model_seed']!r}, not an integer or null)")
+        trace = row.get("trace")  # relative to its folder (a merged folder's reach into the folders it merged)
+        if trace is not None and (not isinstance(trace, str) or Path(trace).is_absolute()):
+            raise ValueError(f"{where} (row {i}: trace {trace!r} is not a path relative to its folder)")
+    return doc
 
 
 class OutputFolder:

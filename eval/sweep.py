@@ -65,8 +65,6 @@ FAILED_DIR = "failed"
 REPORT_DIR = "report"
 #: The file that marks ``report/`` as a sweep's report.
 REPORT_MARKER = "sweep.json"
-#: The longest --connect-timeout (s) a sweep waits for a Ray cluster.
-MAX_CONNECT_TIMEOUT_S = 3600.0
 #: What ``report/`` holds (a folder holding anything else is not replaced).
 REPORT_NAMES = frozenset({REPORT_MARKER, "runs.csv", "runs.parquet", "figures"})
 #: The metrics drawn against each swept key (every metric is in runs.csv).
@@ -726,6 +724,8 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--batch must be >= 1, got {args.batch}")
         if args.address is not None and args.executor != "ray":
             raise ValueError("--address is for --executor ray")
+        from eval.executor import MAX_CONNECT_TIMEOUT_S
+
         if args.connect_timeout is not None and not 0 < args.connect_timeout <= MAX_CONNECT_TIMEOUT_S:  # NaN fails
             raise ValueError(f"--connect-timeout must be in (0, {MAX_CONNECT_TIMEOUT_S:g}] s, got {args.connect_timeout}")
         check_sweep_dir(args.out)

@@ -121,9 +121,9 @@ def format_table(rows: Sequence[Mapping[str, Any]], overrides: Optional[Mapping[
     if bounded:
         lines += bounded.splitlines() + [""]
     else:
-        lines += ["No physical bound is cached for these tracks, speeds and env config, so there is no "
-                  "'Against the bound' table: `python -m eval bound` with the same --track, --speeds and --set "
-                  "computes it (docs/mpc-and-bound.md).", ""]
+        lines += ["No physical bound is cached for these runs, so there is no 'Against the bound' table: "
+                  "`python -m eval bound` computes one for the tracks, speeds and env changes it supports "
+                  "(docs/mpc-and-bound.md).", ""]
     if any_incomplete:
         lines += ["† at least one run did not complete the track (left the road or hit the time limit); "
                   "its figures are over the samples up to the end of the run.", ""]

@@ -451,6 +451,12 @@ def test_an_episode_that_would_not_end_is_refused_at_reset():
 
     with pytest.raises(ValueError, match="over MAX_EPISODE_PHYSICS_STEPS.*max_accel_mps2"):
         make({"max_accel_mps2": 1e-300, "initial_speed_kph": 0.0})
+    env = make({"track": STRAIGHT})
+    env.unwrapped.configure({"max_accel_mps2": 1e-300, "initial_speed_kph": 0.0})
+    with pytest.raises(ValueError, match="over MAX_EPISODE_PHYSICS_STEPS"):
+        env.reset(seed=0)
+    with pytest.raises(RuntimeError, match="reset"):  # not an episode of the refused config
+        env.step(np.zeros(1))
     env = make({"track": "Zandvoort", "speed_limit_kph": 10.0})  # the comparison's longest episode
     assert 100_000 < env.unwrapped.time_limit_steps < MAX_EPISODE_PHYSICS_STEPS / 10
 

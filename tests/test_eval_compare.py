@@ -317,8 +317,18 @@ def test_a_folder_is_replaced_only_if_it_holds_a_comparison_and_nothing_else(tmp
     (user / "results.json").write_text("{half")
     with pytest.raises(ValueError, match="its results.json is not a comparison's"):
         check_out_dir(user)
+    (user / "results.json").write_text('{"mine": 1}')
+    with pytest.raises(ValueError, match="not a JSON object with 'rows', 'meta'"):
+        check_out_dir(user)
     (user / "results.json").write_text('{"rows": [], "meta": {}}')
     assert check_out_dir(user) == user
+    (user / "figures").mkdir()
+    (user / "figures" / "plot.png").write_bytes(b"")
+    assert check_out_dir(user) == user
+    (user / "figures" / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="holds 'figures/notes.txt'"):
+        check_out_dir(user)
+    (user / "figures" / "notes.txt").unlink()
     monkeypatch.chdir(user)
     for out in (".", "..", str(tmp_path)):
         with pytest.raises(ValueError, match="is \\(or holds\\) the working folder"):

@@ -86,10 +86,9 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     from stable_baselines3.common.logger import configure
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.learned import BCController
+    from agents.learned import BCController, check_seed
 
-    if not (isinstance(seed, int) and 0 <= seed < 2 ** 32):
-        raise ValueError(f"--seed must be an integer in [0, 2**32 - 1], got {seed!r}")
+    check_seed(seed, "--seed")
     weights = common.weights_path(AGENT, seed, out, log)  # a bad --out fails here, before the demonstrations
     clock = common.Stopwatch()
     torch.set_num_threads(1)
@@ -103,7 +102,7 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
         demos.write_dataset(demos.collect_episodes(episodes, seed=0, progress=True), demos_dir)
         dataset = demos.load_demos(demos_dir)
     model = build_ppo(seed)
-    data = demos.dataset_arrays(dataset, model.observation_space.shape)  # the env's shape, or a named error
+    data = demos.dataset_arrays(dataset, model.observation_space.shape, model.action_space)  # the env's, or an error
     log(f"[1/4] {dataset.total_episodes} episodes, {len(data['actions'])} steps from {demos_dir}")
     log(f"[2/4] the PPO MlpPolicy, {sum(p.numel() for p in model.policy.parameters()):,} parameters")
     log(f"[3/4] behaviour cloning: {epochs} epochs")

@@ -168,7 +168,9 @@ def add_export_arguments(parser: argparse.ArgumentParser) -> None:
     from agents.learned import AGENTS
 
     # residual-ppo's SB3 policy is a correction to the clothoid expert and does not drive the env alone
-    parser.add_argument("--agent", required=True, choices=[a for a in AGENTS if a != "residual-ppo"])
+    parser.add_argument("--agent", required=True, choices=[a for a in AGENTS if a != "residual-ppo"],
+                        help="not residual-ppo: its policy is a correction to the clothoid expert, which an SB3 "
+                             "policy alone cannot drive (use make_controller('residual-ppo'))")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", required=True, metavar="FILE.zip", help="an SB3 .zip (a cloudpickle file)")
     parser.set_defaults(func=export_main)

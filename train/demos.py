@@ -25,7 +25,6 @@ import argparse
 import os
 import re
 import shutil
-import sys
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -212,15 +211,15 @@ def load_demos(out: os.PathLike = DEFAULT_OUT, dataset_id: str = DATASET_ID):
                          f"away") from None
 
 
-def dataset_arrays(dataset, observation_shape: Optional[tuple] = None) -> Dict[str, np.ndarray]:
+def dataset_arrays(dataset, observation_shape: Optional[tuple] = None, action_space=None) -> Dict[str, np.ndarray]:
     """All steps of a dataset as ``observations`` (N, D) and ``actions`` (N, 1) (the final observations dropped).
 
     ``ValueError`` naming the dataset and episode if an episode's arrays are not of those shapes
     (``observation_shape``, when given, is the (D,) expected), hold a non-finite number, or hold an
-    action outside the dataset's own action space.
+    action outside ``action_space`` (a ``Box``; default: the dataset's own).
     """
     name = getattr(getattr(dataset, "spec", None), "dataset_id", "the dataset")
-    space = getattr(dataset, "action_space", None)
+    space = action_space if action_space is not None else getattr(dataset, "action_space", None)
     lo, hi = (np.asarray(space.low), np.asarray(space.high)) if space is not None and hasattr(space, "low") else (-1.0, 1.0)
     obs, act = [], []
     for ep in dataset.iterate_episodes():

@@ -67,7 +67,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 
-from agents.learned import RESIDUAL_GATE_RANGE, RESIDUAL_SCALE_RANGE
+from agents.learned import RESIDUAL_GATE_RANGE, RESIDUAL_SCALE_RANGE, check_seed
 from envs.schema import Key
 from train import common
 
@@ -763,8 +763,7 @@ def train(agent: str, seed: int = 0, timesteps: Optional[int] = None, max_wall_s
         raise ValueError(f"max_wall_s must be in (0, 604800], got {settings['max_wall_s']!r}")
     if int(settings["eval_freq"]) < 1:
         raise ValueError(f"eval_freq must be >= 1, got {settings['eval_freq']!r}")
-    if not (isinstance(seed, int) and 0 <= seed < 2 ** 32):
-        raise ValueError(f"--seed must be an integer in [0, 2**32 - 1], got {seed!r}")
+    check_seed(seed, "--seed")
     if int(settings.get("critic_warmup", 0)) < 0:
         raise ValueError(f"critic_warmup must be >= 0 steps, got {settings['critic_warmup']!r}")
     check_train_envs(agent, settings, config)  # a bad env key, value or track fails here, before anything is built
