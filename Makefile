@@ -1,5 +1,5 @@
 # Entry points; each creates .venv on first use.
-#   make compare   the side-by-side comparison of the controllers (the main job)
+#   make compare   the side-by-side comparison of the controllers (the main job; results/compare/)
 #   make sweep     max and RMS lateral error against the delay, 0-0.3 s, every controller
 #                  (results/sweep-delay/; the figure copied to docs/figures/delay_sweep.png)
 #   make test      the test suite
