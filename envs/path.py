@@ -32,6 +32,9 @@ ArrayLike = Union[float, np.ndarray]
 #: The most samples a resampled path may have (about 200 bytes each): 500 km at the default
 #: 0.25 m spacing. A longer path is refused before anything is allocated.
 MAX_PATH_SAMPLES = 2_000_000
+#: The shortest path waypoints may make (m): shorter is a unit mistake (millimetres for metres),
+#: and below it the spline fit is ill-posed.
+MIN_PATH_LENGTH_M = 1.0
 #: The largest resampling ``spacing`` (m). With MAX_PATH_SAMPLES it bounds a path's length (2e9 m),
 #: and so the numbers in its spline fit.
 MAX_SPACING_M = 1000.0
@@ -312,7 +315,8 @@ class ReferencePath:
 
         Raises:
             ValueError: not an (N, 2) array of real numbers (complex numbers, strings, booleans
-                and object arrays are refused), NaN/inf, fewer than 2 distinct points, a bad
+                and object arrays are refused), NaN/inf, fewer than 2 distinct points, chords shorter
+                than :data:`MIN_PATH_LENGTH_M` in all, a bad
                 ``spacing``, ``smoothing`` or ``curvature_smoothing_m``, or a path too long for
                 the spacing (more than :data:`MAX_PATH_SAMPLES` samples).
         """
@@ -336,6 +340,9 @@ class ReferencePath:
             seg = np.hypot(*np.diff(pts, axis=0).T)
             t = np.concatenate([[0.0], np.cumsum(seg)])
             t_end = t[-1] + math.hypot(*(pts[0] - pts[-1])) if closed else t[-1]
+        if not t_end >= MIN_PATH_LENGTH_M:
+            raise ValueError(f"the waypoints span {t_end:.3g} m along their chords; a path must be at least "
+                             f"{MIN_PATH_LENGTH_M:g} m long (waypoints are in metres)")
         _check_samples(t_end, spacing, "the waypoints' chords")
         sigma_m = float(np.median(seg)) if curvature_smoothing_m is None else curvature_smoothing_m
         if closed:

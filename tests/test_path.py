@@ -155,6 +155,8 @@ def test_pickle_and_from_arrays():
     ([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]], "at least 2 distinct"),
     ([[0.0, 0.0], [float("nan"), 1.0]], "NaN"),
     (np.zeros((4, 3)), r"\(N, 2\)"),
+    (np.c_[np.linspace(0.0, 200.0, 50), np.zeros(50)] * 1e-6, r"span 0.0002 m along their chords; a path must be at "
+                                                               r"least 1 m long \(waypoints are in metres\)"),
 ])
 def test_bad_waypoints(pts, msg):
     with pytest.raises(ValueError, match=msg):
