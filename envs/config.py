@@ -90,7 +90,7 @@ def _cross_checks(c: Dict[str, Any]) -> None:
 
 ENV_CONFIG = Schema([
     Key("track", "paper", "track name (envs.tracks.available_tracks()), (N, 2) waypoint array or CSV path; "
-                          "'random' is redrawn each reset", "any"),
+                          "'random' and 'corners' are redrawn each reset", "any"),
     Key("speed_limit_kph", 15.0, "speed limit of the speed profile (km/h)", lo=MIN_SPEED_KPH, hi=MAX_SPEED_KPH),
     Key("initial_speed_kph", None, "speed at reset (km/h), at most the limit; None: the profile's speed at the start",
         lo=0.0, hi=MAX_SPEED_KPH, optional=True),
@@ -137,14 +137,15 @@ ENV_CONFIG = Schema([
         lo_open=True, length=32, increasing=True),
     Key("time_limit_factor", 1.5, "truncate after this factor times the profile's time for the whole path",
         lo=0.0, hi=20.0, lo_open=True),
-    Key("random_min_radius_m", RANDOM_MIN_RADIUS_M, "smallest arc radius of the 'random' track (m); the car's "
-                                                    "limit is wheelbase_m / tan(max_front_wheel_angle_rad), "
-                                                    "about 5.6 m", lo=0.0, hi=1e4, lo_open=True),
-    Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' track (m)", lo=0.0, hi=1e4,
-        lo_open=True),
+    Key("random_min_radius_m", RANDOM_MIN_RADIUS_M, "smallest arc radius of the 'random' and 'corners' tracks "
+                                                    "(m); the car's limit is wheelbase_m / "
+                                                    "tan(max_front_wheel_angle_rad), about 5.6 m",
+        lo=0.0, hi=1e4, lo_open=True),
+    Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' and 'corners' tracks (m)",
+        lo=0.0, hi=1e4, lo_open=True),
     Key("random_bends", True, "the 'random' track also draws S-bends (R 15-60 m) and lane changes; False: "
                               "straights and arcs only, as a circuit is made", "bool"),
-    Key("random_survey_noise_m", 0.0, f"the 'random' track as surveyed: its centre line sampled every "
+    Key("random_survey_noise_m", 0.0, f"the 'random' and 'corners' tracks as surveyed: its centre line sampled every "
                                       f"{SURVEY_SPACING_M:g} m, each point moved by Gaussian noise of this std "
                                       "and smoothed by the waypoint spline, as a circuit's file is, so its "
                                       "curvature varies everywhere as a measured road's does (m); 0: the "

@@ -21,6 +21,10 @@
     ``random_survey_noise_m``) the road is the one a survey would give: its centre line sampled every
     :data:`SURVEY_SPACING_M`, each point moved by Gaussian noise of that standard deviation, and the
     points smoothed by the waypoint spline, as a circuit's file is (:func:`random_track`).
+  - ``"corners"``: a seeded procedural road of right-angle turns (left or right; R drawn from the same
+    ``min_radius_m`` / ``max_radius_m``) 25-45 m apart, redrawn like ``"random"``
+    (:func:`corners_track`): ``"paper"``'s turn as a family, at the radii one chooses. ``bends`` does
+    not apply; ``survey_noise_m`` does.
   - ``"Norisring"``, ``"BrandsHatch"``, ``"Zandvoort"``: real circuits, one closed lap each, shipped
     as package data in ``envs/data/tracks`` (TUMFTM racetrack database, LGPL-3.0; see its README).
 
@@ -181,13 +185,7 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
     everywhere, as a measured road's does, where the designed road's is piecewise: constant on each
     arc and straight (docs/design.md). 0 (default): the designed road, exactly.
     """
-    if not 0.0 <= survey_noise_m <= MAX_SURVEY_NOISE_M:
-        raise ValueError(f"random track survey_noise_m must be in [0, {MAX_SURVEY_NOISE_M:g}] m, got {survey_noise_m!r}")
-    if not 0.0 < min_radius_m <= max_radius_m:
-        raise ValueError(f"random track radii must satisfy 0 < min_radius_m <= max_radius_m, "
-                         f"got {min_radius_m!r}, {max_radius_m!r}")
-    if not 0.0 < min_length_m <= 1e5:
-        raise ValueError(f"random track min_length_m must be in (0, 1e5] m, got {min_length_m!r}")
+    _check_procedural("random", min_length_m, min_radius_m, max_radius_m, survey_noise_m)
     rng = np.random.default_rng(seed)
     segs = [_arc(float(rng.uniform(20.0, 30.0)), 0.0)]
     total = segs[0][0][-1]
@@ -209,15 +207,63 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
         segs += new
         total += sum(seg[0][-1] for seg in new)
     segs.append(_arc(30.0, 0.0))
-    name = f"random-{seed}" if seed is not None else "random"
-    road = _compose(segs, name=name)
+    return _surveyed(_compose(segs, name=f"random-{seed}" if seed is not None else "random"), rng, survey_noise_m)
+
+
+def _check_procedural(what: str, min_length_m: float, min_radius_m: float, max_radius_m: float,
+                      survey_noise_m: float) -> None:
+    """``ValueError`` naming the argument of a procedural road (``random``, ``corners``) that is out of range."""
+    if not 0.0 <= survey_noise_m <= MAX_SURVEY_NOISE_M:
+        raise ValueError(f"{what} track survey_noise_m must be in [0, {MAX_SURVEY_NOISE_M:g}] m, "
+                         f"got {survey_noise_m!r}")
+    if not 0.0 < min_radius_m <= max_radius_m:
+        raise ValueError(f"{what} track radii must satisfy 0 < min_radius_m <= max_radius_m, "
+                         f"got {min_radius_m!r}, {max_radius_m!r}")
+    if not 0.0 < min_length_m <= 1e5:
+        raise ValueError(f"{what} track min_length_m must be in (0, 1e5] m, got {min_length_m!r}")
+
+
+def _surveyed(road: ReferencePath, rng: np.random.Generator, survey_noise_m: float) -> ReferencePath:
+    """``road`` as a survey gives it (:func:`random_track`'s ``survey_noise_m``); ``road`` itself for 0."""
     if survey_noise_m == 0.0:
         return road
     n = max(2, int(math.ceil(road.length / SURVEY_SPACING_M)) + 1)
     s = np.linspace(0.0, road.length, n)
     points = np.column_stack([np.interp(s, road.s, road.x), np.interp(s, road.s, road.y)])
     points += rng.normal(0.0, survey_noise_m, points.shape)
-    return ReferencePath.from_waypoints(points, name=f"{name}-surveyed")
+    return ReferencePath.from_waypoints(points, name=f"{road.name}-surveyed")
+
+
+#: Length range (m) of the straights between the ``"corners"`` road's right-angle turns: long enough
+#: for the car to reach its speed limit again and settle before the next turn, as it does in the 40 m
+#: between the two turns of ``"paper"``.
+CORNERS_STRAIGHT_M = (25.0, 45.0)
+
+
+def corners_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
+                  min_radius_m: float = RANDOM_MIN_RADIUS_M, max_radius_m: float = RANDOM_MAX_RADIUS_M,
+                  survey_noise_m: float = 0.0) -> ReferencePath:
+    """A procedural road of right-angle turns from ``seed``: a 20-40 m straight, then right-angle turns
+    (left or right with equal odds, R uniform in [min_radius_m, max_radius_m]) each followed by a
+    straight of :data:`CORNERS_STRAIGHT_M`, until ``min_length_m``, then 30 m of straight.
+
+    The turn of ``"paper"`` (R = 5.95 m after 40 m of straight) as a family: with radii near the
+    car's limit (5.6 m) each turn is taken at the edge of what the steering can do, arriving at full
+    speed. ``"random"``'s arcs (20-100 degrees, 5-20 m apart) rarely make such a run.
+    ``survey_noise_m`` as for :func:`random_track`.
+    """
+    _check_procedural("corners", min_length_m, min_radius_m, max_radius_m, survey_noise_m)
+    rng = np.random.default_rng(seed)
+    segs = [_arc(float(rng.uniform(20.0, 40.0)), 0.0)]
+    total = segs[0][0][-1]
+    while total < min_length_m:
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        radius = float(rng.uniform(min_radius_m, max_radius_m))
+        new = [_turn(sign * math.pi / 2, 1.0 / radius), _arc(float(rng.uniform(*CORNERS_STRAIGHT_M)), 0.0)]
+        segs += new
+        total += sum(seg[0][-1] for seg in new)
+    segs.append(_arc(30.0, 0.0))
+    return _surveyed(_compose(segs, name=f"corners-{seed}" if seed is not None else "corners"), rng, survey_noise_m)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,6 +433,9 @@ register_track("double-lane-change", lambda seed=None: double_lane_change_track(
                "ISO 3888-1 double lane change, 3.5 m offset")
 register_track("random", lambda seed=None, **options: random_track(seed, **options),
                "a seeded procedural road, redrawn at each reset", redrawn=True)
+register_track("corners", lambda seed=None, bends=True, **options: corners_track(seed, **options),
+               "a seeded procedural road of right-angle turns 25-45 m apart, redrawn at each reset "
+               "(random_bends does not apply)", redrawn=True)
 register_track("straight", lambda seed=None: straight_track(), "a 300 m straight (the recovery scenarios' road)")
 for _csv in sorted(CIRCUITS_DIR.glob("*.csv")):
     register_track(_csv.stem, lambda seed=None, _p=str(_csv): _csv_track(_p, os.path.getmtime(_p)),
@@ -448,7 +497,8 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE", "RANDOM_MIN_RADIUS_M",
+__all__ = ["CORNERS_STRAIGHT_M", "MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE",
+           "RANDOM_MIN_RADIUS_M",
            "RANDOM_MAX_RADIUS_M", "SURVEY_SPACING_M", "TrackEntry",
            "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",
-           "random_track", "read_track_csv", "register_track", "track_entry", "tracks_help"]
+           "corners_track", "random_track", "read_track_csv", "register_track", "track_entry", "tracks_help"]

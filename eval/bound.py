@@ -658,11 +658,24 @@ def path_fingerprint(path: Any) -> str:
     return h.hexdigest()[:32]
 
 
-def _track_path(track_spec: Any, seed: int):
-    from envs.tracks import make_track, random_track
-    if isinstance(track_spec, str) and track_spec == "random":
+#: The env config keys that shape a redrawn road (and so its fingerprint in a bound's key).
+ROAD_KEYS = ("random_min_radius_m", "random_max_radius_m", "random_bends", "random_survey_noise_m")
+
+
+def _redrawn(track_spec: Any) -> bool:
+    """Whether ``track_spec`` names a track the env redraws at each reset (``"random"``, ``"corners"``)."""
+    from envs.tracks import available_tracks, track_entry
+    return isinstance(track_spec, str) and track_spec in available_tracks() and track_entry(track_spec).redrawn
+
+
+def _track_path(track_spec: Any, seed: int, config: Mapping[str, Any]):
+    """The road a bound is solved on: for a redrawn track, the env's own road of reset ``seed`` under
+    ``config`` (its radii, bends and survey noise), so that the key sees what the solve sees."""
+    from envs.tracks import make_track
+    if _redrawn(track_spec):
         # The env draws its road from its own seeded generator at reset.
-        env = make_env({"track": "random"})
+        road_keys = {k: config[k] for k in ROAD_KEYS if k in config}
+        env = make_env({**road_keys, "track": track_spec})
         try:
             env.reset(seed=int(seed))
             return env.unwrapped.path
@@ -685,7 +698,7 @@ PLANT_KEYS = ("speed_limit_kph", "initial_speed_kph", "max_lateral_accel_mps2", 
 def key_material(track_fingerprint: str, speed_kph: float, config: Mapping[str, Any], objective: str,
                  seed: Optional[int]) -> Dict[str, Any]:
     """What a cache key hashes: the track's geometry, the speed limit, the plant keys of the full
-    config (:data:`PLANT_KEYS`), the objective, the seed of a ``"random"`` road, and the solver's version."""
+    config (:data:`PLANT_KEYS`), the objective, the seed of a redrawn (``"random"``, ``"corners"``) road, and the solver's version."""
     return {"solver_version": SOLVER_VERSION, "objective": objective, "speed_kph": float(speed_kph),
             "track": track_fingerprint, "seed": seed, "config": {k: config[k] for k in PLANT_KEYS if k in config}}
 
@@ -697,9 +710,8 @@ def bound_key(track_spec: Any, speed_kph: float, env_config: Optional[Mapping[st
     are ignored)."""
     overrides = {k: v for k, v in dict(env_config or {}).items() if k not in ("track", "speed_limit_kph")}
     config = _jsonable_config(full_env_config(track_spec, speed_kph, overrides))
-    is_random = isinstance(track_spec, str) and track_spec == "random"
-    material = key_material(path_fingerprint(_track_path(track_spec, seed)), speed_kph, config, objective,
-                            int(seed) if is_random else None)
+    material = key_material(path_fingerprint(_track_path(track_spec, seed, config)), speed_kph, config, objective,
+                            int(seed) if _redrawn(track_spec) else None)
     return hashlib.sha256(json.dumps(material, sort_keys=True, default=str).encode()).hexdigest()
 
 

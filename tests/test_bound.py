@@ -73,6 +73,21 @@ def test_cache_round_trip_and_key(short_bound, tmp_path):
     assert bound.bound_key(SHORT, SPEED, full) == bound.bound_key(SHORT, SPEED, {})
 
 
+def test_a_redrawn_road_keys_by_its_seed_and_its_road_keys():
+    """A bound on a redrawn road (``random``, ``corners``) is keyed by the road the env draws: its reset
+    seed and the config keys that shape it (radii, bends, survey noise), so that no other road's bound
+    is served for it."""
+    for track in ("random", "corners"):
+        key = bound.bound_key(track, SPEED, {}, "rms", seed=1)
+        assert key == bound.bound_key(track, SPEED, {}, "rms", seed=1)
+        assert key != bound.bound_key(track, SPEED, {}, "rms", seed=2)
+        for change in ({"random_bends": False}, {"random_survey_noise_m": 0.02},
+                       {"random_min_radius_m": 5.8, "random_max_radius_m": 6.2}):
+            same_road = track == "corners" and "random_bends" in change  # bends do not apply to corners
+            assert (key == bound.bound_key(track, SPEED, change, "rms", seed=1)) == same_road, (track, change)
+    assert bound.bound_key("random", SPEED, {}, "rms", seed=1) != bound.bound_key("corners", SPEED, {}, "rms", seed=1)
+
+
 def test_committed_bounds_are_found_without_casadi():
     """The comparison reads the committed cache without casadi (and without solving)."""
     code = ("import sys; sys.modules['casadi'] = None\n"

@@ -572,6 +572,21 @@ def test_random_track_radius_keys():
         make({"random_min_radius_m": 10.0, "random_max_radius_m": 9.0})
 
 
+def test_corners_track_is_redrawn_from_the_radius_keys():
+    env = make({"track": "corners", "random_min_radius_m": 5.8, "random_max_radius_m": 6.2})
+    names = set()
+    for seed in range(3):
+        env.reset(seed=seed)
+        path = env.unwrapped.path
+        names.add(path.name)
+        assert path.name.startswith("corners-") and 1 / 6.2 - 1e-9 <= np.max(np.abs(path.curvature)) <= 1 / 5.8 + 1e-9
+    assert len(names) == 3
+    env.reset(seed=1)
+    again = make({"track": "corners", "random_min_radius_m": 5.8, "random_max_radius_m": 6.2})
+    again.reset(seed=1)
+    np.testing.assert_array_equal(env.unwrapped.path.x, again.unwrapped.path.x)
+
+
 def test_random_track_without_bends_draws_straights_and_arcs_only():
     """``random_bends=False``: no S-bend (R 15-60 m) or lane change, so every curvature sample is 0 or
     one of the arcs' 1/R in [1/R_max, 1/R_min] (up to the path's joint smoothing); the default still

@@ -83,6 +83,34 @@ def test_random_radius_range():
         random_track(0, min_radius_m=10.0, max_radius_m=9.0)
 
 
+def test_corners_road_is_right_angle_turns_at_the_drawn_radii():
+    """``corners``: seeded; every turn is a right angle (the heading changes by multiples of pi/2 between
+    straights) at a radius inside the range; the straights between turns are 25-45 m; the env redraws it
+    from its radius keys; bad radii are refused by name."""
+    from envs.tracks import CORNERS_STRAIGHT_M, corners_track
+
+    a, b, c = corners_track(5, min_radius_m=5.8, max_radius_m=6.2), make_track("corners", seed=5), corners_track(6)
+    assert np.array_equal(make_track("corners", seed=5).x, b.x) and not (len(a) == len(c) and np.array_equal(a.x, c.x))
+    for road, (r_lo, r_hi) in ((a, (5.8, 6.2)), (b, (8.0, 60.0))):
+        k = np.abs(np.asarray(road.curvature))
+        assert np.max(k) <= 1 / r_lo + 1e-9 and road.length >= 200.0
+        turning = k > 1e-9
+        edges = np.flatnonzero(np.diff(turning.astype(int)))  # joints between straights and turns
+        starts, ends = edges[::2] + 1, edges[1::2] + 1
+        assert len(starts) == len(ends) >= 3
+        for i, j in zip(starts, ends):
+            turned = abs(np.asarray(road.heading)[j] - np.asarray(road.heading)[i - 1])
+            assert turned == pytest.approx(math.pi / 2, abs=0.02)
+            assert 1 / r_hi - 1e-9 <= np.median(k[i:j]) <= 1 / r_lo + 1e-9
+        gaps = (np.asarray(road.s)[starts[1:]] - np.asarray(road.s)[ends[:-1]])
+        assert np.all(gaps >= CORNERS_STRAIGHT_M[0] - 0.2) and np.all(gaps <= CORNERS_STRAIGHT_M[1] + 0.2)
+    assert corners_track(5, survey_noise_m=0.02).name == "corners-5-surveyed"
+    with pytest.raises(ValueError, match="corners track radii"):
+        corners_track(0, min_radius_m=7.0, max_radius_m=6.0)
+    with pytest.raises(ValueError, match="corners track survey_noise_m"):
+        corners_track(0, survey_noise_m=-1.0)
+
+
 @pytest.mark.parametrize("name", sorted(CIRCUITS))
 def test_circuit_csv(name):
     p = make_track(os.path.join(TRACK_DIR, f"{name}.csv"))
