@@ -611,6 +611,9 @@ def test_tight_turns_left_counts_the_roads_the_expert_completes_and_the_policy_l
     assert seeds[:len(common.VALIDATION_SEEDS)] == common.VALIDATION_SEEDS and len(set(seeds)) == len(seeds) == 12
     others = {*common.GENTLE_SEEDS, *common.CIRCUIT_LIKE_SEEDS, *common.STRAIGHT_ARC_SEEDS}
     assert not others & set(seeds) and min(seeds) >= 1_000_000
+    corners = common.CORNERS_SEEDS  # then the right-angle turns, on seeds of their own
+    assert len(set(corners)) == 8 and not (others | set(seeds)) & set(corners) and min(corners) >= 1_000_000
+    assert common.TIGHT_TURN_ROADS == 20 and common.CORNERS_CONFIG["track"] == "corners"
 
 
 def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkeypatch):
@@ -630,7 +633,7 @@ def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkey
 
     def roads(controller, max_steps=None, workers=1):
         got = real_roads(controller, max_steps=max_steps, workers=workers)
-        assert len(got) == len(common.TIGHT_TURN_SEEDS)
+        assert len(got) == common.TIGHT_TURN_ROADS
         if not isinstance(controller, learned.LearnedController):
             return [{**r, "completed": True} for r in got]  # the expert's, once per run
         left = leaves[len(calls)]
@@ -645,8 +648,8 @@ def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkey
         leaves[:], calls[:], lines = pattern, [], []
         runs[name] = side = ppo.train("ppo", 0, out=str(tmp_path / f"{len(runs)}.pt"), log=lines.append, **kw)
         assert [row["tight_left"] for row in side["curve"]] == pattern == calls  # step 0, then the last policy
-        assert side["expert_tight"] == [{"completed": True}] * 12
-        refused = [line for line in lines if "refused: it left 2 of the 12 tight-turn roads" in line]
+        assert side["expert_tight"] == [{"completed": True}] * 20
+        refused = [line for line in lines if "refused: it left 2 of the 20 tight-turn roads" in line]
         assert len(refused) == pattern.count(2)
         final = [line for line in lines if f"{side['trained_timesteps']:>9d} steps  validation" in line]
         assert final and final[-1].endswith("(best)") == (pattern[-1] == 0)
@@ -675,19 +678,27 @@ def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkey
     import torch
     payload = torch.load(tmp_path / "ck2" / "ppo_seed0_last.pt", weights_only=True)
     best = json.loads(payload["best_json"])
-    assert best["tight_turn_required"] == 1 and len(best["expert_tight"]) == 12
+    assert best["tight_turn_required"] == 1 and len(best["expert_tight"]) == 20
     payload["best_json"] = json.dumps({**best, "expert_tight": best["expert_tight"][:4]})
     torch.save(payload, tmp_path / "four.pt")
-    with pytest.raises(ValueError, match="took 4 roads, this run's 12"):
+    with pytest.raises(ValueError, match="took 4 roads, this run's 20"):
         ppo.train("ppo", 0, out=str(tmp_path / "d2.pt"), resume=str(tmp_path / "four.pt"), **kw, **QUIET)
     for bad in (2, -1, 0.5, float("nan")):
         with pytest.raises(ValueError, match="tight_turn_required"):
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"tight_turn_required": bad})
 
 
-def test_the_tight_turn_check_is_the_first_four_of_the_requirements_roads():
+def test_the_tight_turn_check_is_the_first_four_of_the_requirements_roads(monkeypatch):
     ctrl = make_controller("clothoid")
+    seen, real_make_env = [], common.make_env
+    monkeypatch.setattr(common, "make_env", lambda config: (seen.append(dict(config)), real_make_env(config))[1])
     roads = common.validate_tight_roads(ctrl, max_steps=15)
+    assert len(roads) == common.TIGHT_TURN_ROADS
+    # 12 roads of arcs, then 8 of right-angle turns, all at 20 km/h and a 0.2 s delay
+    assert [c["track"] for c in seen] == ["random"] * 12 + ["corners"] * 8
+    assert all(c["comm_delay_s"] == 0.2 and c["speed_limit_kph"] == 20.0 for c in seen)
+    assert [(c["random_min_radius_m"], c["random_max_radius_m"]) for c in seen[12:]] == [(6.0, 6.5)] * 8
+    monkeypatch.setattr(common, "make_env", real_make_env)
     assert common.pool(roads[:len(common.VALIDATION_SEEDS)]) == common.validate_tight(ctrl, max_steps=15)
     assert all(r["completed"] is False for r in roads)  # cut episodes are not completed
 
@@ -872,7 +883,7 @@ def test_resume_refuses_a_run_of_another_residual_gate():
     settings = ppo.AGENTS["residual-ppo"]
     best = {"validation_reward": common.validation_reward(), "selection": "expert_ratio",
             "env_mix": list(settings["env_mix"]), "expert_roads": [{}] * common.EXPERT_RATIO_ROADS,
-            "tight_turn_required": 1, "expert_tight": [{}] * len(common.TIGHT_TURN_SEEDS)}
+            "tight_turn_required": 1, "expert_tight": [{}] * common.TIGHT_TURN_ROADS}
     ppo.check_resume({"best": best}, "c.pt", "expert_ratio", settings)  # both the constant bound
     with pytest.raises(ValueError, match=r"its run's residual_gate was None, this one's 0.02"):
         ppo.check_resume({"best": best}, "c.pt", "expert_ratio", {**settings, "residual_gate": 0.02})

@@ -9,7 +9,8 @@
 * **Validation** (:func:`validate`): deterministic episodes on :data:`VALIDATION_SEEDS` random
   roads (seeds no training env draws) at the default plant; the tracking metrics, not only the return.
   :func:`validate_tight` drives the same seeds with near-limit turns at 20 km/h and 0.2 s, and
-  :func:`validate_tight_roads` those and 8 more seeds (``residual-ppo``'s requirement).
+  :func:`validate_tight_roads` those, 8 more seeds and 8 roads of right-angle turns at 0.2 s
+  (``residual-ppo``'s requirement).
 * **Saving** (:func:`save_model`): the policy's ``state_dict`` as a weights-only ``.pt`` and a JSON
   sidecar holding its SHA-256 (:mod:`agents.learned`), each written atomically; the sidecar is
   written last, so a reader can always tell whether the two match.
@@ -50,6 +51,17 @@ TIGHT_TURN_SPEED_KPH = 20.0
 #: roads were too few: a correction that completed them left `paper` at 0.2 s, and left 2 of these
 #: 12 (docs/design.md).
 TIGHT_TURN_SEEDS = VALIDATION_SEEDS + tuple(range(1_000_031, 1_000_039))
+#: The requirement's right-angle turns (:func:`validate_tight_roads` after the 12 above): the ``corners``
+#: track (right-angle turns 25-45 m apart) at radii of 6.0-6.5 m, 20 km/h and a 0.2 s delay. They are
+#: ``paper``'s turn (R = 5.95 m after 40 m of straight) as a family, and were added after a correction
+#: that passed the 12 arcs left `paper` at 0.2 s: it leaves 3 of these 8, while the expert and the
+#: shipped corrections complete all of them. At 5.8-6.2 m the expert itself leaves 3 of 8 and a
+#: shipped correction 2 more, so the turns are kept just wider than paper's (docs/design.md).
+#: Their seeds follow the tight-turn seeds' decade; no training env draws them.
+CORNERS_CONFIG = {"track": "corners", "comm_delay_s": 0.2, "random_min_radius_m": 6.0, "random_max_radius_m": 6.5}
+CORNERS_SEEDS = tuple(range(1_000_041, 1_000_049))
+#: How many roads the tight-turn requirement drives (:func:`validate_tight_roads`).
+TIGHT_TURN_ROADS = len(TIGHT_TURN_SEEDS) + len(CORNERS_SEEDS)
 #: The gentle roads of the expert-relative choice (:func:`validate_roads`): arcs of 60-250 m, towards
 #: the long curves of the circuits (median radius 360-2100 m), where the expert's own error is a few
 #: millimetres and a correction learned on tight roads can add more than it removes (docs/learning.md).
@@ -157,12 +169,13 @@ _JOBS: List[tuple] = []
 
 def _drive_road(controller, config: Optional[Mapping[str, Any]], seed: int, speed_kph: float,
                 max_steps: Optional[int]) -> Dict[str, Any]:
-    """One deterministic episode on the ``random`` road of ``seed``: its ``rms_lateral_m``,
-    ``max_lateral_m``, ``completed``, and the sums :func:`pool` needs."""
+    """One deterministic episode on the road of reset ``seed`` (the ``random`` track, or the redrawn
+    track ``config["track"]`` names): its ``rms_lateral_m``, ``max_lateral_m``, ``completed``, and the
+    sums :func:`pool` needs."""
     from agents import rollout
 
     base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
-    env = make_env({**base, "track": "random", "speed_limit_kph": float(speed_kph)})
+    env = make_env({**base, "track": (config or {}).get("track", "random"), "speed_limit_kph": float(speed_kph)})
     acc = [0.0, 0, 0.0]
 
     def record(step) -> None:
@@ -320,16 +333,18 @@ def _tight_roads(seeds: Sequence[int]) -> List[tuple]:
 
 
 def validate_tight_roads(controller, max_steps: Optional[int] = None, workers: int = 1) -> List[Dict[str, Any]]:
-    """Per road (``rms_lateral_m``, ``max_lateral_m``, ``completed`` and the sums :func:`pool` needs): the
-    tight-turn plant on each of :data:`TIGHT_TURN_SEEDS`, the validation seeds first, so that
-    ``pool(roads[:len(VALIDATION_SEEDS)])`` is :func:`validate_tight`'s figure. The input of
-    :func:`tight_turns_left`."""
-    return _drive(controller, _tight_roads(TIGHT_TURN_SEEDS), max_steps, workers)
+    """Per road (``rms_lateral_m``, ``max_lateral_m``, ``completed`` and the sums :func:`pool` needs), the
+    :data:`TIGHT_TURN_ROADS` roads of the tight-turn requirement: the tight-turn plant on each of
+    :data:`TIGHT_TURN_SEEDS`, the validation seeds first, so that ``pool(roads[:len(VALIDATION_SEEDS)])``
+    is :func:`validate_tight`'s figure; then the right-angle turns, :data:`CORNERS_CONFIG` on each of
+    :data:`CORNERS_SEEDS` at :data:`TIGHT_TURN_SPEED_KPH`. The input of :func:`tight_turns_left`."""
+    corners = [(CORNERS_CONFIG, seed, TIGHT_TURN_SPEED_KPH) for seed in CORNERS_SEEDS]
+    return _drive(controller, _tight_roads(TIGHT_TURN_SEEDS) + corners, max_steps, workers)
 
 
 def tight_turns_left(roads: Sequence[Mapping[str, Any]], expert: Sequence[Mapping[str, Any]]) -> int:
     """How many of :func:`validate_tight_roads`' roads the expert completes and ``roads`` do not. At a
-    0.2 s delay in turns near the car's limit the expert itself leaves some roads (one of the 12), which
+    0.2 s delay in turns near the car's limit the expert itself leaves some roads (one of the 20), which
     no policy is asked to complete; a road a correction leaves where the expert stays on is the
     failure the requirement refuses."""
     if len(roads) != len(expert):

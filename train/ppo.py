@@ -40,8 +40,9 @@ One pass, top to bottom (:func:`train`):
    :func:`train.common.expert_ratio`: its worst ratio to the expert's RMS or max error over the
    validation roads and gentle ones (``validation/expert_ratio``), so it ships a correction only if
    that beats the expert on every road, and else the expert itself (its step 0, ratio 1); and
-   (``tight_turn_required``) only a checkpoint that leaves none of the 12 tight-turn roads the expert
-   completes (:func:`train.common.tight_turns_left`: near-limit turns at 20 km/h and a 0.2 s delay),
+   (``tight_turn_required``) only a checkpoint that leaves none of the 20 tight-turn roads the expert
+   completes (:func:`train.common.tight_turns_left`: near-limit arcs and right-angle turns at 20 km/h
+   and a 0.2 s delay),
    driven for each checkpoint that would be kept.
    ``--selection`` picks another rule (:data:`SELECTIONS`), e.g. ``rms`` for ``ppo``.
    ``--tight-turn-check`` also drives the tight-turn roads of :func:`train.common.validate_tight`
@@ -123,10 +124,11 @@ AGENTS: Dict[str, Dict[str, Any]] = {
                      # gentle roads included (train.common.expert_ratio), not the lowest pooled RMS: the
                      # pooled RMS is the tight roads', and hid a correction that lost on the circuits
                      "selection": "expert_ratio",
-                     # and only a checkpoint that leaves none of the 12 tight-turn roads the expert completes
-                     # (arcs of 5.8-8 m at 20 km/h and 0.2 s, train.common.tight_turns_left): seed 4 of this
-                     # recipe kept corrections at 0.81 and 0.89 that left 3 and 2 of them, and left `paper` at
-                     # 0.2 s; the shipped seeds' leave none (docs/learning.md)
+                     # and only a checkpoint that leaves none of the 20 tight-turn roads the expert completes
+                     # (12 of arcs of 5.8-8 m and 8 of right-angle turns of 6-6.5 m, at 20 km/h and 0.2 s,
+                     # train.common.tight_turns_left): seed 4 of this recipe kept corrections at 0.81 and 0.89
+                     # that left 3 and 2 of the arcs and left `paper` at 0.2 s, and a probe that passed the
+                     # arcs left 3 of the turns and `paper`; the shipped seeds' leave none (docs/learning.md)
                      "tight_turn_required": 1,
                      # the correction odd under the road's left-right mirror (mirror_policy): the plant and
                      # the task are symmetric, and a plain MLP's even part was a steady offset that lost
@@ -561,7 +563,7 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 row[selection] = ratio
                 row["roads"] = [{k: r[k] for k in ("rms_lateral_m", "max_lateral_m", "completed")} for r in roads]
                 self.logger.record(f"validation/{selection}", ratio)
-            tight_roads = None  # the requirement's 12 roads, driven at most once per validation
+            tight_roads = None  # the requirement's 20 roads, driven at most once per validation
             if settings.get("tight_turn_check"):  # logged beside the validation, not used to choose the model
                 if settings.get("tight_turn_required"):  # its first 4 roads are the check's
                     tight_roads = common.validate_tight_roads(controller, max_steps, workers)
@@ -582,7 +584,7 @@ def _callbacks(agent: str, seed: int, settings: Mapping[str, Any], out: Path, ch
                 if left:
                     improved = False
                     log(f"      {self.num_timesteps:>9d} steps  refused: it left {left} of the "
-                        f"{len(common.TIGHT_TURN_SEEDS)} tight-turn roads (20 km/h, 0.2 s) that the expert completes")
+                        f"{common.TIGHT_TURN_ROADS} tight-turn roads (20 km/h, 0.2 s) that the expert completes")
             curve.append(row)
             for k in ("rms_lateral_m", "max_lateral_m", "mean_step_reward", "completed"):
                 self.logger.record(f"validation/{k}", val[k])
@@ -706,10 +708,10 @@ def check_resume(checkpoint: Mapping[str, Any], path: str, selection: str, setti
         raise ValueError(f"cannot resume from {path!r}: its run's tight_turn_required was {theirs}, this one's "
                          f"{int(settings.get('tight_turn_required', 0))} (--hyperparams tight_turn_required=...); "
                          f"start a new run")
-    if theirs and len(best.get("expert_tight", ())) != len(common.TIGHT_TURN_SEEDS):
+    if theirs and len(best.get("expert_tight", ())) != common.TIGHT_TURN_ROADS:
         raise ValueError(f"cannot resume from {path!r}: its tight-turn requirement took "
-                         f"{len(best.get('expert_tight', ()))} roads, this run's {len(common.TIGHT_TURN_SEEDS)} "
-                         f"(train.common.TIGHT_TURN_SEEDS); start a new run")
+                         f"{len(best.get('expert_tight', ()))} roads, this run's {common.TIGHT_TURN_ROADS} "
+                         f"(train.common.TIGHT_TURN_SEEDS and CORNERS_SEEDS); start a new run")
     theirs = best.get("residual_gate")  # none before the gate existed: the constant bound
     if theirs != settings.get("residual_gate"):
         raise ValueError(f"cannot resume from {path!r}: its run's residual_gate was {theirs}, this one's "
@@ -865,8 +867,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="at each validation also drive the tight-turn roads (train.common.validate_tight) "
                              "and log them (validation_tight/*, the curve's tight_rms_lateral_m, tight_max_lateral_m "
                              "and tight_completed; its time counts in the budget); "
-                             "not used to keep the model (residual-ppo's tight_turn_required drives 12 such roads "
-                             "for each checkpoint it would keep)")
+                             "not used to keep the model (residual-ppo's tight_turn_required drives 12 such roads and 8 "
+                             "of right-angle turns for each checkpoint it would keep)")
     parser.add_argument("--selection", default=None, choices=SELECTION_NAMES,
                         help="how the checkpoint to keep is chosen (default: the agent's; train.ppo.SELECTIONS): rms, "
                              "the lowest validation RMS; expert_ratio, the worst ratio to the expert over the "
