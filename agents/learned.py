@@ -127,14 +127,15 @@ def load_model(weights: PathLike, sidecar: Optional[PathLike] = None) -> Tuple[D
     return {k: v.detach().double().numpy() for k, v in state.items()}, meta
 
 
-def _shape(meta: Mapping[str, Any], key: str, default: Any = None) -> Tuple[int, ...]:
-    """A sidecar's observation shape ``key``: a list of one positive integer (``ValueError`` naming it)."""
+def _shape(meta: Mapping[str, Any], key: str, default: Any = None, source: str = "the sidecar") -> Tuple[int, ...]:
+    """A sidecar's observation shape ``key``: a list of one positive integer (``ValueError`` naming it
+    and ``source``, where the shape came from)."""
     value = meta.get(key, default)
     if value is None:
-        raise ValueError(f"the sidecar lacks {key!r}")
+        raise ValueError(f"{source} lacks {key!r}")
     if (not isinstance(value, (list, tuple)) or len(value) != 1
             or not all(isinstance(n, int) and not isinstance(n, bool) and 0 < n <= 100_000 for n in value)):
-        raise ValueError(f"the sidecar's {key} must be a list of one positive integer, got {value!r:.80}")
+        raise ValueError(f"{source}'s {key} must be a list of one positive integer, got {value!r:.80}")
     return tuple(value)
 
 
@@ -223,6 +224,8 @@ class LearnedController(Controller):
     config_range = {"comm_delay_s": (0.0, MAX_COMM_DELAY_S)}
     #: Inputs the policy reads beyond the env's observation.
     EXTRA_INPUTS = 0
+    #: Where the model's shapes come from, as its errors name it.
+    SOURCE = "the sidecar"
 
     def __init__(self, seed: int = 0, model_path: Optional[PathLike] = None) -> None:
         super().__init__()
@@ -245,17 +248,17 @@ class LearnedController(Controller):
 
     def _init(self, state: Mapping[str, np.ndarray], meta: Mapping[str, Any]) -> None:
         self.meta = dict(meta)
-        self.observation_shape = _shape(meta, "observation_shape")
+        self.observation_shape = _shape(meta, "observation_shape", source=self.SOURCE)
         self.actor = MLPActor(state, meta.get("activation", "tanh"),
                               check_mirror(meta.get("observation_mirror"), self.observation_shape))
         #: the env observation this model reads (the residual's input adds the expert action)
-        self.env_observation_shape = _shape(meta, "env_observation_shape", meta["observation_shape"])
+        self.env_observation_shape = _shape(meta, "env_observation_shape", meta["observation_shape"], self.SOURCE)
         if self.actor.input_dim != self.observation_shape[0]:
-            raise ValueError(f"the weights take {self.actor.input_dim} inputs, the sidecar says "
+            raise ValueError(f"the weights take {self.actor.input_dim} inputs, {self.SOURCE} says "
                              f"{self.observation_shape}")
         extra = self.observation_shape[0] - self.env_observation_shape[0]
         if extra != self.EXTRA_INPUTS:
-            raise ValueError(f"the sidecar's observation_shape {self.observation_shape} and env_observation_shape "
+            raise ValueError(f"{self.SOURCE}'s observation_shape {self.observation_shape} and env_observation_shape "
                              f"{self.env_observation_shape} differ by {extra} entries; a {self.name!r} model's "
                              f"differ by {self.EXTRA_INPUTS}")
 
@@ -526,6 +529,7 @@ class SB3ZipController(LearnedController):
     """A foreign SB3 PPO ``.zip`` as a controller (``make_controller("sb3", model_path=..., trust=True)``)."""
 
     name = "sb3"
+    SOURCE = "the zip's observation space"
 
     def __init__(self, model_path: PathLike, trust: bool = False) -> None:
         Controller.__init__(self)

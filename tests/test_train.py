@@ -767,6 +767,30 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
         assert says in capsys.readouterr().err
 
 
+def test_a_value_error_after_the_run_began_is_the_runs_failure_not_a_usage_error(tmp_path, capsys, monkeypatch):
+    """Once a trainer has logged ``[1/4]`` its arguments were good: a ValueError then (a NaN in training,
+    say) exits 1 with the error and no usage line; one before it is still a usage error (exit 2)."""
+    from train.__main__ import main
+
+    def fails_late(*args, log=print, **kwargs):
+        log("[1/4] 8 training envs")
+        raise ValueError("the policy's loss is NaN at step 1234")
+
+    monkeypatch.setattr(ppo, "train", fails_late)
+    assert main(["ppo", "--out", str(tmp_path / "m.pt")]) == 1
+    err = capsys.readouterr().err
+    assert "python -m train ppo: error: the policy's loss is NaN at step 1234" in err and "usage:" not in err
+    monkeypatch.setattr(ppo, "train", lambda *a, log=print, **k: (_ for _ in ()).throw(ValueError("bad seed")))
+    with pytest.raises(SystemExit) as e:
+        main(["ppo", "--out", str(tmp_path / "m.pt")])
+    assert e.value.code == 2 and "usage:" in capsys.readouterr().err
+    from train import bc
+    monkeypatch.setattr(bc, "train", fails_late)
+    assert main(["bc", "--out", str(tmp_path / "b.pt")]) == 1
+    err = capsys.readouterr().err
+    assert "python -m train bc: error: the policy's loss is NaN" in err and "usage:" not in err
+
+
 def test_training_overrides_are_validated_applied_and_recorded(tmp_path):
     for bad, says in (({"gamma": 1.5}, "gamma must be a number in"), ({"n_epochs": 2.5}, "n_epochs must be an integer"),
                       ({"learning_rate": float("nan")}, "learning_rate"), ({"clip_range": True}, "clip_range"),
@@ -1063,6 +1087,25 @@ def test_export_to_sb3_loads_with_ppo_load_and_evaluate_policy(model_dir, tmp_pa
     obs = np.zeros(59, np.float32)
     assert ctrl.policy_action(obs) == pytest.approx(
         make_controller("bc", model_path=str(model_dir / "bc" / "seed0.pt")).policy_action(obs), abs=1e-6)
+
+
+def test_an_sb3_zip_of_another_shape_names_the_zip_not_a_sidecar(tmp_path):
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    class Grid(gym.Env):
+        observation_space = gym.spaces.Box(-1.0, 1.0, (2, 3), np.float32)
+        action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+        def reset(self, seed=None, options=None):
+            return np.zeros((2, 3), np.float32), {}
+
+        def step(self, action):
+            return np.zeros((2, 3), np.float32), 0.0, True, False, {}
+
+    PPO("MlpPolicy", Grid(), n_steps=8, batch_size=8, device="cpu").save(tmp_path / "grid.zip")
+    with pytest.raises(ValueError, match="the zip's observation space's observation_shape must be a list of one"):
+        make_controller("sb3", model_path=str(tmp_path / "grid.zip"), trust=True)
 
 
 def test_a_nan_or_misshapen_observation_is_a_named_error(model_dir):

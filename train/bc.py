@@ -140,11 +140,15 @@ def main(args: argparse.Namespace) -> int:
         args.parser.error(f"--epochs must be in [1, 10000], got {args.epochs}")
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
+    log = common.RunLog()
     try:
         train(args.seed, args.epochs, args.demos, args.out, tensorboard_log=args.tensorboard_log,
-              command="python -m train " + shlex.join(sys.argv[1:]))
+              command="python -m train " + shlex.join(sys.argv[1:]), log=log)
     except ValueError as exc:
-        args.parser.error(str(exc))
+        if not log.started:
+            args.parser.error(str(exc))
+        print(f"python -m train bc: error: {exc}", file=sys.stderr)  # the run's failure, not usage
+        return 1
     except OSError as exc:  # e.g. a disk that filled up during the run: no traceback, a nonzero status
         print(f"python -m train bc: error: {exc}", file=sys.stderr)
         return 1

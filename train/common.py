@@ -352,6 +352,19 @@ def tight_turns_left(roads: Sequence[Mapping[str, Any]], expert: Sequence[Mappin
     return sum(1 for r, e in zip(roads, expert) if e["completed"] and not r["completed"])
 
 
+class RunLog:
+    """The ``log`` a trainer's command line passes: prints each line and notes when the run began (its
+    ``[1/4]`` line, logged once the arguments are checked), so that a ``ValueError`` raised after that
+    is reported as the run's failure (status 1), not as a usage error (status 2, with the usage line)."""
+
+    def __init__(self) -> None:
+        self.started = False
+
+    def __call__(self, line: str) -> None:
+        self.started = self.started or str(line).startswith("[1/4]")
+        print(line, flush=True)
+
+
 def machine() -> Dict[str, Any]:
     """What a run ran on, for the sidecar: the CPU's model name (Linux's ``/proc/cpuinfo``, else
     :func:`platform.processor`, else the architecture), the SIMD level torch's kernels use, the

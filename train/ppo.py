@@ -896,6 +896,7 @@ def main(args: argparse.Namespace) -> int:
 
     if args.out is not None and not args.out.endswith(".pt"):
         args.parser.error(f"--out must name a .pt file, got {args.out!r}")
+    log = common.RunLog()
     try:
         config = parse_overrides(args.env_overrides, "--env-set")
         hyperparams = parse_overrides(args.hp_overrides, "--hyperparams")
@@ -914,9 +915,12 @@ def main(args: argparse.Namespace) -> int:
               args.checkpoint_dir, args.resume, not args.no_progress, args.eval_freq, args.critic_warmup,
               config=config or None, hyperparams=hyperparams or None,
               command="python -m train " + shlex.join(sys.argv[1:]), tight_turn_check=args.tight_turn_check,
-              subproc=args.subproc, selection=args.selection, env_mix=env_mix)
+              subproc=args.subproc, selection=args.selection, env_mix=env_mix, log=log)
     except ValueError as exc:
-        args.parser.error(str(exc))
+        if not log.started:
+            args.parser.error(str(exc))
+        print(f"python -m train {args.command}: error: {exc}", file=sys.stderr)  # the run's failure, not usage
+        return 1
     except OSError as exc:  # e.g. a disk that filled up during the run: no traceback, a nonzero status
         print(f"python -m train {args.command}: error: {exc}", file=sys.stderr)
         return 1
