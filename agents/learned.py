@@ -538,6 +538,9 @@ class SB3ZipController(LearnedController):
         pi = list(arch["pi"]) if isinstance(arch, dict) else list(arch)
         act = "relu" if "ReLU" in type(model.policy.activation_fn()).__name__ else "tanh"
         shape = list(model.observation_space.shape)
+        if len(shape) != 1:
+            raise ValueError(f"{os.fspath(model_path)!r}: the zip's observation space must be 1-D, got shape "
+                             f"{tuple(shape)}")
         self._init({k: v.detach().double().cpu().numpy() for k, v in model.policy.state_dict().items()},
                    {"agent": "sb3", "net_arch": pi, "activation": act, "observation_shape": shape})
         self.model_path = Path(model_path)

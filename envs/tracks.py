@@ -162,6 +162,9 @@ def straight_track(length_m: float = 300.0) -> ReferencePath:
 #: Default radius range (m) of the ``"random"`` road's arcs.
 RANDOM_MIN_RADIUS_M = 8.0
 RANDOM_MAX_RADIUS_M = 60.0
+#: The largest arc radius (m) of a procedural road: a right-angle turn of it is 15.7 km, sampled every
+#: 5 mm while it is built, so that no radius makes a road take unbounded time or memory.
+MAX_ARC_RADIUS_M = 1e4
 #: Point spacing (m) of a surveyed ``"random"`` road (``survey_noise_m`` > 0): 1 m keeps 10 degrees of
 #: heading between points on the car's tightest (5.6 m) arcs, where the circuits' 5 m would cut them.
 SURVEY_SPACING_M = 1.0
@@ -216,9 +219,9 @@ def _check_procedural(what: str, min_length_m: float, min_radius_m: float, max_r
     if not 0.0 <= survey_noise_m <= MAX_SURVEY_NOISE_M:
         raise ValueError(f"{what} track survey_noise_m must be in [0, {MAX_SURVEY_NOISE_M:g}] m, "
                          f"got {survey_noise_m!r}")
-    if not 0.0 < min_radius_m <= max_radius_m:
-        raise ValueError(f"{what} track radii must satisfy 0 < min_radius_m <= max_radius_m, "
-                         f"got {min_radius_m!r}, {max_radius_m!r}")
+    if not 0.0 < min_radius_m <= max_radius_m <= MAX_ARC_RADIUS_M:
+        raise ValueError(f"{what} track radii must satisfy 0 < min_radius_m <= max_radius_m <= "
+                         f"{MAX_ARC_RADIUS_M:g} m, got {min_radius_m!r}, {max_radius_m!r}")
     if not 0.0 < min_length_m <= 1e5:
         raise ValueError(f"{what} track min_length_m must be in (0, 1e5] m, got {min_length_m!r}")
 
@@ -497,7 +500,7 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["CORNERS_STRAIGHT_M", "MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE",
+__all__ = ["CORNERS_STRAIGHT_M", "MAX_ARC_RADIUS_M", "MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE",
            "RANDOM_MIN_RADIUS_M",
            "RANDOM_MAX_RADIUS_M", "SURVEY_SPACING_M", "TrackEntry",
            "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",

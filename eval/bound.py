@@ -533,7 +533,7 @@ def compute_bound(track_label: str, track_spec: Any, speed_kph: float,
     Args:
         track_label, track_spec: as :func:`eval.plan.resolve_track` returns them.
         speed_kph: the speed limit (km/h). overrides: further env config keys.
-        objective: ``"rms"`` or ``"max"``. seed: ``env.reset`` seed (it picks the ``"random"`` road).
+        objective: ``"rms"`` or ``"max"``. seed: ``env.reset`` seed (it picks a redrawn road: ``"random"``, ``"corners"``).
         max_rounds: solve-replay rounds at most. max_iter, max_cpu_time_s: IPOPT limits per round
             (each within :data:`SOLVER_LIMITS`).
         start_controller: what round 0 linearizes about: ``"path"`` (:func:`on_path_reference`, the
@@ -808,13 +808,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.description = ("The best lateral tracking any controller could reach: an offline optimal-control "
                           "solution (CasADi + IPOPT) replayed through the env. Results are cached in eval/bounds/.")
     parser.add_argument("--track", dest="tracks", nargs="+", action="extend", metavar="T",
-                        help="track names (paper, double-lane-change, random), circuit names or CSV paths; default: paper")
+                        help="track names (paper, double-lane-change, random, corners), circuit names or CSV paths; "
+                             "default: paper")
     parser.add_argument("--speeds", nargs="+", metavar="KPH", help="speed limits in km/h; default: 10 15 20")
     parser.add_argument("--objective", choices=OBJECTIVES, default="rms",
                         help="rms: sum of squared lateral error; max: peak |lateral error| (epigraph); default: rms")
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="env config override, value parsed as JSON when possible (repeatable)")
-    parser.add_argument("--seed", type=int, default=0, help="env.reset seed (picks the 'random' road); default 0")
+    parser.add_argument("--seed", type=int, default=0, help="env.reset seed (picks a redrawn road: random, corners); default 0")
     parser.add_argument("--max-rounds", type=int, default=6, metavar="R", help="solve-replay rounds at most; default 6")
     parser.add_argument("--max-iter", type=int, default=300, metavar="I", help="IPOPT iterations per round; default 300")
     parser.add_argument("--max-cpu-time", type=float, default=120.0, metavar="S",

@@ -83,6 +83,26 @@ def test_random_radius_range():
         random_track(0, min_radius_m=10.0, max_radius_m=9.0)
 
 
+def test_random_roads_are_pinned():
+    """The random roads of a seed never change (training, validation and the held-out roads are drawn
+    from them): fingerprints of three, as the bound cache takes them."""
+    from eval.bound import path_fingerprint
+
+    assert path_fingerprint(random_track(0)) == "66d3bef487278ee1f17a6cdbe1ecc0f1"
+    assert path_fingerprint(random_track(7, min_radius_m=5.8, max_radius_m=8.0, bends=False)) == \
+        "33816edbb7566803178e456460732a6c"
+    assert path_fingerprint(random_track(3, survey_noise_m=0.02)) == "b826d21a65e3a1658a22a412fe9d84dc"
+
+
+@pytest.mark.parametrize("radii", [(5.8, math.inf), (5.8, 1e300), (math.nan, 8.0), (5.8, math.nan), (0.0, 8.0)])
+def test_procedural_roads_refuse_radii_out_of_bounds(radii):
+    from envs.tracks import MAX_ARC_RADIUS_M, corners_track
+
+    for build in (random_track, corners_track):
+        with pytest.raises(ValueError, match=f"max_radius_m <= {MAX_ARC_RADIUS_M:g} m"):
+            build(0, min_radius_m=radii[0], max_radius_m=radii[1])
+
+
 def test_corners_road_is_right_angle_turns_at_the_drawn_radii():
     """``corners``: seeded; every turn is a right angle (the heading changes by multiples of pi/2 between
     straights) at a radius inside the range; the straights between turns are 25-45 m; the env redraws it

@@ -688,6 +688,15 @@ def test_a_checkpoint_that_leaves_a_tight_turn_road_is_not_kept(tmp_path, monkey
             ppo.apply_hyperparams("ppo", ppo.AGENTS["ppo"], {"tight_turn_required": bad})
 
 
+def test_validation_drives_only_redrawn_tracks():
+    ctrl = make_controller("clothoid")
+    assert common._drive_road(ctrl, {"track": "corners"}, 1, 10.0, 5)["steps"] == 5
+    assert common._drive_road(ctrl, None, 1, 10.0, 5)["steps"] == 5  # random by default
+    for track in ("paper", "BrandsHatch", 3):
+        with pytest.raises(ValueError, match="validation drives a redrawn track"):
+            common._drive_road(ctrl, {"track": track}, 1, 10.0, 5)
+
+
 def test_the_tight_turn_check_is_the_first_four_of_the_requirements_roads(monkeypatch):
     ctrl = make_controller("clothoid")
     seen, real_make_env = [], common.make_env
@@ -1104,7 +1113,7 @@ def test_an_sb3_zip_of_another_shape_names_the_zip_not_a_sidecar(tmp_path):
             return np.zeros((2, 3), np.float32), 0.0, True, False, {}
 
     PPO("MlpPolicy", Grid(), n_steps=8, batch_size=8, device="cpu").save(tmp_path / "grid.zip")
-    with pytest.raises(ValueError, match="the zip's observation space's observation_shape must be a list of one"):
+    with pytest.raises(ValueError, match=r"the zip's observation space must be 1-D, got shape \(2, 3\)"):
         make_controller("sb3", model_path=str(tmp_path / "grid.zip"), trust=True)
 
 

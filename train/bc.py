@@ -93,17 +93,18 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
+    log(f"[1/4] the demonstrations in {demos_dir}")  # the arguments are checked: from here on the run's errors
     try:
         dataset = demos.load_demos(demos_dir)
     except demos.DemosMissing:  # only a missing dataset is written; a corrupt one is an error (load_demos)
-        log(f"[1/4] no demonstrations in {demos_dir}: writing {episodes} expert episodes")
+        log(f"      none there: writing {episodes} expert episodes")
         dataset = None
     if dataset is None:
         demos.write_dataset(demos.collect_episodes(episodes, seed=0, progress=True), demos_dir)
         dataset = demos.load_demos(demos_dir)
     model = build_ppo(seed)
     data = demos.dataset_arrays(dataset, model.observation_space.shape, model.action_space)  # the env's, or an error
-    log(f"[1/4] {dataset.total_episodes} episodes, {len(data['actions'])} steps from {demos_dir}")
+    log(f"      {dataset.total_episodes} episodes, {len(data['actions'])} steps")
     log(f"[2/4] the PPO MlpPolicy, {sum(p.numel() for p in model.policy.parameters()):,} parameters")
     log(f"[3/4] behaviour cloning: {epochs} epochs")
     losses = fit(model.policy, data["observations"], data["actions"], epochs=epochs, seed=seed)

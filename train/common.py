@@ -173,9 +173,13 @@ def _drive_road(controller, config: Optional[Mapping[str, Any]], seed: int, spee
     track ``config["track"]`` names): its ``rms_lateral_m``, ``max_lateral_m``, ``completed``, and the
     sums :func:`pool` needs."""
     from agents import rollout
+    from envs.tracks import track_entry
 
+    track = (config or {}).get("track", "random")
+    if not isinstance(track, str) or not track_entry(track).redrawn:
+        raise ValueError(f"validation drives a redrawn track (random, corners) by its reset seed, got {track!r}")
     base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
-    env = make_env({**base, "track": (config or {}).get("track", "random"), "speed_limit_kph": float(speed_kph)})
+    env = make_env({**base, "track": track, "speed_limit_kph": float(speed_kph)})
     acc = [0.0, 0, 0.0]
 
     def record(step) -> None:
@@ -244,7 +248,9 @@ def validation_reward() -> Dict[str, Any]:
 def validate(controller, config: Optional[Mapping[str, Any]] = None, seeds: Sequence[int] = VALIDATION_SEEDS,
              speeds_kph: Sequence[float] = VALIDATION_SPEEDS_KPH, max_steps: Optional[int] = None,
              workers: int = 1) -> Dict[str, float]:
-    """Tracking metrics of ``controller`` on the validation roads (deterministic).
+    """Tracking metrics of ``controller`` on the validation roads (deterministic): the roads of reset
+    ``seeds`` at ``speeds_kph``, under the env's defaults with ``config`` on top (its ``randomize`` and
+    ``speed_limit_kph`` ignored; its ``track`` a redrawn one, ``random`` by default).
 
     Returns ``rms_lateral_m`` (over all steps of all episodes), ``max_lateral_m``,
     ``mean_step_reward``, ``completed`` (fraction) and ``steps``. ``max_steps`` cuts each episode
@@ -353,9 +359,10 @@ def tight_turns_left(roads: Sequence[Mapping[str, Any]], expert: Sequence[Mappin
 
 
 class RunLog:
-    """The ``log`` a trainer's command line passes: prints each line and notes when the run began (its
-    ``[1/4]`` line, logged once the arguments are checked), so that a ``ValueError`` raised after that
-    is reported as the run's failure (status 1), not as a usage error (status 2, with the usage line)."""
+    """The ``log`` a trainer's command line passes: prints each line and notes when the run began. Every
+    trainer logs its ``[1/4]`` line once its arguments are checked, and no line before it starts so, so
+    a ``ValueError`` raised after that (bad data on disk, a failure in training) is reported as the
+    run's failure (status 1), not as a usage error (status 2, with the usage line)."""
 
     def __init__(self) -> None:
         self.started = False
