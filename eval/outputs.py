@@ -36,6 +36,13 @@ OUTPUT_NAMES = frozenset({MARKER, "results.csv", "table.md", "traces", "figures"
 MARKER_KEYS = {MARKER: ("rows", "meta"), "sweep.json": ("format", "grid")}
 #: What the folders of an output hold: file-name endings.
 SUBFOLDER_FILES = {"traces": (".csv.gz", ".csv"), "figures": (".png",)}
+#: Files a desktop's file browser writes into any folder it shows (macOS Finder, Windows Explorer):
+#: they do not make an output folder a user's, and go with it when it is replaced.
+OS_METADATA = frozenset({".DS_Store", "Thumbs.db", "desktop.ini"})
+
+
+def _metadata(p: Path) -> bool:
+    return p.name in OS_METADATA and p.is_file() and not p.is_symlink()
 
 
 def slug(text: str) -> str:
@@ -67,7 +74,8 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
     It may be a new folder (whose parent is, or can be made, a writable folder), an empty folder or
     a previous output, which is replaced as a whole: it holds ``marker`` (default ``results.json``,
     a comparison's), a JSON object with the :data:`MARKER_KEYS` of its name, and nothing but the
-    entries in ``names`` (None: anything), whose :data:`SUBFOLDER_FILES` hold only their kind of file.
+    entries in ``names`` (None: anything), whose :data:`SUBFOLDER_FILES` hold only their kind of file
+    (a file browser's :data:`OS_METADATA` files aside, anywhere: a folder of only those is empty).
     ``what`` names such an output in the message. The working folder, or a folder that holds it,
     is refused: it cannot be swapped out from under the process.
     """
@@ -78,15 +86,16 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
     if cwd == resolved or resolved in cwd.parents:
         raise ValueError(f"--out {str(out)!r} is (or holds) the working folder, which the output replaces as a "
                          f"whole; choose a new folder")
-    if out.is_dir() and any(out.iterdir()):
+    if out.is_dir() and any(not _metadata(p) for p in out.iterdir()):
         if not (out / marker).is_file():
             raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
                              f"(no {marker}); choose a new or empty folder")
-        others = sorted(p.name for p in out.iterdir() if names is not None and p.name not in names)
+        others = sorted(p.name for p in out.iterdir() if names is not None and p.name not in names
+                        and not _metadata(p))
         for sub, endings in SUBFOLDER_FILES.items():  # a user's file dropped into traces/ or figures/
             if names is not None and sub in names and (out / sub).is_dir():
                 others += sorted(f"{sub}/{p.name}" for p in (out / sub).iterdir()
-                                 if not (p.is_file() and p.name.endswith(endings)))
+                                 if not (p.is_file() and p.name.endswith(endings)) and not _metadata(p))
         if others:
             raise ValueError(f"--out {str(out)!r} holds {', '.join(map(repr, others[:5]))}"
                              f"{' and more' if len(others) > 5 else ''}, which {what} outputs do not; it would be "

@@ -329,6 +329,20 @@ def test_a_folder_is_replaced_only_if_it_holds_a_comparison_and_nothing_else(tmp
     with pytest.raises(ValueError, match="holds 'figures/notes.txt'"):
         check_out_dir(user)
     (user / "figures" / "notes.txt").unlink()
+    # a file browser's metadata files do not make the folder a user's, at the top or in figures/ ...
+    (user / ".DS_Store").write_bytes(b"\0")
+    (user / "figures" / "Thumbs.db").write_bytes(b"\0")
+    assert check_out_dir(user) == user
+    fresh = tmp_path / "fresh"
+    fresh.mkdir()
+    (fresh / ".DS_Store").write_bytes(b"\0")
+    assert check_out_dir(fresh) == fresh  # only those: empty
+    # ... but a folder of that name is not one of them, nor a user's file beside them
+    (fresh / ".DS_Store").unlink()
+    (fresh / ".DS_Store").mkdir()
+    with pytest.raises(ValueError, match="no results.json"):
+        check_out_dir(fresh)
+    (user / ".DS_Store").unlink()
     monkeypatch.chdir(user)
     for out in (".", "..", str(tmp_path)):
         with pytest.raises(ValueError, match="is \\(or holds\\) the working folder"):
