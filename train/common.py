@@ -56,7 +56,8 @@ TIGHT_TURN_SEEDS = VALIDATION_SEEDS + tuple(range(1_000_031, 1_000_039))
 #: ``paper``'s turn (R = 5.95 m after 40 m of straight) as a family, and were added after a correction
 #: that passed the 12 arcs left `paper` at 0.2 s: it leaves 3 of these 8, while the expert and the
 #: shipped corrections complete all of them. At 5.8-6.2 m the expert itself leaves 3 of 8 and a
-#: shipped correction 2 more, so the turns are kept just wider than paper's (docs/design.md).
+#: shipped correction 2 more, so the turns are kept just wider than paper's (docs/design.md). Nor do
+#: they guarantee paper: that run's checkpoint before the refused one passes all 20 roads and leaves it.
 #: Their seeds follow the tight-turn seeds' decade; no training env draws them.
 CORNERS_CONFIG = {"track": "corners", "comm_delay_s": 0.2, "random_min_radius_m": 6.0, "random_max_radius_m": 6.5}
 CORNERS_SEEDS = tuple(range(1_000_041, 1_000_049))
