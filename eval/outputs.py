@@ -42,7 +42,19 @@ OS_METADATA = frozenset({".DS_Store", "Thumbs.db", "desktop.ini"})
 
 
 def _metadata(p: Path) -> bool:
-    return p.name in OS_METADATA and p.is_file() and not p.is_symlink()
+    """A file browser's file: a name of :data:`OS_METADATA` (any case) or macOS's ``._`` AppleDouble
+    files, a plain file (not a link or a folder)."""
+    named = p.name.lower() in {n.lower() for n in OS_METADATA} or p.name.startswith("._")
+    return named and p.is_file() and not p.is_symlink()
+
+
+def _of_its_kind(p: Path) -> bool:
+    """Whether an output's entry ``p`` is what the command writes there: a real folder for a
+    :data:`SUBFOLDER_FILES` name, a plain file (or a link, which is removed, not followed) for the
+    others. A folder of a user's files named ``results.csv`` would go with the output."""
+    if p.name in SUBFOLDER_FILES:
+        return p.is_dir() and not p.is_symlink()
+    return p.is_symlink() or p.is_file()
 
 
 def slug(text: str) -> str:
@@ -90,8 +102,8 @@ def check_out_dir(out: Union[str, os.PathLike], marker: str = MARKER, what: str 
         if not (out / marker).is_file():
             raise ValueError(f"--out {str(out)!r} holds files that are not {what} outputs "
                              f"(no {marker}); choose a new or empty folder")
-        others = sorted(p.name for p in out.iterdir() if names is not None and p.name not in names
-                        and not _metadata(p))
+        others = sorted(p.name + ("/" if p.is_dir() else "") for p in out.iterdir()
+                        if names is not None and not _metadata(p) and not (p.name in names and _of_its_kind(p)))
         for sub, endings in SUBFOLDER_FILES.items():  # a user's file dropped into traces/ or figures/
             if names is not None and sub in names and (out / sub).is_dir():
                 others += sorted(f"{sub}/{p.name}" for p in (out / sub).iterdir()

@@ -5,6 +5,7 @@ not depend on the real controllers and stay fast. They are registered for this m
 any run, so the forked workers of ``--jobs 2`` know them too.
 """
 import json
+import shutil
 import math
 import struct
 from pathlib import Path
@@ -343,6 +344,27 @@ def test_a_folder_is_replaced_only_if_it_holds_a_comparison_and_nothing_else(tmp
     with pytest.raises(ValueError, match="no results.json"):
         check_out_dir(fresh)
     (user / ".DS_Store").unlink()
+    (user / "._results.json").write_bytes(b"\0")  # macOS AppleDouble files, and any case of desktop.ini
+    (user / "Desktop.ini").write_bytes(b"\0")
+    assert check_out_dir(user) == user
+    # an output's name is refused when it is not its kind of entry: a folder of the user's files named
+    # like a file the comparison writes, or a file (or a link) where it writes a folder
+    (user / "results.csv").mkdir()
+    (user / "results.csv" / "mythesis.tex").write_text("precious")
+    with pytest.raises(ValueError, match=r"holds 'results.csv/'"):
+        check_out_dir(user)
+    shutil.rmtree(user / "results.csv")
+    shutil.rmtree(user / "figures")
+    (user / "figures").write_text("user notes")
+    with pytest.raises(ValueError, match=r"holds 'figures'"):
+        check_out_dir(user)
+    (user / "figures").unlink()
+    (tmp_path / "mine").mkdir()
+    (user / "traces").symlink_to(tmp_path / "mine", target_is_directory=True)
+    with pytest.raises(ValueError, match=r"holds 'traces/'"):
+        check_out_dir(user)
+    (user / "traces").unlink()
+    assert check_out_dir(user) == user
     monkeypatch.chdir(user)
     for out in (".", "..", str(tmp_path)):
         with pytest.raises(ValueError, match="is \\(or holds\\) the working folder"):
@@ -360,7 +382,7 @@ def test_merge_refuses_to_write_over_a_folder_it_reads(tmp_path):
         with pytest.raises(ValueError, match="being merged"):
             merge([tmp_path / "runs" / "a"], out)
     (tmp_path / "runs" / "results.json").write_text('{"rows": [], "meta": {}}')  # so that runs/ looks replaceable
-    with pytest.raises(ValueError, match="holds 'a'|being merged"):
+    with pytest.raises(ValueError, match="holds 'a/'|being merged"):
         merge([tmp_path / "runs" / "a"], tmp_path / "runs")
     (tmp_path / "runs" / "results.json").unlink()
     assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
