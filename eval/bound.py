@@ -126,7 +126,9 @@ MAX_OBJECTIVE_RMS_WEIGHT = 1e-2
 #: Largest half-turn per step a / 2 the sinc polynomial is trusted for (rad).
 SINC_MAX_ARG = 0.3
 #: Config keys a bound cannot model (with what it needs).
-_UNSUPPORTED = {"dynamics": "kinematic"}
+_UNSUPPORTED = {"dynamics": "kinematic",
+                # a plant drawn per episode is not one plant; its draws also move the redrawn road
+                "randomize": None}
 #: The solver's limits, with their bounds: solve-replay rounds, IPOPT iterations and IPOPT CPU seconds
 #: per round, so that no setting makes a bound take unbounded time (at most 50 rounds of an hour each).
 SOLVER_LIMITS: Dict[str, Key] = {k.name: k for k in (
@@ -746,6 +748,9 @@ def lookup_bound(track_label: str, track_spec: Any, speed_kph: float,
     replay's ``max_lateral_m``, ``rms_lateral_m``, ``max_yaw_rad``, ``rms_yaw_rad`` (Eqs. 17-20) and
     the comfort figures; :func:`bound_commands` decodes the optimal command sequence (rad).
     """
+    given = dict(env_config or {})
+    if any(k in given and given[k] != needed for k, needed in _UNSUPPORTED.items()):
+        return None  # no bound is solved for such a plant (check_bound_config), so none is cached for it
     key = bound_key(track_spec, speed_kph, env_config, objective, seed)
     directory = BOUNDS_DIR if directory is None else Path(directory)
     for path in sorted(directory.glob(f"*_{key[:16]}.json")):

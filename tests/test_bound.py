@@ -88,6 +88,16 @@ def test_a_redrawn_road_keys_by_its_seed_and_its_road_keys():
     assert bound.bound_key("random", SPEED, {}, "rms", seed=1) != bound.bound_key("corners", SPEED, {}, "rms", seed=1)
 
 
+def test_no_bound_is_served_for_a_randomized_plant():
+    """A bound solves one plant; with ``randomize`` the run's plant (and a redrawn road) differs per
+    episode, so the committed bound of the default plant is not served for it, and none is solved."""
+    assert bound.lookup_bound("paper", "paper", 10.0, {}, "rms") is not None
+    randomized = {"randomize": {"comm_delay_s": [0.2, 0.2]}}
+    assert bound.lookup_bound("paper", "paper", 10.0, randomized, "rms") is None
+    with pytest.raises(ValueError, match="the bound models randomize=None only"):
+        bound.check_bound_config(randomized)
+
+
 def test_committed_bounds_are_found_without_casadi():
     """The comparison reads the committed cache without casadi (and without solving)."""
     code = ("import sys; sys.modules['casadi'] = None\n"
