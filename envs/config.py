@@ -15,7 +15,8 @@ import numpy as np
 
 from envs.actuator import delay_steps
 from envs.schema import Key, Schema
-from envs.tracks import MAX_ARC_RADIUS_M, MAX_SURVEY_NOISE_M, RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M, SURVEY_SPACING_M
+from envs.tracks import (MAX_ARC_RADIUS_M, MAX_SURVEY_NOISE_M, MIN_ARC_RADIUS_M, RANDOM_MAX_RADIUS_M, RANDOM_MIN_RADIUS_M,
+                         SURVEY_SPACING_M)
 from envs.vehicle import vehicle_keys
 
 #: The speed limits the env accepts (km/h): below the lower one a lap takes hours of steps.
@@ -140,9 +141,9 @@ ENV_CONFIG = Schema([
     Key("random_min_radius_m", RANDOM_MIN_RADIUS_M, "smallest arc radius of the 'random' and 'corners' tracks "
                                                     "(m); the car's limit is wheelbase_m / "
                                                     "tan(max_front_wheel_angle_rad), about 5.6 m",
-        lo=0.0, hi=MAX_ARC_RADIUS_M, lo_open=True),
+        lo=MIN_ARC_RADIUS_M, hi=MAX_ARC_RADIUS_M),
     Key("random_max_radius_m", RANDOM_MAX_RADIUS_M, "largest arc radius of the 'random' and 'corners' tracks (m)",
-        lo=0.0, hi=MAX_ARC_RADIUS_M, lo_open=True),
+        lo=MIN_ARC_RADIUS_M, hi=MAX_ARC_RADIUS_M),
     Key("random_bends", True, "the 'random' track also draws S-bends (R 15-60 m) and lane changes; False: "
                               "straights and arcs only, as a circuit is made", "bool"),
     Key("random_survey_noise_m", 0.0, f"the 'random' and 'corners' tracks as surveyed: their centre line sampled every "

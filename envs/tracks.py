@@ -48,6 +48,7 @@ from __future__ import annotations
 import functools
 import io
 import math
+import numbers
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -165,6 +166,9 @@ RANDOM_MAX_RADIUS_M = 60.0
 #: The largest arc radius (m) of a procedural road: a right-angle turn of it is 15.7 km, sampled every
 #: 5 mm while it is built, so that no radius makes a road take unbounded time or memory.
 MAX_ARC_RADIUS_M = 1e4
+#: The smallest: four stations of the path's 0.25 m spacing per radian of turn, so that the stored
+#: curvature (one value per station) still holds each arc; below it the path's samples cut the turns.
+MIN_ARC_RADIUS_M = 1.0
 #: Point spacing (m) of a surveyed ``"random"`` road (``survey_noise_m`` > 0): 1 m keeps 10 degrees of
 #: heading between points on the car's tightest (5.6 m) arcs, where the circuits' 5 m would cut them.
 SURVEY_SPACING_M = 1.0
@@ -189,6 +193,7 @@ def random_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
     arc and straight (docs/design.md). 0 (default): the designed road, exactly.
     """
     _check_procedural("random", min_length_m, min_radius_m, max_radius_m, survey_noise_m)
+    _check_seed("random", seed)
     rng = np.random.default_rng(seed)
     segs = [_arc(float(rng.uniform(20.0, 30.0)), 0.0)]
     total = segs[0][0][-1]
@@ -219,11 +224,17 @@ def _check_procedural(what: str, min_length_m: float, min_radius_m: float, max_r
     if not 0.0 <= survey_noise_m <= MAX_SURVEY_NOISE_M:
         raise ValueError(f"{what} track survey_noise_m must be in [0, {MAX_SURVEY_NOISE_M:g}] m, "
                          f"got {survey_noise_m!r}")
-    if not 0.0 < min_radius_m <= max_radius_m <= MAX_ARC_RADIUS_M:
-        raise ValueError(f"{what} track radii must satisfy 0 < min_radius_m <= max_radius_m <= "
+    if not MIN_ARC_RADIUS_M <= min_radius_m <= max_radius_m <= MAX_ARC_RADIUS_M:
+        raise ValueError(f"{what} track radii must satisfy {MIN_ARC_RADIUS_M:g} <= min_radius_m <= max_radius_m <= "
                          f"{MAX_ARC_RADIUS_M:g} m, got {min_radius_m!r}, {max_radius_m!r}")
     if not 0.0 < min_length_m <= 1e5:
         raise ValueError(f"{what} track min_length_m must be in (0, 1e5] m, got {min_length_m!r}")
+
+
+def _check_seed(what: str, seed) -> None:
+    """``ValueError`` naming the seed of a procedural road unless it is None or an integer >= 0."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0):
+        raise ValueError(f"{what} track seed must be None or an integer >= 0, got {seed!r:.80}")
 
 
 def _surveyed(road: ReferencePath, rng: np.random.Generator, survey_noise_m: float) -> ReferencePath:
@@ -252,10 +263,14 @@ def corners_track(seed: Optional[int] = None, *, min_length_m: float = 200.0,
 
     The turn of ``"paper"`` (R = 5.95 m after 40 m of straight) as a family: with radii near the
     car's limit (5.6 m) each turn is taken at the edge of what the steering can do, arriving at full
-    speed. ``"random"``'s arcs (20-100 degrees, 5-20 m apart) rarely make such a run.
+    speed. ``"random"``'s arcs (20-100 degrees, 5-20 m apart) rarely make such a run. Three turns
+    the same way bring the road back across itself (at R 6-6.5 m about one road in four passes
+    within 4 m of its own earlier part); the env follows the path from the car's last station, so
+    a crossing changes nothing for the car, but a rendering shows both parts.
     ``survey_noise_m`` as for :func:`random_track`.
     """
     _check_procedural("corners", min_length_m, min_radius_m, max_radius_m, survey_noise_m)
+    _check_seed("corners", seed)
     rng = np.random.default_rng(seed)
     segs = [_arc(float(rng.uniform(20.0, 40.0)), 0.0)]
     total = segs[0][0][-1]
@@ -500,7 +515,8 @@ def make_track(spec: TrackSpec = "paper", seed: Optional[int] = None, *,
     return ReferencePath.from_waypoints(pts, name="waypoints", smoothing=smoothing)
 
 
-__all__ = ["CORNERS_STRAIGHT_M", "MAX_ARC_RADIUS_M", "MAX_SURVEY_NOISE_M", "MAX_TRACK_FILE_BYTES", "PAPER_TURN_CURVATURE",
+__all__ = ["CORNERS_STRAIGHT_M", "MAX_ARC_RADIUS_M", "MAX_SURVEY_NOISE_M", "MIN_ARC_RADIUS_M", "MAX_TRACK_FILE_BYTES",
+           "PAPER_TURN_CURVATURE",
            "RANDOM_MIN_RADIUS_M",
            "RANDOM_MAX_RADIUS_M", "SURVEY_SPACING_M", "TrackEntry",
            "WaypointDeviationWarning", "available_tracks", "make_track", "paper_track", "double_lane_change_track",

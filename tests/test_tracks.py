@@ -94,7 +94,18 @@ def test_random_roads_are_pinned():
     assert path_fingerprint(random_track(3, survey_noise_m=0.02)) == "b826d21a65e3a1658a22a412fe9d84dc"
 
 
-@pytest.mark.parametrize("radii", [(5.8, math.inf), (5.8, 1e300), (math.nan, 8.0), (5.8, math.nan), (0.0, 8.0)])
+@pytest.mark.parametrize("seed", [-1, 1.0, 1.5, "3", math.nan, True, [1, 2]])
+def test_procedural_roads_refuse_odd_seeds(seed):
+    from envs.tracks import corners_track
+
+    for build, what in ((random_track, "random"), (corners_track, "corners")):
+        with pytest.raises(ValueError, match=f"{what} track seed must be None or an integer >= 0"):
+            build(seed)
+    assert make_track("corners", seed=np.int64(3)).name == "corners-3"
+
+
+@pytest.mark.parametrize("radii", [(5.8, math.inf), (5.8, 1e300), (math.nan, 8.0), (5.8, math.nan), (0.0, 8.0),
+                                   (1e-9, 1e-9), (0.5, 8.0)])
 def test_procedural_roads_refuse_radii_out_of_bounds(radii):
     from envs.tracks import MAX_ARC_RADIUS_M, corners_track
 

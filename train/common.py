@@ -174,11 +174,11 @@ def _drive_road(controller, config: Optional[Mapping[str, Any]], seed: int, spee
     track ``config["track"]`` names): its ``rms_lateral_m``, ``max_lateral_m``, ``completed``, and the
     sums :func:`pool` needs."""
     from agents import rollout
-    from envs.tracks import track_entry
+    from envs.tracks import available_tracks, track_entry
 
     track = (config or {}).get("track", "random")
-    if not isinstance(track, str) or not track_entry(track).redrawn:
-        raise ValueError(f"validation drives a redrawn track (random, corners) by its reset seed, got {track!r}")
+    if not isinstance(track, str) or track not in available_tracks() or not track_entry(track).redrawn:
+        raise ValueError(f"validation drives a redrawn track (random, corners) by its reset seed, got {track!r:.80}")
     base = {k: v for k, v in (config or {}).items() if k not in ("randomize", "track", "speed_limit_kph")}
     env = make_env({**base, "track": track, "speed_limit_kph": float(speed_kph)})
     acc = [0.0, 0, 0.0]
