@@ -776,6 +776,15 @@ def test_train_cli_errors_exit_2(tmp_path, capsys):
         assert says in capsys.readouterr().err
 
 
+def test_bc_refuses_a_demos_path_that_is_a_file_before_any_work(tmp_path, capsys):
+    from train.__main__ import main
+
+    (tmp_path / "afile").write_text("not a dataset")
+    with pytest.raises(SystemExit) as e:
+        main(["bc", "--demos", str(tmp_path / "afile"), "--out", str(tmp_path / "b.pt")])
+    assert e.value.code == 2 and "is a file; name the Minari root folder" in capsys.readouterr().err
+
+
 def test_a_value_error_after_the_run_began_is_the_runs_failure_not_a_usage_error(tmp_path, capsys, monkeypatch):
     """Once a trainer has logged ``[1/4]`` its arguments were good: a ValueError then (a NaN in training,
     say) exits 1 with the error and no usage line; one before it is still a usage error (exit 2)."""

@@ -90,6 +90,8 @@ def train(seed: int = 0, epochs: int = 30, demos_dir: str = demos.DEFAULT_OUT, o
 
     check_seed(seed, "--seed")
     weights = common.weights_path(AGENT, seed, out, log)  # a bad --out fails here, before the demonstrations
+    if Path(demos_dir).exists() and not Path(demos_dir).is_dir():
+        raise ValueError(f"--demos {str(demos_dir)!r} is a file; name the Minari root folder of the demonstrations")
     clock = common.Stopwatch()
     torch.set_num_threads(1)
     set_random_seed(seed)
